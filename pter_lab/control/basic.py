@@ -1,0 +1,35 @@
+"""The laws without a model: all off, all brakes locked, fixed capacities."""
+
+from __future__ import annotations
+
+from pter_lab.control.base import OFF, ControlOutput, Law, Observation, Param
+from pter_lab.physics.device import ACTUATORS
+
+
+class Free(Law):
+    name = "free"
+    doc = "All actuators off: the hand moves the bare linkage (only residual drag)."
+
+    def control(self, obs: Observation) -> ControlOutput:
+        return ControlOutput(OFF)
+
+
+class Lock(Law):
+    name = "lock"
+    doc = "Both brakes at full capacity, clutches off."
+
+    def control(self, obs: Observation) -> ControlOutput:
+        a = self.device.actuators
+        return ControlOutput((a[0].max_torque, a[1].max_torque, 0.0, 0.0))
+
+
+class Manual(Law):
+    name = "manual"
+    doc = "Fixed capacity commands, one per actuator (sliders in the UI)."
+    params = tuple(
+        Param(n, 0.0, "N·m", f"capacity command of {n.replace('_', ' ')}", 0.0, 100.0, 0.05) for n in ACTUATORS
+    )
+
+    def control(self, obs: Observation) -> ControlOutput:
+        p = self.p
+        return ControlOutput((p["brake1"], p["brake2"], p["clutch_direct"], p["clutch_inverting"]))

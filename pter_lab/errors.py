@@ -1,0 +1,30 @@
+"""The one error type for bad user input.
+
+Every problem with a file a user wrote (device, path, scenario) or a value typed on the
+command line or in the browser is raised as :class:`InputError`. The command line turns it
+into one line on stderr and exit code 2; the browser lab shows it as a notification.
+"""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """Bad user input, located precisely.
+
+    Attributes:
+        source: the file (or ``"command line"``, ``"browser"``) the value came from.
+        field: dotted location of the value inside the source, e.g. ``hand.targets[2].t``.
+        found: what was found (already formatted for display).
+        expected: what was expected instead.
+    """
+
+    def __init__(self, source: str, field: str, found: object, expected: str) -> None:
+        self.source = str(source)
+        self.field = field
+        self.found = found
+        self.expected = expected
+        super().__init__(self.message())
+
+    def message(self) -> str:
+        where = f"{self.source}: {self.field}" if self.field else self.source
+        return f"{where}: found {self.found}, expected {self.expected}"

@@ -1,0 +1,78 @@
+"""The energy ledger and the passivity monitor (DESIGN.md §5), updated every step."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pter_lab.physics.device import ACTUATORS
+from pter_lab.physics.dynamics import StepInfo
+
+# A passive actuator whose power exceeds this is a violation (W): round-off allowance.
+PASSIVITY_TOLERANCE_W = 1e-9
+
+
+@dataclass
+class EnergyLedger:
+    """Cumulative energy books since the start of a run (all J).
+
+    Signs: ``human_work`` and ``motor_work`` are work done *on* the device; every
+    ``dissipated`` entry, ``stopping`` and ``joint_stops`` are ≤ 0 (energy taken out);
+    ``transfer`` is the work each clutch did on link 2 (energy it moved from link 1 to 2);
+    ``residual`` is ΔKE minus the sum of all works, the integrator's own error.
+    """
+
+    kinetic_initial: float = 0.0
+    kinetic: float = 0.0
+    human_work: float = 0.0
+    motor_work: float = 0.0
+    dissipated: list[float] = field(default_factory=lambda: [0.0] * 4)
+    stopping: float = 0.0
+    joint_stops: float = 0.0
+    transfer: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    residual: float = 0.0
+    max_actuator_power: float = float("-inf")
+    """Largest power any passive actuator had in any step (W); ≤ 0 for a passive device."""
+    violations: int = 0
+    """Steps in which some passive actuator's power exceeded PASSIVITY_TOLERANCE_W."""
+    steps: int = 0
+
+    @classmethod
+    def starting_at(cls, kinetic: float) -> EnergyLedger:
+        return cls(kinetic_initial=kinetic, kinetic=kinetic)
+
+    def add(self, info: StepInfo) -> None:
+        """Book one step."""
+        self.kinetic = info.kinetic_after
+        self.human_work += info.human_work
+        self.motor_work += info.motor_work
+        d = self.dissipated
+        for i, w in enumerate(info.slip_work):
+            d[i] += w
+        self.stopping += info.stopping
+        self.joint_stops += info.joint_stops
+        self.transfer[0] += info.transfer[0]
+        self.transfer[1] += info.transfer[1]
+        self.residual += info.residual
+        pmax = max(info.power)
+        if pmax > self.max_actuator_power:
+            self.max_actuator_power = pmax
+        if pmax > PASSIVITY_TOLERANCE_W:
+            self.violations += 1
+        self.steps += 1
+
+    @property
+    def dissipated_total(self) -> float:
+        return sum(self.dissipated) + self.stopping
+
+    def as_dict(self) -> dict:
+        """The ``energy_J`` block of the metrics JSON (DESIGN.md §7)."""
+        return {
+            "kinetic_final": self.kinetic,
+            "human_work": self.human_work,
+            "stopping": self.stopping,
+            "joint_stops": self.joint_stops,
+            "motor_work": self.motor_work,
+            "residual": self.residual,
+            "dissipated": dict(zip(ACTUATORS, self.dissipated)),
+            "clutch_transfer": {"clutch_direct": self.transfer[0], "clutch_inverting": self.transfer[1]},
+        }

@@ -1,0 +1,290 @@
+"""The one simulation loop, shared by ``pter-lab run`` and ``pter-lab serve``.
+
+Each :meth:`Session.step` is: drain queued commands → hand force → sense → control →
+actuators and physics → energy ledger → metrics and record. The headless runner calls it
+as fast as it can; the browser lab's real-time thread calls it at the control rate and
+talks to it only through :meth:`Session.post` (a thread-safe queue) and by reading the
+immutable :attr:`Session.frame` it publishes after every step.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from pter_lab.control import Law, Observation, make_law
+from pter_lab.control.base import ControlOutput
+from pter_lab.physics import dynamics
+from pter_lab.physics.device import Device
+from pter_lab.physics.dynamics import State, StepInfo
+from pter_lab.physics.hand import HandParams, HandScript, TargetSmoother
+from pter_lab.physics.ledger import EnergyLedger
+from pter_lab.physics.sensors import Reading, Sensors
+from pter_lab.scenario import Scenario, Start
+
+TRACE_COLUMNS: tuple[str, ...] = (
+    "t", "theta1", "theta2", "omega1", "omega2", "x", "y", "fx", "fy",
+    "cap_brake1", "cap_brake2", "cap_clutch_direct", "cap_clutch_inverting",
+    "torque_brake1", "torque_brake2", "torque_clutch_direct", "torque_clutch_inverting",
+    "power_brake1", "power_brake2", "power_clutch_direct", "power_clutch_inverting",
+    "kinetic", "human_work", "path_error",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """What one step produced, published for viewers (immutable)."""
+
+    k: int
+    """Steps done."""
+    state: State
+    info: StepInfo | None
+    out: ControlOutput | None
+    reading: Reading | None
+    hand_force: tuple[float, float]
+    """Force of the hand on the handle during the step (N)."""
+    target: tuple[float, float] | None
+    """The hand's (smoothed) target point, if any (m)."""
+    path_error: float
+    """Distance of the handle to the path after the step (m); nan without a path."""
+
+
+class Tracker:
+    """Running path-error, progress and torque-tracking statistics."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.err_sq = 0.0
+        self.err_max = 0.0
+        self.progress = 0.0
+        self._s: float | None = None
+        self.torque_n = 0
+        self.torque_sq = 0.0
+        self.torque_exact = 0
+
+    def path(self, path: Any, x: float, y: float) -> float:
+        if path is None:
+            return math.nan
+        near = path.nearest(x, y, hint_s=self._s)
+        if self._s is not None:
+            self.progress += path.arc_delta(self._s, near.s)
+        self._s = near.s
+        d = near.distance
+        self.n += 1
+        self.err_sq += d * d
+        if d > self.err_max:
+            self.err_max = d
+        return d
+
+    def torque(self, out: ControlOutput, info: StepInfo) -> None:
+        if out.tau_desired is None:
+            return
+        t = info.torque
+        # what the device actually produced: passive actuators A·t plus any motor torque
+        e1 = t[0] + t[2] + t[3] + out.motor_torque[0] - out.tau_desired[0]
+        e2 = t[1] - t[2] + t[3] + out.motor_torque[1] - out.tau_desired[1]
+        self.torque_n += 1
+        self.torque_sq += e1 * e1 + e2 * e2
+        if out.reachable:
+            self.torque_exact += 1
+
+    def reset_path(self) -> None:
+        self._s = None
+
+
+class Session:
+    """One simulated P-TER with a law, a hand and its books.
+
+    Args:
+        device: the simulated device (the law is given the same model).
+        path: target path or None.
+        law: the control law.
+        dt: control and physics step (s).
+        hand: the virtual hand's coupling.
+        script: scripted hand targets and forces (empty for a live hand).
+        sensors_ideal: read the truth instead of the realistic sensors.
+        seed: seed of the sensor noise.
+        start: initial pose.
+        stops: joint stops active.
+        record: keep one row per step (for ``--trace`` and ``--plot``).
+    """
+
+    def __init__(
+        self,
+        device: Device,
+        path: Any,
+        law: Law,
+        *,
+        dt: float = 0.001,
+        hand: HandParams | None = None,
+        script: HandScript | None = None,
+        sensors_ideal: bool = False,
+        seed: int = 0,
+        start: Start | None = None,
+        stops: bool = True,
+        record: bool = False,
+        name: str = "session",
+    ) -> None:
+        self.device = device
+        self.path = path
+        self.law = law
+        self.dt = dt
+        self.hand = hand or HandParams()
+        self.script = script or HandScript()
+        self.sensors_ideal = sensors_ideal
+        self.seed = seed
+        self.start = start or Start(device.inverse_kinematics(0.0, 0.40))
+        self.stops = stops
+        self.record = record
+        self.name = name
+        self.live = TargetSmoother()
+        self._commands: queue.SimpleQueue[Callable[[Session], None]] = queue.SimpleQueue()
+        self.reset()
+
+    @classmethod
+    def from_scenario(
+        cls, sc: Scenario, *, law: str | None = None, translator: str | None = None, record: bool = False
+    ) -> Session:
+        sc = sc.with_controller(law, translator)
+        c = sc.controller
+        lw = make_law(c.law, sc.device, sc.path, c.params, c.translator, sc.dt, source=sc.source)
+        return cls(sc.device, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script, sensors_ideal=sc.sensors_ideal,
+                   seed=sc.seed, start=sc.start, record=record, name=sc.name)  # fmt: skip
+
+    # -- state ----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the start pose, books cleared, time 0 (law and path kept)."""
+        self.state = State(self.start.theta, self.start.omega)
+        self.k = 0
+        self.sensors = Sensors(self.device.sensors, self.dt, ideal=self.sensors_ideal, seed=self.seed)
+        self.sensors.reset(self.start.theta, self.start.omega)
+        self.ledger = EnergyLedger.starting_at(self.device.kinetic_energy(*self.start.theta, *self.start.omega))
+        self.tracker = Tracker()
+        self.rows: list[tuple[float, ...]] = []
+        self.law.reset()
+        x, y = self.device.handle(*self.state.theta)
+        err = self.path.nearest(x, y).distance if self.path is not None else math.nan
+        self.frame = Frame(0, self.state, None, None, None, (0.0, 0.0), None, err)
+
+    @property
+    def t(self) -> float:
+        return self.k * self.dt
+
+    def post(self, command: Callable[[Session], None]) -> None:
+        """Queue a change (thread-safe); it runs at the start of the next step."""
+        self._commands.put(command)
+
+    def drain(self) -> None:
+        """Run every queued command now (the stepping thread calls this)."""
+        while True:
+            try:
+                cmd = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            cmd(self)
+
+    # -- changes (call from the stepping thread, or through post) --------------------------
+    def set_law(self, law: Law) -> None:
+        self.law = law
+        law.reset()
+
+    def set_path(self, path: Any) -> None:
+        self.path = path
+        self.law.path = path
+        self.law.reset()
+        self.tracker.reset_path()
+
+    def set_live_target(self, point: tuple[float, float] | None) -> None:
+        """Move (or release, with None) the live hand target; smoothed into the loop."""
+        self.live.set(point, start=self.frame.target or self.device.handle(*self.state.theta))
+
+    # -- the loop ---------------------------------------------------------------------------
+    def step(self) -> Frame:
+        """One control and physics step."""
+        self.drain()
+        dev = self.device
+        st = self.state
+        t = self.k * self.dt
+        th1, th2 = st.theta
+        w1, w2 = st.omega
+        x = dev.handle(th1, th2)
+        (j11, j12), (j21, j22) = dev.jacobian(th1, th2)
+        xd = (j11 * w1 + j12 * w2, j21 * w1 + j22 * w2)
+        tgt = self.script.target(t)
+        if tgt is None:
+            tgt = self.live.advance(self.dt)
+        if tgt is not None:
+            fx, fy = self.hand.force(tgt[0], tgt[1], x, xd)
+        else:
+            fx = fy = 0.0
+        if self.script.forces:
+            gx, gy = self.script.direct_force(t, x)
+            fx += gx
+            fy += gy
+        force = (fx, fy)
+        reading = self.sensors.read(st.theta, st.omega, force)
+        out = self.law.control(Observation(t, reading.theta, reading.omega, reading.force))
+        st, info = dynamics.step(dev, st, out.capacities, force, self.dt, motor_torque=out.motor_torque, stops=self.stops)
+        self.state = st
+        self.ledger.add(info)
+        nx, ny = dev.handle(*st.theta)
+        err = self.tracker.path(self.path, nx, ny)
+        self.tracker.torque(out, info)
+        self.k += 1
+        if self.record:
+            self.rows.append(
+                (st.t, st.theta[0], st.theta[1], st.omega[0], st.omega[1], nx, ny, fx, fy,
+                 *info.capacity, *info.torque, *info.power, info.kinetic_after, self.ledger.human_work, err,
+                 *self.ledger.dissipated, self.ledger.stopping, self.ledger.joint_stops, *self.ledger.transfer,
+                 self.ledger.motor_work)  # fmt: skip
+            )
+        self.frame = Frame(self.k, st, info, out, reading, force, tgt[0] if tgt else None, err)
+        return self.frame
+
+    def run(self, steps: int, progress: Callable[[int, int], None] | None = None) -> None:
+        """Advance ``steps`` steps; ``progress(done, total)`` is called now and then."""
+        every = max(1, steps // 100)
+        for i in range(steps):
+            self.step()
+            if progress is not None and (i + 1) % every == 0:
+                progress(i + 1, steps)
+
+    # -- results ----------------------------------------------------------------------------
+    def metrics(self, *, scenario: str, wall_time: float) -> dict:
+        """The metrics JSON of DESIGN.md §7 (keys fixed)."""
+        tr, led, st = self.tracker, self.ledger, self.state
+        n = max(tr.n, 1)
+        torque = None
+        if tr.torque_n:
+            torque = {
+                "rms_error_Nm": math.sqrt(tr.torque_sq / tr.torque_n),
+                "exact_fraction": tr.torque_exact / tr.torque_n,
+            }
+        has_path = self.path is not None
+        return {
+            "scenario": scenario,
+            "law": self.law.name,
+            "translator": getattr(self.law.translator, "name", None),
+            "steps": self.k,
+            "sim_time_s": self.k * self.dt,
+            "wall_time_s": wall_time,
+            "path_error_m": {
+                "rms": math.sqrt(tr.err_sq / n) if has_path else None,
+                "max": tr.err_max if has_path else None,
+            },
+            "progress_m": tr.progress if has_path else None,
+            "energy_J": led.as_dict(),
+            "passivity": {
+                "max_actuator_power_W": led.max_actuator_power if led.steps else 0.0,
+                "violations": led.violations,
+            },
+            "torque_tracking": torque,
+            "final": {
+                "joints_deg": [math.degrees(a) for a in st.theta],
+                "joint_velocity_deg_s": [math.degrees(w) for w in st.omega],
+                "handle": list(self.device.handle(*st.theta)),
+            },
+        }
