@@ -1,0 +1,124 @@
+"""Pieces the model-based laws share: sensed kinematics, the path frame, slip directions,
+and the hand-off of a desired torque to a translator."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pter_lab.control.base import ControlOutput, Observation, Param
+from pter_lab.physics.device import Device
+from pter_lab.physics.friction import A_COLS
+
+# Below this sensed slip (rad/s) an actuator counts as stuck and the translator uses the
+# impending slip from the sensed hand torque instead. 12-bit angles differentiated at 1 kHz
+# give velocity noise of a few 0.01 rad/s after the 40 Hz filter.
+SLIP_DEADBAND = Param("slip_deadband", 0.05, "rad/s", "sensed slip below which an actuator counts as stuck",
+                      0.0, 2.0, 0.005)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class Kinematics:
+    """Sensed kinematics at one instant."""
+
+    x: tuple[float, float]
+    """Handle position (m)."""
+    xdot: tuple[float, float]
+    """Handle velocity J·ω (m/s)."""
+    jac: tuple[tuple[float, float], tuple[float, float]]
+    """J(θ) (m/rad)."""
+    jdot_omega: tuple[float, float]
+    """J̇·ω (m/s²)."""
+    mass: tuple[float, float, float]
+    """M(θ) entries (m11, m12·cos, m22) (kg·m²)."""
+    centrifugal: tuple[float, float]
+    """V(θ, ω) (N·m)."""
+    hand_torque: tuple[float, float]
+    """Jᵀ F of the sensed tip force (N·m)."""
+
+
+def kinematics(device: Device, obs: Observation) -> Kinematics:
+    th1, th2 = obs.theta
+    w1, w2 = obs.omega
+    (j11, j12), (j21, j22) = jac = device.jacobian(th1, th2)
+    (d11, d12), (d21, d22) = device.jacobian_dot(th1, th2, w1, w2)
+    fx, fy = obs.force
+    return Kinematics(
+        x=device.handle(th1, th2),
+        xdot=(j11 * w1 + j12 * w2, j21 * w1 + j22 * w2),
+        jac=jac,
+        jdot_omega=(d11 * w1 + d12 * w2, d21 * w1 + d22 * w2),
+        mass=device.mass_matrix(th1, th2),
+        centrifugal=device.centrifugal(th1, th2, w1, w2),
+        hand_torque=(j11 * fx + j21 * fy, j12 * fx + j22 * fy),
+    )
+
+
+def solve2(a: tuple[tuple[float, float], tuple[float, float]], b: tuple[float, float]) -> tuple[float, float]:
+    """Solve the 2×2 system a·x = b; near-singular systems get a tiny Tikhonov term so the
+    answer stays finite (the elbow limits keep P-TER away from det J = 0)."""
+    (p, q), (r, s) = a
+    det = p * s - q * r
+    scale = p * p + q * q + r * r + s * s
+    if abs(det) < 1e-9 * scale:
+        eps = 1e-9 * scale
+        # (AᵀA + εI)⁻¹ Aᵀ b
+        u1, u2 = p * b[0] + r * b[1], q * b[0] + s * b[1]
+        m11, m12, m22 = p * p + r * r + eps, p * q + r * s, q * q + s * s + eps
+        d = m11 * m22 - m12 * m12
+        return ((m22 * u1 - m12 * u2) / d, (-m12 * u1 + m11 * u2) / d)
+    return ((s * b[0] - q * b[1]) / det, (-r * b[0] + p * b[1]) / det)
+
+
+def jt(jac, f: tuple[float, float]) -> tuple[float, float]:
+    """Jᵀ f: a handle force (N) as joint torque (N·m)."""
+    (j11, j12), (j21, j22) = jac
+    return (j11 * f[0] + j21 * f[1], j12 * f[0] + j22 * f[1])
+
+
+def slip_directions(obs: Observation, kin: Kinematics, deadband: float) -> tuple[float, float, float, float]:
+    """Per actuator the sign of its sensed slip, or, when below the deadband, of the slip the
+    sensed hand torque would start (a_iᵀ M⁻¹ (Jᵀ F − V)); 0 when neither says anything."""
+    w1, w2 = obs.omega
+    m11, mc, m22 = kin.mass
+    det = m11 * m22 - mc * mc
+    t1 = kin.hand_torque[0] - kin.centrifugal[0]
+    t2 = kin.hand_torque[1] - kin.centrifugal[1]
+    acc1 = (m22 * t1 - mc * t2) / det
+    acc2 = (-mc * t1 + m11 * t2) / det
+    out = []
+    for a1, a2 in A_COLS:
+        s = a1 * w1 + a2 * w2
+        if abs(s) > deadband:
+            out.append(1.0 if s > 0 else -1.0)
+        else:
+            imp = a1 * acc1 + a2 * acc2
+            out.append(1.0 if imp > 1e-9 else (-1.0 if imp < -1e-9 else 0.0))
+    return (out[0], out[1], out[2], out[3])
+
+
+def translate(law, obs: Observation, kin: Kinematics, tau: tuple[float, float], **extra: float) -> ControlOutput:
+    """Hand a desired actuator torque to the law's translator."""
+    dirs = slip_directions(obs, kin, law.p.get("slip_deadband", SLIP_DEADBAND.default))
+    cmax = tuple(a.max_torque for a in law.device.actuators)
+    tr = law.translator.translate(tau, dirs, cmax)
+    if tr.region_found is not None:
+        extra["region_found"] = float(tr.region_found)
+    return ControlOutput(tr.capacities, tau, tr.tau_achieved, tr.reachable, extra=extra)
+
+
+class PathFrame:
+    """The nearest-point frame of the path, warm-started from the previous step."""
+
+    def __init__(self) -> None:
+        self.s: float | None = None
+
+    def at(self, path, x: tuple[float, float]):
+        near = path.nearest(x[0], x[1], hint_s=self.s)
+        self.s = near.s
+        return near
+
+
+def unit(x: float, y: float) -> tuple[float, float]:
+    n = math.hypot(x, y)
+    return (x / n, y / n) if n > 0 else (0.0, 0.0)

@@ -1,0 +1,67 @@
+"""Passive force control (paper Eq. 1): v = A·f + v0.
+
+The wanted handle velocity is the sensed hand force through an accommodation matrix A,
+given in the path frame (large along the tangent, small across it), plus a nominal velocity
+v0 along the tangent, plus a small return term toward the path (without it, errors that
+the velocity law lets through are never undone). The velocity error is removed with a
+joint-space time constant: τ = −M (θ̇ − J⁻¹ v) / T, handed to a torque translator. A passive
+device can only slow the hand down or turn its motion, so v is reached only where that is
+enough.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pter_lab.control.base import ControlOutput, Law, Observation, Param
+from pter_lab.control.common import SLIP_DEADBAND, PathFrame, kinematics, solve2, translate
+
+
+class ForceControl(Law):
+    name = "force"
+    doc = "Passive force control v = A f + v0 (accommodation in the path frame), then a torque translator."
+    uses_translator = True
+    params = (
+        Param("tangent_accommodation", 0.05, "m/(N·s)", "A along the path tangent", 0.0, 1.0, 0.005),
+        Param("normal_accommodation", 0.0, "m/(N·s)", "A across the path", 0.0, 1.0, 0.005),
+        Param("speed", -1.0, "m/s", "nominal speed |v0| along the tangent (−1: the path file's speed, else 0.10)",
+              -1.0, 1.0, 0.01),  # fmt: skip
+        Param("return_gain", 5.0, "1/s", "velocity back toward the path per metre of error", 0.0, 100.0, 0.5),
+        Param("time_constant", 0.03, "s", "time constant of the velocity error", 0.001, 1.0, 0.001),
+        SLIP_DEADBAND,
+    )
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.frame = PathFrame()
+
+    def reset(self) -> None:
+        self.frame = PathFrame()
+
+    def nominal_speed(self) -> float:
+        v = self.p["speed"]
+        if v >= 0.0:
+            return v
+        return getattr(self.path, "speed", None) or 0.10
+
+    def control(self, obs: Observation) -> ControlOutput:
+        kin = kinematics(self.device, obs)
+        p = self.p
+        fx, fy = obs.force
+        if self.path is not None:
+            near = self.frame.at(self.path, kin.x)
+            (tx, ty), (nx, ny), e = near.tangent, near.normal, near.signed_offset
+        else:
+            tx, ty, nx, ny, e = 1.0, 0.0, 0.0, 1.0, 0.0
+        ft = fx * tx + fy * ty
+        fn = fx * nx + fy * ny
+        # v0 goes the way the hand pushes along the path, smoothly (tanh over ~2 N)
+        vt = p["tangent_accommodation"] * ft + self.nominal_speed() * math.tanh(ft / 2.0)
+        vn = p["normal_accommodation"] * fn - p["return_gain"] * e
+        v = (vt * tx + vn * nx, vt * ty + vn * ny)
+        wd = solve2(kin.jac, v)
+        m11, mc, m22 = kin.mass
+        e1, e2 = obs.omega[0] - wd[0], obs.omega[1] - wd[1]
+        k = 1.0 / p["time_constant"]
+        tau = (-k * (m11 * e1 + mc * e2), -k * (mc * e1 + m22 * e2))
+        return translate(self, obs, kin, tau)

@@ -1,0 +1,80 @@
+"""Passive impedance control (paper Eq. 10–13) and its active twin.
+
+Toward the nearest path point x_d, the law wants the handle to behave as
+M_x ẍ + B_x ẋ + K_x (x − x_d) = F_in, with K_x a spring along the path normal only (the
+hand is free to move along the path) and B_x a damper with separate normal and tangent
+coefficients. Eq. 11–13 turn that into a joint torque for the actuators:
+ẍ = M_x⁻¹ [F_in − B_x ẋ − K_x (x − x_d)],  θ̈ = J⁻¹ (ẍ − J̇ θ̇),  τ = M θ̈ + V − Jᵀ F_in
+(Eq. 12 with the dot on J̇ that the paper drops). With ``mass = 0`` the apparent inertia is
+left as the device's own, the F_in terms cancel exactly and τ = Jᵀ (−B_x ẋ − K_x (x − x_d)):
+no force sensor needed. The passive law hands τ to a torque translator; ``active`` gives it
+to ideal joint motors instead (allowed positive work: the baseline).
+"""
+
+from __future__ import annotations
+
+from pter_lab.control.base import OFF, ControlOutput, Law, Observation, Param
+from pter_lab.control.common import SLIP_DEADBAND, PathFrame, jt, kinematics, solve2, translate
+
+
+class Impedance(Law):
+    name = "impedance"
+    doc = "Passive impedance control toward the nearest path point, then a torque translator."
+    uses_translator = True
+    params = (
+        Param("stiffness", 3000.0, "N/m", "spring along the path normal", 0.0, 20000.0, 50.0),
+        Param("damping", 30.0, "N·s/m", "damper along the path normal", 0.0, 500.0, 1.0),
+        Param("tangent_damping", 0.0, "N·s/m", "damper along the path tangent", 0.0, 500.0, 1.0),
+        Param("mass", 0.0, "kg", "apparent mass M_x (0: keep the device's own, no force feedback)", 0.0, 10.0, 0.05),
+        SLIP_DEADBAND,
+    )
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.frame = PathFrame()
+
+    def reset(self) -> None:
+        self.frame = PathFrame()
+
+    def desired_torque(self, obs: Observation, kin) -> tuple[float, float]:
+        """The joint torque of Eq. 13 (N·m)."""
+        p = self.p
+        vx, vy = kin.xdot
+        if self.path is not None:
+            near = self.frame.at(self.path, kin.x)
+            (tx, ty), (nx, ny), e = near.tangent, near.normal, near.signed_offset
+            vn = vx * nx + vy * ny
+            vt = vx * tx + vy * ty
+            fn = -p["stiffness"] * e - p["damping"] * vn
+            ft = -p["tangent_damping"] * vt
+            f = (fn * nx + ft * tx, fn * ny + ft * ty)
+        else:
+            f = (-p["damping"] * vx, -p["damping"] * vy)
+        if p["mass"] <= 0.0:
+            return jt(kin.jac, f)
+        fs = obs.force
+        acc = ((fs[0] + f[0]) / p["mass"], (fs[1] + f[1]) / p["mass"])
+        thdd = solve2(kin.jac, (acc[0] - kin.jdot_omega[0], acc[1] - kin.jdot_omega[1]))
+        m11, mc, m22 = kin.mass
+        ht = kin.hand_torque
+        return (
+            m11 * thdd[0] + mc * thdd[1] + kin.centrifugal[0] - ht[0],
+            mc * thdd[0] + m22 * thdd[1] + kin.centrifugal[1] - ht[1],
+        )
+
+    def control(self, obs: Observation) -> ControlOutput:
+        kin = kinematics(self.device, obs)
+        return translate(self, obs, kin, self.desired_torque(obs, kin))
+
+
+class Active(Impedance):
+    name = "active"
+    doc = "The impedance law on ideal joint motors: the active twin, allowed to inject energy."
+    uses_translator = False
+    passive = False
+    params = tuple(q for q in Impedance.params if q.name != "slip_deadband")
+
+    def control(self, obs: Observation) -> ControlOutput:
+        kin = kinematics(self.device, obs)
+        tau = self.desired_torque(obs, kin)
+        return ControlOutput(OFF, tau, tau, True, motor_torque=tau)
