@@ -19,8 +19,10 @@ second order and symmetric, so the energy error of a free coast is bounded (no d
 Energy books of one step (DESIGN.md §5), all in the metric M̄ of the friction step, close
 exactly for m12 = 0; with m12 ≠ 0 the residual is the integrator's own O(h²) error:
     human     = h τ_handᵀ (ṽ + v*)/2            motor = h τ_motorᵀ (ṽ + v*)/2
-    slip_i    = λ_i s_i,  s_i = a_iᵀ v  (≤ 0)   stopping = (Aλ)ᵀ (v* − v)/2  (≤ 0 without stops)
-    stops     = (Nμ)ᵀ (v* + v)/2               transfer_i = λ_i a_i,2 v_2 (work on link 2)
+    slip_i    = λ_i s_i,  s_i = a_iᵀ v  (≤ 0)   stopping = −½‖M̄⁻¹Aλ‖²_M̄ = (Aλ)ᵀ(v* − v)/2  (≤ 0)
+    stops     = (Nμ)ᵀ v  (≤ 0)                 transfer_i = λ_i a_i,2 v_2 (work on link 2)
+When a stop and friction act in the same step, their joint impact loss −½‖v − v*‖²_M̄ is
+shared in proportion to their own ones (−½‖M̄⁻¹Aλ‖², −½‖M̄⁻¹Nμ‖²): both stay ≤ 0.
 """
 
 from __future__ import annotations
@@ -197,12 +199,21 @@ def step(
     slip_work = tuple(l * s for l, s in zip(lam, slips))
     al1 = lam[0] + lam[2] + lam[3]
     al2 = lam[1] - lam[2] + lam[3]
-    stopping = 0.5 * (al1 * (vs1 - v1) + al2 * (vs2 - v2))
+    stopping = -0.5 * (al1 * (i11 * al1 + i12 * al2) + al2 * (i12 * al1 + i22 * al2))  # −½‖M̄⁻¹Aλ‖²_M̄
     st1 = st2 = 0.0
     for (n_1, n_2, _b), mu in zip(active, res.stop_impulse):
         st1 += mu * n_1
         st2 += mu * n_2
-    joint_stops = 0.5 * (st1 * (vs1 + v1) + st2 * (vs2 + v2))
+    joint_stops = 0.0
+    if st1 != 0.0 or st2 != 0.0:
+        # The impact loss −½‖v − v*‖²_M̄ is shared between friction and stops in proportion
+        # to −½‖M̄⁻¹Aλ‖² and −½‖M̄⁻¹Nμ‖², so that each share stays ≤ 0 and the two add up.
+        stop_own = -0.5 * (st1 * (i11 * st1 + i12 * st2) + st2 * (i12 * st1 + i22 * st2))
+        d1, d2 = v1 - vs1, v2 - vs2
+        loss = -0.5 * (d1 * (m11 * d1 + mc * d2) + d2 * (mc * d1 + m22 * d2))
+        rho = loss / (stopping + stop_own) if stopping + stop_own < 0.0 else 0.0
+        stopping *= rho
+        joint_stops = st1 * v1 + st2 * v2 + rho * stop_own
     torque = (lam[0] / h, lam[1] / h, lam[2] / h, lam[3] / h)
     info = StepInfo(
         capacity=cap,

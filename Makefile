@@ -1,0 +1,40 @@
+# pter-lab: `make serve` runs the lab, `make test` runs every test. Both create .venv first.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: serve run test bench results lint scenarios clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+serve: $(STAMP)  ## the browser lab on the bundled base arc, impedance law
+	$(VENV)/bin/pter-lab serve --path paths/base_arc.yaml --law impedance
+
+run: $(STAMP)  ## one bundled scripted drag, headless
+	mkdir -p out
+	$(VENV)/bin/pter-lab run scenarios/guided_base_arc.yaml --json out/guided_base_arc.json --plot out/guided_base_arc.png
+
+test: $(STAMP)  ## every test (browser tests need Debian's chromium: apt-get install chromium)
+	$(PY) -m pytest
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check pter_lab tests benchmarks tools
+
+bench: $(STAMP)  ## speed figures (not tests)
+	$(PY) benchmarks/bench_physics.py
+	$(PY) benchmarks/bench_translators.py
+	$(PY) benchmarks/bench_paths.py
+
+results: $(STAMP)  ## the README's results table
+	$(PY) tools/results.py
+
+scenarios: $(STAMP)  ## regenerate the bundled guided drags
+	$(PY) tools/make_scenarios.py
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

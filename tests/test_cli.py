@@ -1,0 +1,170 @@
+"""The command line: outputs with the fixed keys and columns, and bad input → exit 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pter_lab.cli import main
+from pter_lab.session import TRACE_COLUMNS
+
+REPO = Path(__file__).resolve().parent.parent
+SCEN = REPO / "scenarios"
+
+METRIC_KEYS = {
+    "scenario", "law", "translator", "steps", "sim_time_s", "wall_time_s", "path_error_m", "progress_m",
+    "energy_J", "passivity", "torque_tracking", "final",
+}  # fmt: skip
+ENERGY_KEYS = {"kinetic_final", "human_work", "stopping", "joint_stops", "motor_work", "residual", "dissipated",
+               "clutch_transfer"}  # fmt: skip
+
+
+def short_scenario(tmp_path: Path, body: str = "", **over) -> Path:
+    """A valid 0.3 s scenario file in tmp_path; ``body`` replaces keys textually."""
+    text = {
+        "version": "1",
+        "name": "short",
+        "device": "default",
+        "path": str(REPO / "paths" / "straight_line.yaml"),
+        "controller": "{law: impedance, translator: cone}",
+        "duration": "0.3",
+        "dt": "0.001",
+        "sensors": "realistic",
+        "seed": "0",
+        "start": "{handle: [0.0, 0.35]}",
+        "hand": "{targets: [{t: 0.0, at: [0.0, 0.35]}, {t: 0.3, at: [0.03, 0.37]}]}",
+    }
+    text.update({k: str(v) for k, v in over.items()})
+    f = tmp_path / "s.yaml"
+    f.write_text("".join(f"{k}: {v}\n" for k, v in text.items() if v != "DROP") + body)
+    return f
+
+
+def test_run_writes_metrics_trace_and_plot(tmp_path, capsys):
+    sc = short_scenario(tmp_path)
+    out_json, out_csv, out_png = tmp_path / "m.json", tmp_path / "t.csv", tmp_path / "p.png"
+    assert main(["run", str(sc), "--json", str(out_json), "--trace", str(out_csv), "--plot", str(out_png)]) == 0
+    summary = capsys.readouterr().out
+    assert "path error" in summary and "passivity" in summary
+    m = json.loads(out_json.read_text())
+    assert set(m) == METRIC_KEYS and set(m["energy_J"]) == ENERGY_KEYS
+    assert set(m["energy_J"]["dissipated"]) == {"brake1", "brake2", "clutch_direct", "clutch_inverting"}
+    assert m["steps"] == 300 and m["sim_time_s"] == pytest.approx(0.3)
+    assert m["passivity"]["violations"] == 0
+    assert all(v <= 0 for v in m["energy_J"]["dissipated"].values())
+    rows = list(csv.reader(out_csv.open()))
+    assert tuple(rows[0]) == TRACE_COLUMNS and len(rows) == 301
+    assert float(rows[-1][0]) == pytest.approx(0.3)
+    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_law_and_translator_override(tmp_path):
+    sc = short_scenario(tmp_path)
+    out = tmp_path / "m.json"
+    assert main(["run", str(sc), "--law", "free", "--json", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["law"] == "free" and m["translator"] is None and m["torque_tracking"] is None
+    assert main(["run", str(sc), "--translator", "naive", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["translator"] == "naive"
+
+
+def test_same_seed_same_run_bit_for_bit(tmp_path):
+    sc = short_scenario(tmp_path)
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    main(["run", str(sc), "--trace", str(a)])
+    main(["run", str(sc), "--trace", str(b)])
+    assert a.read_bytes() == b.read_bytes()
+    sc2 = short_scenario(tmp_path, seed=1)
+    c = tmp_path / "c.csv"
+    main(["run", str(sc2), "--trace", str(c)])
+    assert c.read_bytes() != a.read_bytes()
+
+
+BAD = [
+    # (override or extra text, words the message must contain)
+    ({"duration": "-1"}, ["duration", "> 0"]),
+    ({"dt": "0"}, ["dt", "> 0"]),
+    ({"dt": "fast"}, ["dt", "'fast'", "a number"]),
+    ({"controller": "{law: teleport}"}, ["controller.law", "'teleport'", "one of"]),
+    ({"controller": "{law: impedance, translator: magic}"}, ["controller.translator", "one of"]),
+    ({"controller": "{law: impedance, params: {stifness: 10}}"}, ["controller.params.stifness", "unknown parameter"]),
+    ({"controller": "{law: impedance, params: {stiffness: -10}}"}, ["controller.params.stiffness", ">= 0"]),
+    ({"colour": "red"}, ["colour", "unknown key"]),
+    ({"name": "DROP", "duration": "DROP"}, ["duration", "missing"]),
+    ({"start": "{handle: [0.0, 0.9]}"}, ["start.handle", "workspace"]),
+    ({"start": "{joints_deg: [-80, 40]}"}, ["start.joints_deg", "theta1"]),
+    ({"sensors": "perfect"}, ["sensors", "realistic, ideal"]),
+    ({"hand": "{targets: [{t: 1.0, at: [0, 0.4]}, {t: 0.5, at: [0, 0.4]}]}"}, ["hand.targets[1].t", "later"]),
+    ({"hand": "{forces: [{from: 1.0, to: 0.5, constant: [1, 0]}]}"}, ["hand.forces[0].to", "after"]),
+    ({"hand": "{stiffnes: 3}"}, ["hand.stiffnes", "unknown key"]),
+    ({"device": "nowhere.yaml"}, ["nowhere.yaml", "no such file"]),
+    ({"version": "2"}, ["version", "<= 1"]),
+]
+
+
+@pytest.mark.parametrize("over, words", BAD, ids=[", ".join(w[:1]) for _, w in BAD])
+def test_bad_scenarios_exit_2_with_one_clear_line(tmp_path, capsys, over, words):
+    sc = short_scenario(tmp_path, **over)
+    assert main(["run", str(sc)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    assert str(sc) in err or "nowhere.yaml" in err
+    for w in words:
+        assert w in err, (w, err)
+
+
+def test_yaml_syntax_error_names_line_and_column(tmp_path, capsys):
+    f = tmp_path / "broken.yaml"
+    f.write_text("version: 1\nname: [unclosed\nduration: 1\n")
+    assert main(["run", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "broken.yaml" in err and "line" in err and "column" in err
+
+
+def test_path_outside_the_workspace_is_rejected(tmp_path, capsys):
+    p = tmp_path / "far.yaml"
+    p.write_text("version: 1\nshape: line\nstart: [0.0, 0.3]\nend: [0.0, 0.7]\n")
+    sc = short_scenario(tmp_path, path=str(p))
+    assert main(["run", str(sc)]) == 2
+    err = capsys.readouterr().err
+    assert "path" in err and "workspace" in err
+    assert main(["paths", "check", str(p)]) == 2
+
+
+def test_paths_check_accepts_every_bundled_path(capsys):
+    files = sorted(str(p) for p in (REPO / "paths").glob("*.yaml"))
+    assert len(files) >= 7
+    assert main(["paths", "check", *files]) == 0
+    assert capsys.readouterr().out.count("ok") >= len(files)
+
+
+def test_unknown_law_on_the_command_line(tmp_path, capsys):
+    sc = short_scenario(tmp_path)
+    assert main(["run", str(sc), "--law", "nope"]) == 2
+    assert "'nope'" in capsys.readouterr().err
+
+
+def test_usage_errors_exit_2_without_traceback():
+    r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "run"], capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_console_script_runs_a_bundled_scenario(tmp_path):
+    exe = Path(sys.executable).parent / "pter-lab"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pter_lab.cli"]
+    r = subprocess.run([*cmd, "run", str(SCEN / "lock_holds.yaml"), "--json", str(tmp_path / "m.json")],
+                       capture_output=True, text=True, cwd=REPO)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["law"] == "lock" and m["path_error_m"]["max"] < 1e-9  # locked: the handle never moved
+
+
+def test_unwritable_outputs_are_input_errors(tmp_path, capsys):
+    sc = short_scenario(tmp_path)
+    assert main(["run", str(sc), "--json", str(tmp_path / "no" / "dir" / "m.json")]) == 2
+    assert "--json" in capsys.readouterr().err

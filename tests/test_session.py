@@ -1,0 +1,101 @@
+"""The session loop: bundled scenarios, passivity whatever the input, determinism."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pter_lab.config import Fields
+from pter_lab.control import make_law
+from pter_lab.physics.device import Device
+from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
+from pter_lab.scenario import Scenario, Start
+from pter_lab.session import Session
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIOS = sorted((REPO / "scenarios").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("file", SCENARIOS, ids=[f.stem for f in SCENARIOS])
+def test_every_bundled_scenario_loads_and_runs_passively(file):
+    sc = Scenario.from_yaml(file)
+    s = Session.from_scenario(sc)
+    s.run(min(sc.steps, 800))
+    m = s.metrics(scenario=sc.name, wall_time=0.0)
+    assert m["passivity"]["violations"] == 0
+    assert all(math.isfinite(v) for v in s.state.theta + s.state.omega)
+    # the scenario survives a round trip through its own file format
+    again = Scenario.from_fields(Fields(sc.to_dict(), str(file)))
+    assert again.start.theta == pytest.approx(sc.start.theta, abs=1e-15)  # via degrees: an ulp
+    assert again.script == sc.script and again.controller == sc.controller and again.hand == sc.hand
+
+
+def test_bundled_scenarios_cover_every_path_and_the_basic_laws():
+    scs = [Scenario.from_yaml(f) for f in SCENARIOS]
+    paths = {Path(sc.path_spec).name for sc in scs if sc.path_spec}
+    assert paths >= {p.name for p in (REPO / "paths").glob("*.yaml")}
+    assert {sc.controller.law for sc in scs} >= {"free", "lock", "manual", "impedance"}
+
+
+def test_clutch_scenarios_keep_the_handle_on_the_constraint():
+    for name in ("clutch_holds_circle", "clutch_holds_radial_line"):
+        sc = Scenario.from_yaml(REPO / "scenarios" / f"{name}.yaml")
+        s = Session.from_scenario(sc)
+        s.run(sc.steps)
+        m = s.metrics(scenario=name, wall_time=0.0)
+        # the 15 ms coil lag lets it drift a little before the clutch is at capacity
+        assert m["path_error_m"]["max"] < 2e-5, name
+        assert abs(m["progress_m"]) > 0.01  # it moved along the constraint
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    law=st.sampled_from(["manual", "impedance", "damping", "force", "velocity_field", "lock", "free"]),
+    translator=st.sampled_from(["cone", "geometric", "naive"]),
+    caps=st.tuples(*[st.floats(0.0, 8.0) for _ in range(4)]),
+    start=st.tuples(st.floats(-0.3, 0.3), st.floats(0.2, 0.55)),
+    omega=st.tuples(st.floats(-8, 8), st.floats(-8, 8)),
+    target=st.tuples(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8)),
+    push=st.tuples(st.floats(-30, 30), st.floats(-30, 30)),
+    ideal=st.booleans(),
+    seed=st.integers(0, 2**16),
+)
+def test_no_actuator_ever_does_positive_work(law, translator, caps, start, omega, target, push, ideal, seed):
+    dev = Device.default()
+    if dev.reach_problem(*start) is not None:
+        start = (0.0, 0.40)
+    from pter_lab.paths import load_path
+
+    path = load_path(REPO / "paths" / "square.yaml")
+    params = dict(zip(("brake1", "brake2", "clutch_direct", "clutch_inverting"), caps)) if law == "manual" else {}
+    lw = make_law(law, dev, path, params, translator)
+    script = HandScript(
+        (TargetKey(0.0, start), TargetKey(0.2, target)),
+        (ScriptedForce(0.05, 0.25, constant=push),),
+    )
+    s = Session(dev, path, lw, hand=HandParams(), script=script, sensors_ideal=ideal, seed=seed,
+                start=Start(dev.inverse_kinematics(*start), omega))  # fmt: skip
+    for _ in range(300):
+        f = s.step()
+        assert max(f.info.power) <= 1e-9
+        assert all(math.isfinite(v) for v in f.state.theta + f.state.omega + f.info.torque)
+    assert s.ledger.violations == 0
+    assert all(d <= 0 for d in s.ledger.dissipated) and s.ledger.stopping <= 1e-12 and s.ledger.joint_stops <= 1e-12
+
+
+def test_live_target_is_smoothed_without_force_spikes():
+    dev = Device.default()
+    s = Session(dev, None, make_law("free", dev, None), sensors_ideal=True)
+    s.set_live_target((0.0, 0.40))
+    s.run(50)
+    s.set_live_target((0.10, 0.40))  # a 10 cm jump, as a 20 Hz browser update can make
+    forces = [math.hypot(*s.step().hand_force) for _ in range(300)]
+    # without smoothing the spring alone would jump to 400 N/m × 0.1 m = 40 N in one step
+    steps = [abs(b - a) for a, b in zip(forces, forces[1:])]
+    assert max(steps) < 2.0
+    s.set_live_target(None)
+    assert s.step().hand_force == (0.0, 0.0)
