@@ -96,7 +96,9 @@ def _names(text: str | None, flag: str, known) -> list[str] | None:
 def cmd_compare(args) -> int:
     from pter_lab.compare import compare, format_table
 
-    rows = compare(args.scenarios, _laws_arg(args.laws), _translators_arg(args.translators), progress=sys.stderr.isatty())
+    rows = compare(
+        args.scenarios, _laws_arg(args.laws), _translators_arg(args.translators), progress=sys.stderr.isatty()
+    )
     print(format_table(rows))
     if args.json:
         _write_json(args.json, rows, "--json")
@@ -142,7 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--law", default="impedance", help="control law (default: impedance)")
     s.add_argument("--translator", default="cone", help="torque translator (default: cone)")
     s.add_argument("--scenario", help="scenario file to load (its device, path, law and script)")
-    s.add_argument("--paths-dir", default=str(DEFAULT_PATHS_DIR), help="the folder the browser may list, load and save paths in")
+    s.add_argument(
+        "--paths-dir", default=str(DEFAULT_PATHS_DIR), help="the folder the browser may list, load and save paths in"
+    )
     s.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1: this machine only)")
     s.add_argument("--port", type=int, default=8080)
     s.set_defaults(func=cmd_serve)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 from pter_lab.errors import InputError
@@ -19,12 +18,16 @@ def summary(m: dict) -> str:
     """A few lines for people who read the terminal."""
     e = m["energy_J"]
     lines = [
-        f"{m['scenario']}: law {m['law']}" + (f" + {m['translator']}" if m["translator"] else "")
+        f"{m['scenario']}: law {m['law']}"
+        + (f" + {m['translator']}" if m["translator"] else "")
         + f", {m['steps']} steps ({m['sim_time_s']:.3f} s simulated in {m['wall_time_s']:.2f} s)",
     ]
     pe = m["path_error_m"]
     if pe["rms"] is not None:
-        lines.append(f"  path error   rms {pe['rms'] * 1e3:.2f} mm, max {pe['max'] * 1e3:.2f} mm; progress {m['progress_m']:.3f} m")
+        lines.append(
+            f"  path error   rms {pe['rms'] * 1e3:.2f} mm, max {pe['max'] * 1e3:.2f} mm; "
+            f"progress {m['progress_m']:.3f} m"
+        )
     diss = sum(e["dissipated"].values())
     lines.append(
         f"  energy       human {e['human_work']:+.4f} J, motors {e['motor_work']:+.4f} J, dissipated {diss:+.4f} J "
@@ -35,7 +38,10 @@ def summary(m: dict) -> str:
     lines.append(f"  passivity    {p['violations']} violations, max actuator power {p['max_actuator_power_W']:+.2e} W")
     if m["torque_tracking"] is not None:
         t = m["torque_tracking"]
-        lines.append(f"  torque       rms error {t['rms_error_Nm']:.3f} N·m, reachable {100 * t['exact_fraction']:.1f} % of steps")
+        lines.append(
+            f"  torque       rms error {t['rms_error_Nm']:.3f} N·m, "
+            f"reachable {100 * t['exact_fraction']:.1f} % of steps"
+        )
     f = m["final"]
     lines.append(f"  final handle ({f['handle'][0]:.4f}, {f['handle'][1]:.4f}) m")
     return "\n".join(lines)
@@ -114,7 +120,3 @@ def write_plot(session: Session, file: str | Path, title: str) -> None:
         raise InputError("command line", "--plot", str(file), f"a writable file ({exc.strerror})") from None
     finally:
         plt.close(fig)
-
-
-def finite_or_none(x: float) -> float | None:
-    return x if math.isfinite(x) else None

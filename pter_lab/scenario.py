@@ -202,7 +202,9 @@ def _hand(f: Fields, duration: float) -> tuple[HandParams, HandScript]:
             forces.append(ScriptedForce(start, stop, constant=item.vector("constant")))
         else:
             point = item.vector("push_toward")
-            forces.append(ScriptedForce(start, stop, push_toward=point, magnitude=item.number("magnitude", minimum=0.0)))
+            forces.append(
+                ScriptedForce(start, stop, push_toward=point, magnitude=item.number("magnitude", minimum=0.0))
+            )
         item.done()
     h.done()
     return params, HandScript(tuple(targets), tuple(forces))

@@ -227,7 +227,9 @@ class Session:
         force = (fx, fy)
         reading = self.sensors.read(st.theta, st.omega, force)
         out = self.law.control(Observation(t, reading.theta, reading.omega, reading.force))
-        st, info = dynamics.step(dev, st, out.capacities, force, self.dt, motor_torque=out.motor_torque, stops=self.stops)
+        st, info = dynamics.step(
+            dev, st, out.capacities, force, self.dt, motor_torque=out.motor_torque, stops=self.stops
+        )
         self.state = st
         self.ledger.add(info)
         nx, ny = dev.handle(*st.theta)
@@ -236,10 +238,28 @@ class Session:
         self.k += 1
         if self.record:
             self.rows.append(
-                (st.t, st.theta[0], st.theta[1], st.omega[0], st.omega[1], nx, ny, fx, fy,
-                 *info.capacity, *info.torque, *info.power, info.kinetic_after, self.ledger.human_work, err,
-                 *self.ledger.dissipated, self.ledger.stopping, self.ledger.joint_stops, *self.ledger.transfer,
-                 self.ledger.motor_work)  # fmt: skip
+                (
+                    st.t,
+                    st.theta[0],
+                    st.theta[1],
+                    st.omega[0],
+                    st.omega[1],
+                    nx,
+                    ny,
+                    fx,
+                    fy,
+                    *info.capacity,
+                    *info.torque,
+                    *info.power,
+                    info.kinetic_after,
+                    self.ledger.human_work,
+                    err,
+                    *self.ledger.dissipated,
+                    self.ledger.stopping,
+                    self.ledger.joint_stops,
+                    *self.ledger.transfer,
+                    self.ledger.motor_work,
+                )  # fmt: skip
             )
         self.frame = Frame(self.k, st, info, out, reading, force, tgt[0] if tgt else None, err)
         return self.frame

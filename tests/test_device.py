@@ -145,7 +145,7 @@ actuators:
     ],
 )
 def test_bad_device_files_name_the_field(tmp_path, patch, field):
-    base = (Device.default().source and open(Device.default().source).read())
+    base = Device.default().source and open(Device.default().source).read()
     key = patch.split(":")[0]
     lines = [ln for ln in base.splitlines() if not ln.startswith(key + ":")]
     f = tmp_path / "bad.yaml"

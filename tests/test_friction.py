@@ -93,13 +93,13 @@ def test_stops_short_of_the_limit_against_a_constrained_minimiser():
         r = solve(m11, m12, m22, vs[0], vs[1], tuple(w), (stop,))
         M = np.array([[m11, m12], [m12, m22]])
 
-        def f(z):
+        def f(z, vs=vs, M=M, w=w):
             d = z[:2] - vs
             return 0.5 * d @ M @ d + w @ z[2:]
 
         cons = [{"type": "ineq", "fun": lambda z, i=i: z[2 + i] - A[:, i] @ z[:2]} for i in range(4)]
         cons += [{"type": "ineq", "fun": lambda z, i=i: z[2 + i] + A[:, i] @ z[:2]} for i in range(4)]
-        cons += [{"type": "ineq", "fun": lambda z: np.array(n) @ z[:2] - b}]
+        cons += [{"type": "ineq", "fun": lambda z, n=n, b=b: np.array(n) @ z[:2] - b}]
         z0 = np.concatenate([vs, np.abs(A.T @ vs)])
         ref = minimize(f, z0, constraints=cons, method="SLSQP", options={"ftol": 1e-15, "maxiter": 500})
         assert f(np.concatenate([r.v, np.abs(A.T @ np.array(r.v))])) <= ref.fun + 1e-10

@@ -24,8 +24,15 @@ class ForceControl(Law):
     params = (
         Param("tangent_accommodation", 0.05, "m/(N·s)", "A along the path tangent", 0.0, 1.0, 0.005),
         Param("normal_accommodation", 0.0, "m/(N·s)", "A across the path", 0.0, 1.0, 0.005),
-        Param("speed", -1.0, "m/s", "nominal speed |v0| along the tangent (−1: the path file's speed, else 0.10)",
-              -1.0, 1.0, 0.01),  # fmt: skip
+        Param(
+            "speed",
+            -1.0,
+            "m/s",
+            "nominal speed |v0| along the tangent (−1: the path file's speed, else 0.10)",
+            -1.0,
+            1.0,
+            0.01,
+        ),  # fmt: skip
         Param("return_gain", 5.0, "1/s", "velocity back toward the path per metre of error", 0.0, 100.0, 0.5),
         Param("time_constant", 0.03, "s", "time constant of the velocity error", 0.001, 1.0, 0.001),
         SLIP_DEADBAND,

@@ -24,8 +24,15 @@ class VelocityField(Law):
     doc = "Passive velocity field control (Li & Horowitz, without the flywheel), then a torque translator."
     uses_translator = True
     params = (
-        Param("convergence", 40.0, "1/m", "how sharply the field bends toward the path per metre of error", 0.0,
-              1000.0, 1.0),  # fmt: skip
+        Param(
+            "convergence",
+            40.0,
+            "1/m",
+            "how sharply the field bends toward the path per metre of error",
+            0.0,
+            1000.0,
+            1.0,
+        ),  # fmt: skip
         Param("time_constant", 0.03, "s", "time constant of the off-field velocity", 0.001, 1.0, 0.001),
         SLIP_DEADBAND,
     )

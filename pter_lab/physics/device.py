@@ -66,7 +66,9 @@ class JointLimits:
             ("elbow", theta2 - theta1, self.elbow),
         ):
             if not lo - tol <= value <= hi + tol:
-                return f"{name} = {math.degrees(value):.2f} deg outside [{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
+                return (
+                    f"{name} = {math.degrees(value):.2f} deg outside [{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
+                )
         return None
 
 
@@ -135,7 +137,9 @@ class Device:
         l2 = links.number("l2", positive=True)
         links.done()
         if f.has("inertia") == f.has("bodies"):
-            raise InputError(f.source, "inertia", "both or neither of inertia/bodies", "exactly one of `inertia:` or `bodies:`")
+            raise InputError(
+                f.source, "inertia", "both or neither of inertia/bodies", "exactly one of `inertia:` or `bodies:`"
+            )
         if f.has("inertia"):
             inertia = f.sub("inertia")
             m11 = inertia.number("m11", positive=True)
@@ -209,7 +213,9 @@ class Device:
         lo, hi = self.limits.elbow
         return -1.0 if hi <= 0.0 else 1.0
 
-    def inverse_kinematics(self, x: float, y: float, *, source: str = "handle", field: str = "handle") -> tuple[float, float]:
+    def inverse_kinematics(
+        self, x: float, y: float, *, source: str = "handle", field: str = "handle"
+    ) -> tuple[float, float]:
         """Joint angles (rad) that put the handle at (x, y), on the device's elbow branch.
 
         Raises:

@@ -22,7 +22,6 @@ Everything is plain Python floats: at this size numpy's per-call cost dominates.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 # Slip directions a_i (brake1, brake2, clutch_direct, clutch_inverting): DESIGN.md §3.
@@ -47,6 +46,10 @@ _SECTOR_SIGNS = tuple(
     _signs(_RAYS[k][0] + _RAYS[(k + 1) % 8][0], _RAYS[k][1] + _RAYS[(k + 1) % 8][1]) for k in range(8)
 )
 _RAY_SIGNS = tuple(_signs(*d) for d in _RAYS)
+# the actuator whose slip line a_iᵀv = 0 contains each ray
+_RAY_LINE = tuple(next(i for i, (a1, a2) in enumerate(A_COLS) if a1 * d[0] + a2 * d[1] == 0.0) for d in _RAYS)
+# normals of the four generators a_i (facet normals of the zonogon Σ w_i [−1, 1] a_i)
+_NORMALS = tuple((-a2, a1) for a1, a2 in A_COLS)
 
 
 class Stop(NamedTuple):
@@ -57,8 +60,7 @@ class Stop(NamedTuple):
     b: float
 
 
-@dataclass(frozen=True)
-class FrictionResult:
+class FrictionResult(NamedTuple):
     """Solution of one friction step.
 
     Attributes:
@@ -78,6 +80,45 @@ def _objective(m11, m12, m22, vs1, vs2, w, v1, v2) -> float:
     d1, d2 = v1 - vs1, v2 - vs2
     q = 0.5 * (m11 * d1 * d1 + 2.0 * m12 * d1 * d2 + m22 * d2 * d2)
     return q + w[0] * abs(v1) + w[1] * abs(v2) + w[2] * abs(v1 - v2) + w[3] * abs(v1 + v2)
+
+
+def _fast_optimum(m11, m12, m22, vs1, vs2, w):
+    """The optimum without stops, recognised by its optimality conditions, or None.
+
+    A sector candidate strictly inside its sector, a ray candidate whose kink subgradient is
+    within its capacity, or the origin when M v* lies in the zonogon Σ w_i [−1, 1] a_i: each
+    is the global optimum by convexity. None (rare, near ties) leaves it to the enumeration.
+    """
+    det = m11 * m22 - m12 * m12
+    i11, i12, i22 = m22 / det, -m12 / det, m11 / det
+    w0, w1, w2, w3 = w
+    for s0, s1, s2, s3 in _SECTOR_SIGNS:
+        g1 = w0 * s0 + w2 * s2 + w3 * s3
+        g2 = w1 * s1 - w2 * s2 + w3 * s3
+        v1 = vs1 - (i11 * g1 + i12 * g2)
+        v2 = vs2 - (i12 * g1 + i22 * g2)
+        if s0 * v1 > 0.0 and s1 * v2 > 0.0 and s2 * (v1 - v2) > 0.0 and s3 * (v1 + v2) > 0.0:
+            return (v1, v2)
+    mv1 = m11 * vs1 + m12 * vs2
+    mv2 = m12 * vs1 + m22 * vs2
+    for k, ((d1, d2), (s0, s1, s2, s3)) in enumerate(zip(_RAYS, _RAY_SIGNS)):
+        lin = w0 * s0 * d1 + w1 * s1 * d2 + w2 * s2 * (d1 - d2) + w3 * s3 * (d1 + d2)
+        dmd = m11 * d1 * d1 + 2.0 * m12 * d1 * d2 + m22 * d2 * d2
+        t = (d1 * mv1 + d2 * mv2 - lin) / dmd
+        if t > 0.0:
+            v1, v2 = t * d1, t * d2
+            # gradient of the smooth part; the kink line's actuator must absorb it
+            g1 = m11 * v1 + m12 * v2 - mv1 + w0 * s0 + w2 * s2 + w3 * s3
+            g2 = m12 * v1 + m22 * v2 - mv2 + w1 * s1 - w2 * s2 + w3 * s3
+            i = _RAY_LINE[k]
+            a1, a2 = A_COLS[i]
+            if abs(a1 * g1 + a2 * g2) <= w[i] * (a1 * a1 + a2 * a2):
+                return (v1, v2)
+    # origin: M v* in the zonogon, tested on the normals of all four generators
+    for n1, n2 in _NORMALS:
+        if abs(n1 * mv1 + n2 * mv2) > w0 * abs(n1) + w1 * abs(n2) + w2 * abs(n1 - n2) + w3 * abs(n1 + n2):
+            return None
+    return (0.0, 0.0)
 
 
 def _free_candidates(m11, m12, m22, vs1, vs2, w):
@@ -157,6 +198,10 @@ def solve_velocity(
         w: the four impulse capacities h·c_i ≥ 0 (N·m·s).
         stops: the one-sided velocity constraints to respect.
     """
+    if not stops:
+        fast = _fast_optimum(m11, m12, m22, vs1, vs2, w)
+        if fast is not None:
+            return fast
     cands = _free_candidates(m11, m12, m22, vs1, vs2, w)
     if stops:
         tol = 1e-12
@@ -315,34 +360,43 @@ def solve(
     d1, d2 = v1 - vs1, v2 - vs2
     r1 = m11 * d1 + m12 * d2
     r2 = m12 * d1 + m22 * d2
-    vmag = abs(v1) + abs(v2)
     tol = 1e-11 * (1.0 + abs(vs1) + abs(vs2))
-    slips = (v1, v2, v1 - v2, v1 + v2)
+    at_rest = v1 == 0.0 and v2 == 0.0
     lam = [0.0, 0.0, 0.0, 0.0]
     stuck = [False, False, False, False]
-    cols, lo, hi, where = [], [], [], []
-    for i, (s, wi, a) in enumerate(zip(slips, w, A_COLS)):
-        if abs(s) <= tol or vmag == 0.0:
+    cols: list[tuple[float, float]] = []
+    lo: list[float] = []
+    hi: list[float] = []
+    where: list[int] = []  # 0..3: an actuator, 4 + j: stop j
+    for i, s in enumerate((v1, v2, v1 - v2, v1 + v2)):
+        wi = w[i]
+        if at_rest or -tol <= s <= tol:
             stuck[i] = True
             if wi > 0.0:
-                cols.append(a)
+                cols.append(A_COLS[i])
                 lo.append(-wi)
                 hi.append(wi)
-                where.append(("a", i))
+                where.append(i)
         elif wi > 0.0:
-            lam[i] = -wi * (1.0 if s > 0.0 else -1.0)
-            r1 -= lam[i] * a[0]
-            r2 -= lam[i] * a[1]
+            li = -wi if s > 0.0 else wi
+            lam[i] = li
+            r1 -= li * A_COLS[i][0]
+            r2 -= li * A_COLS[i][1]
     mu = [0.0] * len(stops)
-    for j, st in enumerate(stops):
-        if st in considered and abs(st.n1 * v1 + st.n2 * v2 - st.b) <= 1e-10 * (1.0 + abs(st.b) + vmag):
-            cols.append((st.n1, st.n2))
-            lo.append(0.0)
-            hi.append(math.inf)
-            where.append(("n", j))
-    for zk, (kind, idx) in zip(_least_norm_split(cols, lo, hi, r1, r2), where):
-        if kind == "a":
-            lam[idx] = zk
-        else:
-            mu[idx] = zk
-    return FrictionResult((v1, v2), (lam[0], lam[1], lam[2], lam[3]), tuple(mu), tuple(stuck))
+    if considered:
+        vmag = abs(v1) + abs(v2)
+        for j, st in enumerate(stops):
+            if st in considered and abs(st.n1 * v1 + st.n2 * v2 - st.b) <= 1e-10 * (1.0 + abs(st.b) + vmag):
+                cols.append((st.n1, st.n2))
+                lo.append(0.0)
+                hi.append(math.inf)
+                where.append(4 + j)
+    if cols:
+        for zk, idx in zip(_least_norm_split(cols, lo, hi, r1, r2), where):
+            if idx < 4:
+                lam[idx] = zk
+            else:
+                mu[idx - 4] = zk
+    return FrictionResult(
+        (v1, v2), (lam[0], lam[1], lam[2], lam[3]), tuple(mu), (stuck[0], stuck[1], stuck[2], stuck[3])
+    )
