@@ -12,8 +12,7 @@ from __future__ import annotations
 import math
 import queue
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from pter_lab.control import Law, Observation, make_law
 from pter_lab.control.base import ControlOutput
@@ -34,8 +33,7 @@ TRACE_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
-@dataclass(frozen=True, slots=True)
-class Frame:
+class Frame(NamedTuple):
     """What one step produced, published for viewers (immutable)."""
 
     k: int

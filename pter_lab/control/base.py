@@ -8,8 +8,10 @@ joint torque it wanted and what the translator could achieve. Parameters are dec
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, ClassVar, NamedTuple
 
 from pter_lab.config import check_number, check_params
 from pter_lab.physics.device import Device
@@ -29,8 +31,7 @@ class Param:
     """Slider step in the UI."""
 
 
-@dataclass(frozen=True, slots=True)
-class Observation:
+class Observation(NamedTuple):
     """What a law sees at the start of a step."""
 
     t: float
@@ -43,8 +44,7 @@ class Observation:
     """Sensed tip force of the hand on the handle (N), world frame."""
 
 
-@dataclass(frozen=True, slots=True)
-class ControlOutput:
+class ControlOutput(NamedTuple):
     """What a law commands for one step."""
 
     capacities: tuple[float, float, float, float]
@@ -57,8 +57,8 @@ class ControlOutput:
     """Whether the desired torque lay in the achievable set."""
     motor_torque: tuple[float, float] = (0.0, 0.0)
     """Ideal motor torque (N·m): non-zero only for the active twin."""
-    extra: dict[str, float] = field(default_factory=dict)
-    """Law-specific diagnostics (e.g. the damping fit residual)."""
+    extra: Mapping[str, float] = MappingProxyType({})
+    """Law-specific diagnostics (e.g. the damping fit residual); read-only."""
 
 
 OFF: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)

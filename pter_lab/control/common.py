@@ -4,7 +4,7 @@ and the hand-off of a desired torque to a translator."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from pter_lab.control.base import ControlOutput, Observation, Param
 from pter_lab.physics.device import Device
@@ -17,8 +17,7 @@ SLIP_DEADBAND = Param("slip_deadband", 0.05, "rad/s", "sensed slip below which a
                       0.0, 2.0, 0.005)  # fmt: skip
 
 
-@dataclass(frozen=True, slots=True)
-class Kinematics:
+class Kinematics(NamedTuple):
     """Sensed kinematics at one instant."""
 
     x: tuple[float, float]

@@ -28,7 +28,7 @@ shared in proportion to their own ones (−½‖M̄⁻¹Aλ‖², −½‖M̄⁻
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from pter_lab.physics import friction
 from pter_lab.physics.device import Device
@@ -38,8 +38,7 @@ from pter_lab.physics.device import Device
 MAX_PASSES = 2
 
 
-@dataclass(frozen=True, slots=True)
-class State:
+class State(NamedTuple):
     """The true state of the device."""
 
     theta: tuple[float, float]
@@ -52,8 +51,7 @@ class State:
     """Time (s)."""
 
 
-@dataclass(frozen=True, slots=True)
-class StepInfo:
+class StepInfo(NamedTuple):
     """What happened during one step (all (4,) tuples in actuator order)."""
 
     capacity: tuple[float, ...]

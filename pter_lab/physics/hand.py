@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
+from functools import cached_property
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,10 @@ class HandScript:
     targets: tuple[TargetKey, ...] = ()
     forces: tuple[ScriptedForce, ...] = ()
 
+    @cached_property
+    def _times(self) -> list[float]:
+        return [k.t for k in self.targets]
+
     def target(self, t: float) -> tuple[tuple[float, float], tuple[float, float]] | None:
         """(target point, target velocity) at time t, or None when the script has no targets.
 
@@ -95,7 +100,7 @@ class HandScript:
             return keys[0].at, (0.0, 0.0)
         if t >= keys[-1].t:
             return keys[-1].at, (0.0, 0.0)
-        i = bisect_right([k.t for k in keys], t) - 1
+        i = bisect_right(self._times, t) - 1
         a, b = keys[i], keys[i + 1]
         u = (t - a.t) / (b.t - a.t)
         vx = (b.at[0] - a.at[0]) / (b.t - a.t)

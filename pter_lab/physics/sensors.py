@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from pter_lab.physics.device import SensorSpec
 
 
-@dataclass(frozen=True, slots=True)
-class Reading:
+class Reading(NamedTuple):
     """One sensor reading."""
 
     theta: tuple[float, float]

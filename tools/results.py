@@ -1,0 +1,48 @@
+"""Regenerate the README's results table (run: make results).
+
+Runs every bundled guided drag under the laws and translators below, writes the rows to
+results/results.json and the table between the README's `results:start/end` markers.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from pter_lab.compare import compare, format_table  # noqa: E402
+
+RUNS = [  # (law, translators)
+    ("free", None),
+    ("damping", None),
+    ("force", ["cone"]),
+    ("velocity_field", ["cone"]),
+    ("impedance", ["cone", "geometric", "naive"]),
+    ("active", None),
+]
+
+
+def main() -> None:
+    files = sorted(str(p.relative_to(REPO)) for p in (REPO / "scenarios").glob("guided_*.yaml"))
+    rows = []
+    for law, trs in RUNS:
+        rows += compare(files, [law], trs, progress=True)
+    rows.sort(key=lambda m: (m["file"], [r[0] for r in RUNS].index(m["law"]), m["translator"] or ""))
+    out = REPO / "results"
+    out.mkdir(exist_ok=True)
+    (out / "results.json").write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+    table = format_table(rows)
+    readme = REPO / "README.md"
+    text = readme.read_text(encoding="utf-8")
+    a, b = "<!-- results:start -->", "<!-- results:end -->"
+    head, rest = text.split(a, 1)
+    _, tail = rest.split(b, 1)
+    readme.write_text(f"{head}{a}\n{table}\n{b}{tail}", encoding="utf-8")
+    print(table)
+
+
+if __name__ == "__main__":
+    main()
