@@ -1,7 +1,8 @@
 """Speed of the simulation loop and of the friction solver (a benchmark, not a test).
 
 Prints: session steps per second for `manual` (realistic sensors, no trace) and for every
-law with the `cone` translator, on the same guided drag; and the friction solver's median
+law with the `cone` translator, on the same guided drags (a line: cheap path projection; the
+figure-eight spline: the dearest one); and the friction solver's median
 time next to scipy.optimize.lsq_linear's on the same random problems.
 Run: python benchmarks/bench_physics.py [--steps N] [--problems N]
 """
@@ -26,8 +27,8 @@ from pter_lab.scenario import Scenario  # noqa: E402
 from pter_lab.session import Session  # noqa: E402
 
 
-def session_rate(law: str, translator: str | None, steps: int) -> float:
-    sc = Scenario.from_yaml(REPO / "scenarios" / "guided_figure_eight.yaml")
+def session_rate(law: str, translator: str | None, steps: int, scenario: str) -> float:
+    sc = Scenario.from_yaml(REPO / "scenarios" / f"guided_{scenario}.yaml")
     params = {"brake1": 0.3, "brake2": 0.2, "clutch_direct": 0.5, "clutch_inverting": 0.1} if law == "manual" else None
     best = 0.0
     for _ in range(3):  # best of three: the machine is shared
@@ -64,20 +65,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=8000)
     ap.add_argument("--problems", type=int, default=5000)
+    ap.add_argument("--scenarios", default="straight_line,figure_eight", help="guided drags to time (comma-separated)")
     args = ap.parse_args()
-    print(
-        "session steps per second (guided figure-eight drag, realistic sensors, no trace, "
-        f"best of 3, {args.steps} steps)"
-    )
-    base = session_rate("manual", None, args.steps)
-    print(f"  {'manual':<16} {base:9.0f} steps/s   {1e6 / base:6.1f} µs/step   1.00× manual's cost")
-    for name, cls in LAWS.items():
-        if name == "manual":
-            continue
-        tr = "cone" if cls.uses_translator else None
-        r = session_rate(name, tr, args.steps)
-        label = f"{name}+cone" if tr else name
-        print(f"  {label:<16} {r:9.0f} steps/s   {1e6 / r:6.1f} µs/step   {base / r:4.2f}× manual's cost")
+    for scenario in args.scenarios.split(","):
+        print(f"guided_{scenario}, session steps/s (realistic sensors, no trace, best of 3, {args.steps} steps):")
+        base = session_rate("manual", None, args.steps, scenario)
+        print(f"  {'manual':<20} {base:9.0f} steps/s   {1e6 / base:6.1f} µs/step   1.00× manual's cost")
+        for name, cls in LAWS.items():
+            if name == "manual":
+                continue
+            tr = "cone" if cls.uses_translator else None
+            r = session_rate(name, tr, args.steps, scenario)
+            label = f"{name}+cone" if tr else name
+            print(f"  {label:<20} {r:9.0f} steps/s   {1e6 / r:6.1f} µs/step   {base / r:4.2f}× manual's cost")
     ours, ref = friction_times(args.problems)
     print(f"friction step, median over {args.problems} random problems (no stops)")
     print(f"  exact solver     {ours:7.1f} µs")

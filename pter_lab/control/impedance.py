@@ -23,7 +23,7 @@ class Impedance(Law):
     uses_translator = True
     params = (
         Param("stiffness", 3000.0, "N/m", "spring along the path normal", 0.0, 20000.0, 50.0),
-        Param("damping", 30.0, "N·s/m", "damper along the path normal", 0.0, 500.0, 1.0),
+        Param("damping", 60.0, "N·s/m", "damper along the path normal", 0.0, 500.0, 1.0),
         Param("tangent_damping", 0.0, "N·s/m", "damper along the path tangent", 0.0, 500.0, 1.0),
         Param("mass", 0.0, "kg", "apparent mass M_x (0: keep the device's own, no force feedback)", 0.0, 10.0, 0.05),
         SLIP_DEADBAND,
