@@ -50,6 +50,12 @@ _RAY_SIGNS = tuple(_signs(*d) for d in _RAYS)
 _RAY_LINE = tuple(next(i for i, (a1, a2) in enumerate(A_COLS) if a1 * d[0] + a2 * d[1] == 0.0) for d in _RAYS)
 # normals of the four generators a_i (facet normals of the zonogon Σ w_i [−1, 1] a_i)
 _NORMALS = tuple((-a2, a1) for a1, a2 in A_COLS)
+# sector k spans polar angles [k·45°, (k+1)·45°); faces are tried outward from v*'s sector,
+# each sector together with the ray at its start and, next, the ray at its end
+_EIGHTHS = 4.0 / math.pi
+_ORDER = tuple(
+    (h, (h + 1) % 8, (h - 1) % 8, (h + 2) % 8, (h - 2) % 8, (h + 3) % 8, (h - 3) % 8, (h + 4) % 8) for h in range(8)
+)
 
 
 class Stop(NamedTuple):
@@ -87,27 +93,31 @@ def _fast_optimum(m11, m12, m22, vs1, vs2, w):
 
     A sector candidate strictly inside its sector, a ray candidate whose kink subgradient is
     within its capacity, or the origin when M v* lies in the zonogon Σ w_i [−1, 1] a_i: each
-    is the global optimum by convexity. None (rare, near ties) leaves it to the enumeration.
+    is the global optimum by convexity. Faces are tried outward from the sector of v*, where
+    the optimum usually is. None (rare, near ties) leaves it to the full enumeration.
     """
     det = m11 * m22 - m12 * m12
     i11, i12, i22 = m22 / det, -m12 / det, m11 / det
     w0, w1, w2, w3 = w
-    for s0, s1, s2, s3 in _SECTOR_SIGNS:
+    mv1 = m11 * vs1 + m12 * vs2
+    mv2 = m12 * vs1 + m22 * vs2
+    home = int(math.atan2(vs2, vs1) * _EIGHTHS) % 8
+    for k in _ORDER[home]:
+        s0, s1, s2, s3 = _SECTOR_SIGNS[k]
         g1 = w0 * s0 + w2 * s2 + w3 * s3
         g2 = w1 * s1 - w2 * s2 + w3 * s3
         v1 = vs1 - (i11 * g1 + i12 * g2)
         v2 = vs2 - (i12 * g1 + i22 * g2)
         if s0 * v1 > 0.0 and s1 * v2 > 0.0 and s2 * (v1 - v2) > 0.0 and s3 * (v1 + v2) > 0.0:
             return (v1, v2)
-    mv1 = m11 * vs1 + m12 * vs2
-    mv2 = m12 * vs1 + m22 * vs2
-    for k, ((d1, d2), (s0, s1, s2, s3)) in enumerate(zip(_RAYS, _RAY_SIGNS)):
+        # the ray at the sector's start (ray k): its candidate, if the kink absorbs the rest
+        d1, d2 = _RAYS[k]
+        s0, s1, s2, s3 = _RAY_SIGNS[k]
         lin = w0 * s0 * d1 + w1 * s1 * d2 + w2 * s2 * (d1 - d2) + w3 * s3 * (d1 + d2)
         dmd = m11 * d1 * d1 + 2.0 * m12 * d1 * d2 + m22 * d2 * d2
         t = (d1 * mv1 + d2 * mv2 - lin) / dmd
         if t > 0.0:
             v1, v2 = t * d1, t * d2
-            # gradient of the smooth part; the kink line's actuator must absorb it
             g1 = m11 * v1 + m12 * v2 - mv1 + w0 * s0 + w2 * s2 + w3 * s3
             g2 = m12 * v1 + m22 * v2 - mv2 + w1 * s1 - w2 * s2 + w3 * s3
             i = _RAY_LINE[k]
