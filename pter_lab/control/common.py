@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from pter_lab.control.base import ControlOutput, Observation, Param
+from pter_lab.control.base import ControlOutput, Law, Observation, Param
 from pter_lab.physics.device import Device
 from pter_lab.physics.friction import A_COLS
 
@@ -116,6 +116,17 @@ class PathFrame:
         near = path.nearest(x[0], x[1], hint_s=self.s)
         self.s = near.s
         return near
+
+
+class PathLaw(Law):
+    """A law that works in the frame of the nearest path point (``self.frame``)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.frame = PathFrame()
+
+    def reset(self) -> None:
+        self.frame = PathFrame()
 
 
 def unit(x: float, y: float) -> tuple[float, float]:

@@ -16,8 +16,8 @@ import math
 import numpy as np
 from scipy.optimize import nnls
 
-from pter_lab.control.base import ControlOutput, Law, Observation, Param
-from pter_lab.control.common import PathFrame, kinematics
+from pter_lab.control.base import ControlOutput, Observation, Param
+from pter_lab.control.common import PathLaw, kinematics
 from pter_lab.physics.friction import A_COLS
 
 # Rows (C11, C12, C22) of C(c) = Σ c_i a_i a_iᵀ, columns c1..c4.
@@ -41,20 +41,13 @@ def fit_coefficients(c11: float, c12: float, c22: float) -> tuple[tuple[float, f
     return (float(c[0]), float(c[1]), float(c[2]), float(c[3])), float(res)
 
 
-class Damping(Law):
+class Damping(PathLaw):
     name = "damping"
     doc = "Programmable damping: a task-space damper stiff across the path, soft along it, fitted by NNLS."
     params = (
         Param("normal_damping", 60.0, "N·s/m", "damper across the path", 0.0, 1000.0, 1.0),
         Param("tangent_damping", 1.0, "N·s/m", "damper along the path", 0.0, 1000.0, 0.5),
     )
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.frame = PathFrame()
-
-    def reset(self) -> None:
-        self.frame = PathFrame()
 
     def control(self, obs: Observation) -> ControlOutput:
         kin = kinematics(self.device, obs)

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import math
 
-from pter_lab.control.base import ControlOutput, Law, Observation, Param
-from pter_lab.control.common import SLIP_DEADBAND, PathFrame, kinematics, solve2, translate
+from pter_lab.control.base import ControlOutput, Observation, Param
+from pter_lab.control.common import SLIP_DEADBAND, PathLaw, kinematics, solve2, translate
 
 
-class ForceControl(Law):
+class ForceControl(PathLaw):
     name = "force"
     doc = "Passive force control v = A f + v0 (accommodation in the path frame), then a torque translator."
     uses_translator = True
@@ -37,13 +37,6 @@ class ForceControl(Law):
         Param("time_constant", 0.03, "s", "time constant of the velocity error", 0.001, 1.0, 0.001),
         SLIP_DEADBAND,
     )
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.frame = PathFrame()
-
-    def reset(self) -> None:
-        self.frame = PathFrame()
 
     def nominal_speed(self) -> float:
         v = self.p["speed"]

@@ -13,11 +13,11 @@ to ideal joint motors instead (allowed positive work: the baseline).
 
 from __future__ import annotations
 
-from pter_lab.control.base import OFF, ControlOutput, Law, Observation, Param
-from pter_lab.control.common import SLIP_DEADBAND, PathFrame, jt, kinematics, solve2, translate
+from pter_lab.control.base import OFF, ControlOutput, Observation, Param
+from pter_lab.control.common import SLIP_DEADBAND, PathLaw, jt, kinematics, solve2, translate
 
 
-class Impedance(Law):
+class Impedance(PathLaw):
     name = "impedance"
     doc = "Passive impedance control toward the nearest path point, then a torque translator."
     uses_translator = True
@@ -28,13 +28,6 @@ class Impedance(Law):
         Param("mass", 0.0, "kg", "apparent mass M_x (0: keep the device's own, no force feedback)", 0.0, 10.0, 0.05),
         SLIP_DEADBAND,
     )
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.frame = PathFrame()
-
-    def reset(self) -> None:
-        self.frame = PathFrame()
 
     def desired_torque(self, obs: Observation, kin) -> tuple[float, float]:
         """The joint torque of Eq. 13 (N·m)."""

@@ -15,11 +15,11 @@ of the four torque rays. The hand keeps its speed; the field decides the directi
 
 from __future__ import annotations
 
-from pter_lab.control.base import ControlOutput, Law, Observation, Param
-from pter_lab.control.common import SLIP_DEADBAND, PathFrame, kinematics, solve2, translate
+from pter_lab.control.base import ControlOutput, Observation, Param
+from pter_lab.control.common import SLIP_DEADBAND, PathLaw, kinematics, solve2, translate
 
 
-class VelocityField(Law):
+class VelocityField(PathLaw):
     name = "velocity_field"
     doc = "Passive velocity field control (Li & Horowitz, without the flywheel), then a torque translator."
     uses_translator = True
@@ -36,13 +36,6 @@ class VelocityField(Law):
         Param("time_constant", 0.03, "s", "time constant of the off-field velocity", 0.001, 1.0, 0.001),
         SLIP_DEADBAND,
     )
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.frame = PathFrame()
-
-    def reset(self) -> None:
-        self.frame = PathFrame()
 
     def control(self, obs: Observation) -> ControlOutput:
         kin = kinematics(self.device, obs)
