@@ -45,7 +45,7 @@ class Damping(PathLaw):
     name = "damping"
     doc = "Programmable damping: a task-space damper stiff across the path, soft along it, fitted by NNLS."
     params = (
-        Param("normal_damping", 60.0, "N·s/m", "damper across the path", 0.0, 1000.0, 1.0),
+        Param("normal_damping", 500.0, "N·s/m", "damper across the path", 0.0, 1000.0, 1.0),
         Param("tangent_damping", 1.0, "N·s/m", "damper along the path", 0.0, 1000.0, 0.5),
     )
 

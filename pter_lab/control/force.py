@@ -33,8 +33,8 @@ class ForceControl(PathLaw):
             1.0,
             0.01,
         ),  # fmt: skip
-        Param("return_gain", 5.0, "1/s", "velocity back toward the path per metre of error", 0.0, 100.0, 0.5),
-        Param("time_constant", 0.03, "s", "time constant of the velocity error", 0.001, 1.0, 0.001),
+        Param("return_gain", 40.0, "1/s", "velocity back toward the path per metre of error", 0.0, 100.0, 0.5),
+        Param("time_constant", 0.003, "s", "time constant of the velocity error", 0.001, 1.0, 0.001),
         SLIP_DEADBAND,
     )
 

@@ -33,7 +33,7 @@ class VelocityField(PathLaw):
             1000.0,
             1.0,
         ),  # fmt: skip
-        Param("time_constant", 0.03, "s", "time constant of the off-field velocity", 0.001, 1.0, 0.001),
+        Param("time_constant", 0.003, "s", "time constant of the off-field velocity", 0.001, 1.0, 0.001),
         SLIP_DEADBAND,
     )
 
