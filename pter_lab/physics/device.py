@@ -267,6 +267,21 @@ class Device:
     def decoupled(self) -> bool:
         return self.m12 == 0.0
 
+    def coil_table(self, dt: float) -> tuple[tuple[float, float, float], ...]:
+        """Per actuator (c_max, exp(−dt/τ) or 0 without lag, residual): the coil update for dt."""
+        table = self._coil_tables.get(dt)
+        if table is None:
+            table = tuple(
+                (a.max_torque, math.exp(-dt / a.time_constant) if a.time_constant > 0.0 else 0.0, a.residual)
+                for a in self.actuators
+            )
+            self._coil_tables[dt] = table
+        return table
+
+    @cached_property
+    def _coil_tables(self) -> dict[float, tuple[tuple[float, float, float], ...]]:
+        return {}
+
     @cached_property
     def stop_rows(self) -> tuple[tuple[float, float, float], ...]:
         """The joint stops as rows (n1, n2, c) of the constraints n·θ ≥ c (empty without limits)."""

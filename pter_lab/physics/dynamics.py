@@ -101,14 +101,11 @@ def effective_capacity(
     """
     new_coil = []
     cap = []
-    for spec, c, u in zip(device.actuators, coil, command):
-        u = min(max(float(u), 0.0), spec.max_torque) if u == u else 0.0  # NaN command → off
-        if spec.time_constant > 0.0:
-            c = u + (c - u) * math.exp(-dt / spec.time_constant)
-        else:
-            c = u
+    for (cmax, decay, residual), c, u in zip(device.coil_table(dt), coil, command):
+        u = min(max(float(u), 0.0), cmax) if u == u else 0.0  # NaN command → off
+        c = u + (c - u) * decay
         new_coil.append(c)
-        cap.append(max(c, spec.residual))
+        cap.append(c if c > residual else residual)
     return tuple(new_coil), tuple(cap)
 
 
@@ -243,12 +240,16 @@ def _near_stops(rows, th1, th2, h, vs1, vs2, w, i11, i12, i22):
     if not rows:
         return ()
     budget = 2.0 * (w[0] * abs(vs1) + w[1] * abs(vs2) + w[2] * abs(vs1 - vs2) + w[3] * abs(vs1 + vs2))
+    # one bound for all six normals first (‖n‖²_{M⁻¹} ≤ i11 + i22 + 2|i12| for each of them)
+    reach = math.sqrt((i11 + i22 + 2.0 * abs(i12)) * budget)
     out = []
     for n1, n2, c in rows:
         b = (c - (n1 * th1 + n2 * th2)) / h
         if b > 0.0:
             b = 0.0
         nv = n1 * vs1 + n2 * vs2
+        if nv - reach > b:
+            continue
         if nv >= b:
             nmn = n1 * n1 * i11 + 2.0 * n1 * n2 * i12 + n2 * n2 * i22
             if nv - math.sqrt(nmn * budget) > b:
