@@ -42,22 +42,26 @@ def session_rate(law: str, translator: str | None, steps: int, scenario: str) ->
 
 
 def friction_times(n: int) -> tuple[float, float]:
+    """Median µs per solve, ours and lsq_linear's, each timed in its own loop over the same problems."""
     rng = np.random.default_rng(0)
     A = np.array(A_COLS).T
-    ours, ref = [], []
+    problems = []
     for _ in range(n):
         m11, m22 = rng.uniform(0.03, 0.08, 2)
         m12 = rng.uniform(-0.3, 0.3) * np.sqrt(m11 * m22)
         vs = rng.normal(0, 1, 2)
         w = rng.uniform(0, 0.006, 4)
-        args = (float(m11), float(m12), float(m22), float(vs[0]), float(vs[1]), tuple(map(float, w)))
-        t0 = time.perf_counter()  # Python floats, as the session passes them (numpy scalars are slower)
-        solve(*args)
-        ours.append(time.perf_counter() - t0)
-        M = np.array([[m11, m12], [m12, m22]])
+        # Python floats, as the session passes them (numpy scalars make pure-Python math slower)
+        problems.append((float(m11), float(m12), float(m22), float(vs[0]), float(vs[1]), tuple(map(float, w))))
+    ours, ref = [], []
+    for p in problems:
         t0 = time.perf_counter()
-        L = np.linalg.cholesky(M)
-        lsq_linear(np.linalg.solve(L, A), -L.T @ vs, bounds=(-w, w), method="bvls")
+        solve(*p)
+        ours.append(time.perf_counter() - t0)
+    for m11, m12, m22, v1, v2, w in problems:
+        t0 = time.perf_counter()
+        L = np.linalg.cholesky(np.array([[m11, m12], [m12, m22]]))
+        lsq_linear(np.linalg.solve(L, A), -L.T @ np.array([v1, v2]), bounds=(-np.array(w), np.array(w)), method="bvls")
         ref.append(time.perf_counter() - t0)
     return statistics.median(ours) * 1e6, statistics.median(ref) * 1e6
 
