@@ -89,6 +89,13 @@ class Fields:
             return default
         return self.data[key]
 
+    def only(self, *keys: str) -> None:
+        """Reject, before reading anything, a key outside ``keys`` (so a typo is reported as
+        itself rather than as the key it was meant to be, missing)."""
+        for key in map(str, self.data):
+            if key not in keys:
+                raise InputError(self.source, self.where(key), "an unknown key", "one of: " + ", ".join(keys))
+
     def done(self) -> None:
         """Reject keys that were never read."""
         unknown = sorted(set(map(str, self.data)) - self._used)

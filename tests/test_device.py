@@ -109,6 +109,48 @@ def test_inertia_constants_from_bodies_match_a_numerically_assembled_kinetic_ene
         assert ke == pytest.approx(_numeric_kinetic_energy(b, 0.30, 0.30, th, w), rel=1e-8)
 
 
+@pytest.mark.parametrize(
+    "old, new, field",
+    [
+        ("brake1:           {max_torque: 6.0,", "brake1:           {max_torque: -6.0,", "actuators.brake1.max_torque"),
+        (
+            "time_constant: 0.015, residual: 0.01}\n  brake2",
+            "time_constant: -1, residual: 0.01}\n  brake2",
+            "actuators.brake1.time_constant",
+        ),
+        (
+            "  clutch_inverting: {max_torque: 6.0, time_constant: 0.015, residual: 0.01}\n",
+            "",
+            "actuators.clutch_inverting",
+        ),
+        ("  brake2:           {max_torque: 6.0,", "  brake_2:          {max_torque: 6.0,", "actuators.brake_2"),
+    ],
+)
+def test_bad_actuators_name_the_field(tmp_path, old, new, field):
+    text = open(Device.default().source).read()
+    assert old in text
+    f = tmp_path / "bad.yaml"
+    f.write_text(text.replace(old, new, 1))
+    with pytest.raises(InputError) as e:
+        Device.from_yaml(f)
+    assert str(f) in str(e.value) and field in str(e.value)
+
+
+def test_negative_body_mass_is_rejected(tmp_path):
+    f = tmp_path / "dev.yaml"
+    text = (
+        open(Device.default().source)
+        .read()
+        .replace(
+            "inertia: {m11: 0.060, m22: 0.045, m12: 0.012}    # kg m^2",
+            "bodies: {link1: {mass: -0.4, com: 0.1, inertia: 0.01}}",
+        )
+    )
+    f.write_text(text)
+    with pytest.raises(InputError, match=r"bodies\.link1\.mass.*>= 0"):
+        Device.from_yaml(f)
+
+
 def test_a_device_file_with_bodies(tmp_path):
     f = tmp_path / "dev.yaml"
     f.write_text(
@@ -142,6 +184,7 @@ actuators:
         ("inertia: {m11: 0.06, m22: 0.045, m12: 0.2}", "inertia"),
         ("inertia: {m11: zero, m22: 0.045, m12: 0.0}", "inertia.m11"),
         ("colour: red", "colour"),
+        ("joint_limits_deg: {theta1: [10, -10], theta2: [30, 240], elbow: [25, 155]}", "joint_limits_deg.theta1"),
     ],
 )
 def test_bad_device_files_name_the_field(tmp_path, patch, field):

@@ -150,6 +150,7 @@ class Device:
             m11, m22, m12 = Bodies.from_fields(f.sub("bodies")).constants(l1, l2)
         limits = _limits_from(f)
         acts_f = f.sub("actuators")
+        acts_f.only(*ACTUATORS)
         acts = []
         for act in ACTUATORS:
             a = acts_f.sub(act)
@@ -357,13 +358,14 @@ class Bodies:
             b.done()
             return out
 
+        link1 = body("link1")
         link2 = f.sub("link2")
         l2b = Body(link2.number("mass", minimum=0.0), link2.number("com"), link2.number("inertia", minimum=0.0))
         length = link2.number("length", positive=True)
         link2.done()
         rotors = f.sub("rotor_inertia", {"theta1": 0.0, "theta2": 0.0})
         out = cls(
-            link1=body("link1"),
+            link1=link1,
             link2=l2b,
             link2_length=length,
             forearm=body("forearm"),
