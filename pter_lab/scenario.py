@@ -67,6 +67,7 @@ class Scenario:
         from pter_lab.control import law_class
         from pter_lab.paths import check_path_files, load_path
 
+        f.only("version", "name", "device", "path", "controller", "duration", "dt", "sensors", "seed", "start", "hand")
         f.version()
         name = f.string("name", Path(f.source).stem)
         device_spec = f.string("device", "default")
@@ -81,6 +82,7 @@ class Scenario:
             if code != 0:
                 raise f.error("path", path_spec, "a path inside the device workspace: " + "; ".join(lines))
         c = f.sub("controller", {"law": "free"})
+        c.only("law", "translator", "params")
         law = c.string("law")
         cls_law = law_class(law, f.source, c.where("law"))
         translator = c.string("translator", None) if c.has("translator") else None
@@ -158,6 +160,7 @@ class Scenario:
 
 def _start(f: Fields, device: Device) -> Start:
     s = f.sub("start")
+    s.only("handle", "joints_deg", "joint_velocity_deg_s")
     if s.has("handle") == s.has("joints_deg"):
         raise InputError(f.source, s.prefix, sorted(s.data), "exactly one of `handle: [x, y]` or `joints_deg: [a, b]`")
     if s.has("handle"):
@@ -177,6 +180,7 @@ def _start(f: Fields, device: Device) -> Start:
 
 def _hand(f: Fields, duration: float) -> tuple[HandParams, HandScript]:
     h = f.sub("hand", {})
+    h.only("stiffness", "damping", "max_force", "targets", "forces")
     params = HandParams(
         stiffness=h.number("stiffness", 400.0, minimum=0.0),
         damping=h.number("damping", 6.0, minimum=0.0),

@@ -95,6 +95,7 @@ BAD = [
     ({"controller": "{law: impedance, params: {stifness: 10}}"}, ["controller.params.stifness", "unknown parameter"]),
     ({"controller": "{law: impedance, params: {stiffness: -10}}"}, ["controller.params.stiffness", ">= 0"]),
     ({"colour": "red"}, ["colour", "unknown key"]),
+    ({"duration": "DROP", "durration": "2.0"}, ["durration", "unknown key", "duration"]),
     ({"name": "DROP", "duration": "DROP"}, ["duration", "missing"]),
     ({"start": "{handle: [0.0, 0.9]}"}, ["start.handle", "workspace"]),
     ({"start": "{joints_deg: [-80, 40]}"}, ["start.joints_deg", "theta1"]),
