@@ -141,8 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("serve", help="the browser lab")
     s.add_argument("--path", help="path file to start on (default: paths/base_arc.yaml)")
-    s.add_argument("--law", default="impedance", help="control law (default: impedance)")
-    s.add_argument("--translator", default="cone", help="torque translator (default: cone)")
+    s.add_argument("--law", help="control law (default: the scenario's, else impedance)")
+    s.add_argument("--translator", help="torque translator (default: the scenario's, else cone)")
     s.add_argument("--scenario", help="scenario file to load (its device, path, law and script)")
     s.add_argument(
         "--paths-dir", default=str(DEFAULT_PATHS_DIR), help="the folder the browser may list, load and save paths in"

@@ -1,0 +1,313 @@
+"""Benchmark of ``pter-lab serve``: real-time physics and scene rate with one browser watching.
+
+Runs the browser lab in a child process exactly as ``pter-lab serve`` does (priority raised
+when allowed, then ``Lab(...).start()`` on a free loopback port) playing a scripted drag (a
+back-and-forth along the base arc under the impedance law), connects one headless Chromium
+page, restarts the drag and measures for ``--seconds`` (20 by default):
+
+- achieved physics rate (steps per wall-clock second) and the fraction of missed deadlines
+  (steps completed later than their 1 ms slot plus the 10 ms batching budget, or dropped);
+- the largest lag of the simulation behind the wall clock;
+- scene updates: sent by the server's view loop, and message batches delivered to the page
+  (one per websocket message, counted inside the page), and the page's animation frames;
+- CPU: the server process (``time.process_time`` in the child), its stepping thread (Linux
+  schedstat: running, and runnable but waiting for a core), all chromium processes;
+- the machine's load average (this benchmark itself keeps 2 cores busy).
+
+Usage::
+
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_serve.py [--seconds 20] [--law impedance]
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_serve.py --no-browser     # the baseline
+
+Experiments: BENCH_NO_PRIORITY=1 leaves the server's priority alone; BENCH_VIEW_HZ=30 sets
+the scene update rate; ``--ws-events`` also counts websocket frames through Playwright.
+
+Aim: physics at the control rate with < 1 % missed deadlines, scene >= 30 Hz.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]  # fmt: skip
+
+# Counted inside the page: animation frames, and the message batches viser's websocket worker
+# hands to the page (one per websocket message received).
+PAGE_COUNTERS = """
+window.__raf = 0; window.__batches = 0;
+(function f() { window.__raf++; requestAnimationFrame(f); })();
+(() => {
+  const W = window.Worker;
+  window.Worker = class extends W {
+    constructor(...args) {
+      super(...args);
+      this.addEventListener("message", (e) => {
+        if (e.data && e.data.type === "message_batch") window.__batches++;
+      });
+    }
+  };
+})();
+"""
+
+
+def write_scenario(folder: Path, law: str, duration: float = 30.0) -> Path:
+    """A scripted drag: the hand goes back and forth along the base arc, wandering off it."""
+    import yaml
+
+    keys = []
+    for i in range(int(duration * 20) + 1):
+        t = i / 20.0
+        phase = 0.5 - 0.5 * math.cos(2 * math.pi * t / 10.0)  # 0 → 1 → 0 every 10 s
+        ang = math.radians(30 + 120 * phase)
+        r = 0.40 + 0.03 * math.sin(2 * math.pi * t / 3.7)
+        keys.append({"t": round(t, 3), "at": [round(r * math.cos(ang), 5), round(r * math.sin(ang), 5)]})
+    sc = {
+        "version": 1,
+        "name": "benchmark drag along the base arc",
+        "device": "default",
+        "path": str(REPO / "paths" / "base_arc.yaml"),
+        "controller": {"law": law, "translator": "cone"},
+        "duration": duration,
+        "dt": 0.001,
+        "sensors": "realistic",
+        "seed": 0,
+        "start": {"handle": keys[0]["at"]},
+        "hand": {"stiffness": 400, "damping": 6, "max_force": 40, "targets": keys},
+    }
+    file = folder / "bench_drag.yaml"
+    file.write_text(yaml.safe_dump(sc, sort_keys=False), encoding="utf-8")
+    return file
+
+
+def chromium_cpu_seconds() -> float:
+    """CPU time used so far by every running chromium process (Linux /proc; 0 elsewhere)."""
+    if not os.path.isdir("/proc"):
+        return 0.0
+    total = 0.0
+    tick = os.sysconf("SC_CLK_TCK")
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                raw = fh.read()
+        except OSError:
+            continue
+        if "chrom" not in raw[raw.find("(") + 1 : raw.rfind(")")]:
+            continue
+        fields = raw[raw.rfind(")") + 2 :].split()
+        total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
+# -- child: the server -----------------------------------------------------------------------------------
+def child(scenario: str, law: str) -> None:
+    from pter_lab.ui.app import PROCESS_PRIORITY_BOOST, Lab
+    from pter_lab.ui.realtime import raise_thread_priority
+
+    # what `pter-lab serve` does (pter_lab.ui.app.serve), minus its Ctrl-C loop
+    nice = raise_thread_priority(0 if os.environ.get("BENCH_NO_PRIORITY") else PROCESS_PRIORITY_BOOST)
+    kw = {"view_hz": float(os.environ["BENCH_VIEW_HZ"])} if os.environ.get("BENCH_VIEW_HZ") else {}
+    lab = Lab(scenario=scenario, law=law, port=0, **kw).start()
+    print(json.dumps({"url": lab.url}), flush=True)
+    tid = lab.runner._thread.native_id if lab.runner._thread is not None else None
+    stop = threading.Event()
+
+    def sched() -> tuple[float, float]:
+        """(running, runnable-but-waiting) seconds of the stepping thread so far (Linux schedstat)."""
+        try:
+            with open(f"/proc/self/task/{tid}/schedstat") as fh:
+                run, wait, _ = fh.read().split()
+            return int(run) / 1e9, int(wait) / 1e9
+        except (OSError, ValueError):
+            return 0.0, 0.0
+
+    def publish() -> None:
+        while not stop.is_set():
+            h = lab.runner.snapshot.health
+            run, wait = sched()
+            print(json.dumps({
+                "wall": time.perf_counter(), "cpu": time.process_time(), "steps": h.steps, "missed": h.missed,
+                "dropped": h.dropped, "rate": h.rate_hz, "max_lag": h.max_lag_s, "view_frames": lab.view_frames,
+                "t": lab.runner.snapshot.t, "priority": lab.runner.priority, "nice": nice,
+                "physics_run": run, "physics_runq": wait,
+            }), flush=True)  # fmt: skip
+            stop.wait(0.5)
+
+    threading.Thread(target=publish, daemon=True).start()
+    try:
+        for line in sys.stdin:  # the parent says "lag-reset", or closes stdin to stop
+            if line.strip() == "lag-reset":
+                lab.runner.control(lambda r: setattr(r, "_max_lag", 0.0))
+    finally:
+        stop.set()
+        lab.stop()
+
+
+# -- parent: the browser and the numbers ---------------------------------------------------------------------
+class Server:
+    """The child process and the latest statistics it published."""
+
+    def __init__(self, scenario: Path, law: str) -> None:
+        env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+        self.proc = subprocess.Popen([sys.executable, __file__, "--child", str(scenario), law], cwd=REPO, env=env,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)  # fmt: skip
+        self.latest: dict = {}
+        self.url: str | None = None
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            if line.startswith("{"):
+                d = json.loads(line)
+                if "url" in d:
+                    self.url = d["url"]
+                else:
+                    self.latest = d
+
+    def wait_url(self, timeout: float = 30.0) -> str | None:
+        t_end = time.monotonic() + timeout
+        while self.url is None and time.monotonic() < t_end and self.proc.poll() is None:
+            time.sleep(0.05)
+        return self.url
+
+    def reset_lag(self) -> None:
+        self.proc.stdin.write("lag-reset\n")
+        self.proc.stdin.flush()
+
+    def stop(self) -> None:
+        self.proc.stdin.close()
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+
+
+def measure_without_browser(server: Server, seconds: float) -> dict:
+    time.sleep(1.0)
+    server.reset_lag()
+    time.sleep(0.6)
+    out = {"s0": dict(server.latest), "b0": chromium_cpu_seconds(), "w0": time.perf_counter()}
+    time.sleep(seconds)
+    out.update(s1=dict(server.latest), b1=chromium_cpu_seconds(), w1=time.perf_counter())
+    return out
+
+
+def measure_with_browser(server: Server, args, tmp: Path) -> dict:
+    from playwright.sync_api import sync_playwright
+
+    frames: list[float] = []  # websocket frames seen by Playwright (--ws-events)
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": args.width, "height": args.height})
+        if args.ws_events:  # Playwright relays every frame: accurate, but costs CPU of its own
+            page.on("websocket", lambda ws: ws.on("framereceived", lambda _p: frames.append(time.perf_counter())))
+        page.add_init_script(PAGE_COUNTERS)
+        page.goto(server.url)
+        page.wait_for_selector("canvas[data-engine]", timeout=30_000)
+        page.get_by_label("Law", exact=True).wait_for(timeout=30_000)
+        page.wait_for_timeout(2000)  # let the first full scene settle
+        page.get_by_role("button", name="Reset", exact=True).click()  # the drag starts again now
+        page.get_by_role("button", name="Play", exact=True).click()
+        page.wait_for_timeout(1000)
+        server.reset_lag()
+        page.wait_for_timeout(600)
+        # (Playwright delivers events only while it is called: wait with it, never with time.sleep)
+        out = {"s0": dict(server.latest), "b0": chromium_cpu_seconds(), "f0": len(frames)}
+        out["r0"], out["m0"] = page.evaluate("[window.__raf, window.__batches]")
+        out["w0"] = time.perf_counter()
+        page.wait_for_timeout(1000 * args.seconds)
+        out["s1"] = dict(server.latest)
+        out["r1"], out["m1"] = page.evaluate("[window.__raf, window.__batches]")
+        out.update(f1=len(frames), w1=time.perf_counter(), b1=chromium_cpu_seconds())
+        page.screenshot(path=str(tmp / "bench.png"))
+        browser.close()
+    return out
+
+
+def report(args, m: dict, tmp: Path) -> None:
+    s0, s1 = m["s0"], m["s1"]
+    wall = s1["wall"] - s0["wall"]
+    span = m["w1"] - m["w0"]
+    steps = s1["steps"] - s0["steps"]
+    missed = s1["missed"] - s0["missed"]
+    dropped = s1["dropped"] - s0["dropped"]
+    cpu = (s1["cpu"] - s0["cpu"]) / wall
+    prun = (s1["physics_run"] - s0["physics_run"]) / wall
+    pwait = (s1["physics_runq"] - s0["physics_runq"]) / wall
+    load = os.getloadavg()
+    who = "no browser" if args.no_browser else f"one headless Chromium page {args.width}x{args.height}"
+    print(f"bench_serve: {args.seconds:g} s window, law {args.law}, {who}")
+    print(f"  physics rate         {steps / wall:8.1f} steps/s (target 1000); simulated {s1['t'] - s0['t']:.2f} s "
+          f"in {wall:.2f} s")  # fmt: skip
+    print(f"  missed deadlines     {100 * (missed + dropped) / max(1, steps + dropped):8.3f} %  ({missed} late + "
+          f"{dropped} dropped of {steps + dropped}; budget: 1 ms slot + 10 ms batching)")  # fmt: skip
+    print(f"  max lag behind wall  {1e3 * s1['max_lag']:8.1f} ms")
+    print(f"  scene updates sent   {(s1['view_frames'] - s0['view_frames']) / wall:8.1f} /s (server view loop)")
+    if not args.no_browser:
+        print(f"  message batches      {(m['m1'] - m['m0']) / span:8.1f} /s delivered to the page "
+              f"(one per websocket message)")  # fmt: skip
+        if args.ws_events:
+            print(f"  websocket messages   {(m['f1'] - m['f0']) / span:8.1f} /s seen by Playwright")
+        print(f"  browser frames       {(m['r1'] - m['r0']) / span:8.1f} /s (requestAnimationFrame, software WebGL)")
+    print(f"  server CPU           {100 * cpu:8.1f} % of one core (nice: process {s1.get('nice')}, "
+          f"stepping thread {s1.get('priority')})")  # fmt: skip
+    print(f"  stepping thread      {100 * prun:8.1f} % of one core running; runnable but waiting for a core "
+          f"{100 * pwait:.1f} % of the time")  # fmt: skip
+    if not args.no_browser:
+        print(f"  browser CPU          {100 * (m['b1'] - m['b0']) / span:8.1f} % of one core (all chromium processes)")
+    print(f"  load average         {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    if not args.no_browser:
+        print(f"  screenshot           {tmp / 'bench.png'}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--law", default="impedance")
+    ap.add_argument("--width", type=int, default=1280)
+    ap.add_argument("--height", type=int, default=800)
+    ap.add_argument("--no-browser", action="store_true", help="baseline: the same server with nobody watching")
+    ap.add_argument("--ws-events", action="store_true",
+                    help="also count websocket frames through Playwright (adds load of its own)")  # fmt: skip
+    ap.add_argument("--child", nargs=2, metavar=("SCENARIO", "LAW"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child(*args.child)
+        return 0
+    if not args.no_browser and not Path(CHROMIUM).exists():
+        print("bench_serve: /usr/bin/chromium is missing (apt-get install chromium)", file=sys.stderr)
+        return 2
+    tmp = Path(tempfile.mkdtemp(prefix="pter_bench_"))
+    server = Server(write_scenario(tmp, args.law, duration=max(30.0, args.seconds + 8.0)), args.law)
+    if server.wait_url() is None:
+        print("bench_serve: the server did not start", file=sys.stderr)
+        server.proc.kill()
+        return 1
+    try:
+        if args.no_browser:
+            m = measure_without_browser(server, args.seconds)
+        else:
+            m = measure_with_browser(server, args, tmp)
+    finally:
+        server.stop()
+    report(args, m, tmp)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

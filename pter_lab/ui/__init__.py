@@ -1,0 +1,15 @@
+"""The browser lab (``pter-lab serve``): a viser view and hand on the one simulation loop.
+
+- :mod:`~pter_lab.ui.app`: :class:`Lab` (server, threads, wiring) and :func:`serve`;
+- :mod:`~pter_lab.ui.realtime`: the stepping thread that runs the session in real time;
+- :mod:`~pter_lab.ui.scene`, :mod:`~pter_lab.ui.draw`: the scene and its geometry;
+- :mod:`~pter_lab.ui.hand`: the per-browser gizmo, one hand at a time;
+- :mod:`~pter_lab.ui.panels`, :mod:`~pter_lab.ui.plots`: the control panel and the charts;
+- :mod:`~pter_lab.ui.files`: the folders the browser may read and write.
+
+Nothing outside this package imports it (except the command line's ``serve``).
+"""
+
+from pter_lab.ui.app import Lab, serve
+
+__all__ = ["Lab", "serve"]

@@ -1,0 +1,444 @@
+"""``pter-lab serve``: the browser lab (DESIGN.md §8).
+
+:class:`Lab` puts the pieces together: the session in its real-time stepping thread
+(:class:`~pter_lab.ui.realtime.RealtimeRunner`), the viser server (bound to 127.0.0.1 unless
+told otherwise), the scene, the per-browser hand gizmos, the panel and the charts, and a view
+thread that reads the runner's snapshot 45 times a second and updates the scene (charts and
+readouts at 10 Hz). :func:`serve` runs a lab until Ctrl-C.
+
+Typical use in a test::
+
+    lab = Lab(path="paths/base_arc.yaml", law="manual", port=0).start()
+    print(lab.url)
+    ...
+    lab.stop()
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+import traceback
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import viser
+import yaml
+
+from pter_lab.control import law_class, make_law
+from pter_lab.control.translators import TRANSLATORS
+from pter_lab.errors import InputError
+from pter_lab.paths import load_path, workspace_problems
+from pter_lab.physics.device import Device
+from pter_lab.physics.hand import HandParams, HandScript, TargetKey
+from pter_lab.scenario import Controller, Scenario, Start
+from pter_lab.session import Session
+from pter_lab.ui import files
+from pter_lab.ui.hand import Hand
+from pter_lab.ui.panels import Panel, notify_error, path_yaml
+from pter_lab.ui.realtime import RealtimeRunner, Recording, raise_thread_priority
+from pter_lab.ui.scene import SceneView
+
+REPO = Path(__file__).resolve().parent.parent.parent
+DEFAULT_PATHS_DIR = REPO / "paths"
+DEFAULT_SCENARIOS_DIR = REPO / "scenarios"
+DEFAULT_PATH_FILE = "base_arc.yaml"
+DEFAULT_LAW = "impedance"
+
+VIEW_HZ = 45.0
+"""Scene updates per second (viser sends at most ~60 a second)."""
+READOUT_HZ = 10.0
+"""Chart samples and readout updates per second."""
+PROCESS_PRIORITY_BOOST = 15
+"""``serve`` lowers its nice value by this much when allowed (root or CAP_SYS_NICE): on a busy
+machine the threads that hold the GIL are then preempted less, and the physics waits less."""
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """How a live (hand-driven) session is built: device, timing, hand, sensors, start."""
+
+    device: Device
+    device_spec: str
+    """"default", "decoupled" or an absolute device file."""
+    dt: float = 0.001
+    hand: HandParams = HandParams()
+    sensors_ideal: bool = False
+    seed: int = 0
+    start: Start | None = None
+
+
+def _clamp_start(device: Device, theta: tuple[float, float]) -> tuple[float, float]:
+    """A recorded pose nudged inside the joint limits (a stop may leave it 1e-12 rad out)."""
+    lim = device.limits
+    if lim is None:
+        return theta
+    a = min(max(theta[0], lim.theta1[0]), lim.theta1[1])
+    b = min(max(theta[1], lim.theta2[0]), lim.theta2[1])
+    b = min(max(b, a + lim.elbow[0]), a + lim.elbow[1])
+    return a, min(max(b, lim.theta2[0]), lim.theta2[1])
+
+
+class Lab:
+    """The browser lab: a session stepping in real time, viewed and driven from browsers.
+
+    Args:
+        path: path file to start on (default: ``base_arc.yaml`` of the paths folder, if any).
+        law: control law (default: the scenario's, else ``impedance``).
+        translator: torque translator (default: the scenario's, else ``cone``).
+        scenario: a scenario file to load (its device, path, law, start and script).
+        host: interface to bind; 127.0.0.1 (this machine only) unless told otherwise.
+        port: TCP port; 0 lets the OS choose. A taken port is replaced by the next free one:
+            read :attr:`port` / :attr:`url`.
+        paths_dir: the only folder the browser may list, load and save paths in.
+        scenarios_dir: bundled scenarios offered in the panel (default: ``scenarios/`` next to
+            the paths folder, else the repository's).
+        recordings_dir: where recorded drags are saved (default: ``recordings/`` next to the
+            paths folder).
+        view_hz: scene update rate.
+        batch: the stepping thread's batch period (s).
+    """
+
+    def __init__(
+        self,
+        *,
+        path: str | Path | None = None,
+        law: str | None = None,
+        translator: str | None = None,
+        scenario: str | Path | None = None,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        paths_dir: str | Path | None = None,
+        scenarios_dir: str | Path | None = None,
+        recordings_dir: str | Path | None = None,
+        view_hz: float = VIEW_HZ,
+        batch: float = 0.005,
+    ) -> None:
+        self.paths_dir = Path(paths_dir) if paths_dir is not None else DEFAULT_PATHS_DIR
+        if not self.paths_dir.is_dir():
+            raise InputError("command line", "--paths-dir", str(self.paths_dir), "an existing folder of path files")
+        self.paths_dir = self.paths_dir.resolve()
+        sd = Path(scenarios_dir) if scenarios_dir is not None else self.paths_dir.parent / "scenarios"
+        self.scenarios_dir = sd if sd.is_dir() else DEFAULT_SCENARIOS_DIR
+        rd = Path(recordings_dir) if recordings_dir is not None else self.paths_dir.parent / "recordings"
+        self.recordings_dir = rd
+        self.view_hz = view_hz
+        if translator is not None and translator not in TRANSLATORS:
+            raise InputError("command line", "--translator", repr(translator), "one of: " + ", ".join(TRANSLATORS))
+        if law is not None:
+            law_class(law, "command line", "--law")
+        self._path_files: list[tuple[object, Path | None]] = []
+        self.mode = "live hand"
+        stop_at = None
+        if scenario is not None:
+            sc = Scenario.from_yaml(scenario)
+            if path is not None:
+                raise InputError("command line", "--path", str(path), "no --path with --scenario (it names its path)")
+            session = Session.from_scenario(sc, law=law, translator=translator)
+            self.live = self._live_from_scenario(sc)
+            if sc.path is not None and sc.path_spec is not None:
+                self.register_path(sc.path, Path(sc.source).resolve().parent / sc.path_spec)
+            stop_at = sc.steps if sc.script.targets or sc.script.forces else None
+            self.mode = f"scenario {Path(sc.source).name}"
+        else:
+            device = Device.default()
+            self.live = LiveConfig(device, "default")
+            p = None
+            if path is not None:
+                pfile = Path(path)
+                p = load_path(pfile)
+                self._require_reachable(p, device, str(pfile), "--path")
+                self.register_path(p, pfile.resolve())
+            elif (self.paths_dir / DEFAULT_PATH_FILE).is_file():
+                pfile = self.paths_dir / DEFAULT_PATH_FILE
+                p = load_path(pfile)
+                self.register_path(p, pfile)
+            session = self.new_live_session(law or DEFAULT_LAW, None, translator or "cone", p)
+        self.runner = RealtimeRunner(session, batch=batch, stop_at=stop_at)
+
+        # a browser that just left may still get a gizmo update: viser warns, it is harmless
+        warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.host = host
+        self.server.gui.configure_theme(control_width="medium", show_share_button=False)
+        cam = self.server.initial_camera
+        cam.position = (0.0, 0.22, 1.05)  # top-down over the workspace's middle
+        cam.look_at = (0.0, 0.22, 0.0)
+        cam.up = (0.0, 1.0, 0.0)
+        self.scene = SceneView(self.server, session.device)
+        self.scene.set_path(session.path)
+        self.hand = Hand(self.runner.post, on_event=self._on_hand_event)
+        self.panel = Panel(self)
+        self.plots = self.panel.plots
+        self.server.scene.on_click()(self.panel.on_scene_click)
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
+        self._stop = threading.Event()
+        self._view_thread: threading.Thread | None = None
+        self.view_frames = 0
+        """Scene updates sent (for tests and the benchmark)."""
+        self._shown_session = session
+        self._shown_path = session.path
+        self._violations_seen = 0
+        self._violation_notified = -1e9
+        self._finished_seen = False
+
+    # -- construction helpers --------------------------------------------------------------------------
+    def _live_from_scenario(self, sc: Scenario) -> LiveConfig:
+        spec = sc.device_spec
+        if spec not in ("default", "decoupled"):
+            spec = str((Path(sc.source).resolve().parent / spec).resolve())
+        return LiveConfig(sc.device, spec, sc.dt, sc.hand, sc.sensors_ideal, sc.seed, sc.start)
+
+    @staticmethod
+    def _require_reachable(path, device, source: str, field: str) -> None:
+        problems = workspace_problems(path, device)
+        if problems:
+            raise InputError(source, field, "a path partly outside the workspace", "a reachable path (" +
+                             "; ".join(p.describe() for p in problems[:3]) + ")")  # fmt: skip
+
+    def new_live_session(self, law: str, params: dict | None, translator: str | None, path) -> Session:
+        cfg = self.live
+        lw = make_law(law, cfg.device, path, params, translator, cfg.dt)
+        return Session(cfg.device, path, lw, dt=cfg.dt, hand=cfg.hand, sensors_ideal=cfg.sensors_ideal, seed=cfg.seed,
+                       start=cfg.start, name="live")  # fmt: skip
+
+    def register_path(self, path, file: Path | None) -> None:
+        """Remember which file a path object came from (None: drawn, not saved)."""
+        self._path_files.append((path, None if file is None else Path(file).resolve()))
+        del self._path_files[:-64]
+
+    def file_of(self, path) -> Path | None:
+        for p, f in reversed(self._path_files):
+            if p is path:
+                return f
+        return None
+
+    def file_name_of(self, path) -> str | None:
+        """The file name of ``path`` if it is a file of the paths folder."""
+        f = self.file_of(path)
+        if f is not None and f.parent == self.paths_dir:
+            return f.name
+        return None
+
+    def scenario_folders(self) -> list[tuple[str, Path]]:
+        return [("scenarios", self.scenarios_dir), ("recordings", self.recordings_dir)]
+
+    # -- lifecycle ------------------------------------------------------------------------------------
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        host = self.host
+        if host in ("0.0.0.0", "::", ""):
+            host = "127.0.0.1"
+        return f"http://{host}:{self.port}/"
+
+    def start(self) -> Lab:
+        self.runner.start()
+        self._view_thread = threading.Thread(target=self._view_loop, name="pter-lab view", daemon=True)
+        self._view_thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.runner.stop()
+        if self._view_thread is not None:
+            self._view_thread.join(2.0)
+        self.server.stop()
+
+    # -- browsers ---------------------------------------------------------------------------------------
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        snap = self.runner.snapshot
+        xy = snap.session.device.handle(*snap.frame.state.theta)
+        self.hand.add_client(client, xy)
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        self.hand.remove_client(client.client_id)
+
+    def _on_hand_event(self, kind: str, client_id) -> None:
+        if kind == "grab" and self.runner.snapshot.session.script.targets:
+            client = self.server.get_clients().get(client_id)
+            notify_error(client, "A scenario drives the hand",
+                         "its script moves the hand target; press *Back to live hand* to drag it yourself")  # fmt: skip
+
+    def notify_all(self, title: str, body: str, color: str = "red") -> None:
+        for c in list(self.server.get_clients().values()):
+            try:
+                c.add_notification(title, body, color=color, with_close_button=True, auto_close_seconds=20.0)
+            except Exception:
+                pass
+
+    # -- scenarios -------------------------------------------------------------------------------------
+    def play_scenario(self, file: Path) -> None:
+        sc = Scenario.from_yaml(file)
+        session = Session.from_scenario(sc)
+        if sc.path is not None and sc.path_spec is not None:
+            self.register_path(sc.path, Path(sc.source).resolve().parent / sc.path_spec)
+        self.hand.release_all()
+        self.mode = f"scenario {file.name}"
+        self.runner.swap(session, stop_at=sc.steps, paused=False)
+        self.panel.sync_from_session(session)
+
+    def back_to_live(self, law: str, params: dict, translator: str) -> None:
+        cur = self.runner.snapshot.session
+        session = self.new_live_session(law, params, translator, cur.path)
+        self.hand.release_all()
+        self.mode = "live hand"
+        self.runner.swap(session, stop_at=None, paused=False)
+        self.panel.sync_from_session(session)
+
+    def save_recording(self, rec: Recording, name: str) -> Path:
+        """Write ``rec`` as a scenario file in the recordings folder (never overwriting); returns it.
+
+        Raises:
+            InputError: the recording is too short, or the written file does not read back.
+            OSError: the folder cannot be written.
+        """
+        if len(rec.samples) < 2 or rec.end_t <= 0.0:
+            raise InputError("recording", "", f"{len(rec.samples)} samples", "a recording of at least 2 samples")
+        s = rec.session
+        folder = self.recordings_dir
+        folder.mkdir(parents=True, exist_ok=True)
+        path_spec = None
+        if rec.path is not None:
+            pfile = self.file_of(rec.path)
+            if pfile is None:  # drawn but never saved: save it now, so the recording can name it
+                pfile = files.write_new(self.paths_dir, files.sanitize_name(f"{name} path", "recorded_path"),
+                                        path_yaml(rec.path, "the path of a recorded drag"))  # fmt: skip
+                self.register_path(rec.path, pfile)
+                self.panel.refresh_lists()
+            path_spec = files.relative_to_file(pfile, folder / "x.yaml")
+        spec = self.live.device_spec if s.device is self.live.device else "default"
+        if spec not in ("default", "decoupled"):
+            spec = files.relative_to_file(Path(spec), folder / "x.yaml")
+        uses_tr = law_class(rec.law).uses_translator
+        sc = Scenario(
+            name=name, device=s.device, path=rec.path,
+            controller=Controller(rec.law, rec.translator if uses_tr else None, dict(rec.params)),
+            duration=rec.end_t, dt=s.dt, sensors_ideal=s.sensors_ideal, seed=s.seed,
+            start=Start(_clamp_start(s.device, rec.start_theta), rec.start_omega), hand=s.hand,
+            script=HandScript(tuple(TargetKey(t, at) for t, at in rec.samples)),
+            device_spec=spec, path_spec=path_spec,
+        )  # fmt: skip
+        header = (f"Recorded in the pter-lab browser lab ({time.strftime('%Y-%m-%d %H:%M:%S')}): a live drag, "
+                  f"hand targets sampled at 50 Hz.\nReplay: pter-lab run <this file>\n")  # fmt: skip
+        text = "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(sc.to_dict(), sort_keys=False)
+        file = files.write_new(folder, files.sanitize_name(name, "recording"), text)
+        Scenario.from_yaml(file)  # reads back (raises InputError if not)
+        return file
+
+    # -- the view loop ------------------------------------------------------------------------------------
+    def _view_loop(self) -> None:
+        period = 1.0 / self.view_hz
+        readout_every = max(1, round(self.view_hz / READOUT_HZ))
+        last_seq = -1
+        tick = 0
+        next_t = time.perf_counter()
+        while not self._stop.is_set():
+            try:
+                snap = self.runner.snapshot
+                tick += 1
+                if snap.seq != last_seq:
+                    last_seq = snap.seq
+                    self._view_frame(snap)
+                if tick % readout_every == 0:
+                    self._readouts(snap)
+            except Exception:  # keep viewing; report once a second at most
+                print("pter-lab: view update failed:", traceback.format_exc(limit=4), file=sys.stderr)
+                time.sleep(1.0)
+            next_t += period
+            wait = next_t - time.perf_counter()
+            if wait > 0:
+                self._stop.wait(wait)
+            else:
+                next_t = time.perf_counter()
+
+    def _view_frame(self, snap) -> None:
+        session = snap.session
+        with self.server.atomic():
+            if session is not self._shown_session:
+                self._shown_session = session
+                self.hand.release_all()
+            if session.path is not self._shown_path:
+                self._shown_path = session.path
+                self.scene.set_path(session.path)
+            self.scene.update(snap)
+            self.hand.follow(session.device.handle(*snap.frame.state.theta))
+        self.view_frames += 1
+
+    def _readouts(self, snap) -> None:
+        self.plots.sample(snap)
+        self.panel.update_status(snap, holder=self.hand.holder, mode=self.mode)
+        v = snap.ledger.violations
+        now = time.monotonic()
+        if v > self._violations_seen and now - self._violation_notified > 5.0:
+            self._violation_notified = now
+            self.notify_all("PASSIVITY VIOLATED",
+                            f"{v} steps in which a passive actuator did positive work "
+                            f"(max power {snap.ledger.max_actuator_power:.3e} W): this is a bug")  # fmt: skip
+            self._violations_seen = v
+        elif v < self._violations_seen:  # books were reset
+            self._violations_seen = v
+        if snap.finished and not self._finished_seen:
+            self.notify_all("Scenario finished", f"{self.mode} ended at t = {snap.t:.2f} s (Play replays it)", "blue")
+        self._finished_seen = snap.finished
+
+
+def serve(
+    path: str | None = None,
+    law: str | None = None,
+    translator: str | None = None,
+    scenario: str | None = None,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    paths_dir: str | None = None,
+) -> int:
+    """Run the browser lab until Ctrl-C (or SIGTERM); returns the exit code (0).
+
+    Raises:
+        InputError: bad arguments or files (the command line exits 2).
+    """
+    nice = raise_thread_priority(PROCESS_PRIORITY_BOOST)  # before any thread exists: they all inherit it
+    lab = Lab(path=path, law=law, translator=translator, scenario=scenario, host=host, port=port, paths_dir=paths_dir)
+    lab.start()
+    s = lab.runner.snapshot.session
+    print(f"pter-lab serve: {lab.url}", flush=True)
+    tr = getattr(s.law.translator, "name", None)
+    print(f"  law {s.law.name}" + (f" ({tr})" if tr else "") + f", path {getattr(s.path, 'name', None)}, "
+          f"physics {1.0 / s.dt:.0f} Hz, paths folder {lab.paths_dir}", flush=True)  # fmt: skip
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"  listening on {host}: reachable from other machines", flush=True)
+    prio = f"raised (nice {nice}, physics thread {lab.runner.priority})" if nice is not None else "unchanged"
+    print(f"  process priority {prio}; Ctrl-C stops.", flush=True)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        while True:
+            time.sleep(0.5)
+            if not lab.runner.alive:
+                print("pter-lab: the physics thread stopped", file=sys.stderr)
+                return 1
+    except KeyboardInterrupt:
+        h = lab.runner.snapshot.health
+        print(f"\npter-lab serve: stopping after {h.steps} real-time steps ({100 * h.missed_fraction:.2f} % "
+              f"missed deadlines, max lag {1e3 * h.max_lag_s:.1f} ms)", flush=True)  # fmt: skip
+        return 0
+    finally:
+        lab.stop()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame) -> None:
+    """SIGTERM stops the lab like Ctrl-C."""
+    raise KeyboardInterrupt
+
+
+__all__ = ["Lab", "LiveConfig", "serve"]

@@ -1,0 +1,145 @@
+"""The virtual hand: one planar gizmo per browser, one hand at a time.
+
+Each connected browser gets its own transform gizmo (XY translation only, no rotation) in
+its own scene. Grabbing it makes that browser the holder of the hand (the last one to grab
+holds it); while it drags, its gizmo's position is sent as the live hand target
+(``session.set_live_target``, smoothed into the 1 kHz loop); on release (phase ``"end"``)
+the hand lets go and the gizmo snaps back to the handle. A browser that closes mid-drag
+releases the hand. Gizmos nobody is dragging follow the handle.
+
+The gizmo callbacks are ``async`` so that viser runs them in order on its event loop (plain
+callbacks run in a thread pool, where an ``"end"`` could overtake the last ``"update"``).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+GIZMO_SCALE = 0.09
+"""Size of the gizmo (m): its XY plane handle sits about 0.28·scale from its centre."""
+
+
+@dataclass
+class _ClientHand:
+    gizmo: viser.TransformControlsHandle
+    dragging: bool = False
+    last_pos: tuple[float, float] | None = None
+
+
+class Hand:
+    """Routes gizmo drags of every browser to the session, one holder at a time.
+
+    Args:
+        post: ``runner.post``: queues a change of the session.
+        on_event: optional callback ``(kind, client)`` for ``"grab"`` / ``"release"`` (e.g. to
+            warn that a playing script ignores the live hand).
+    """
+
+    def __init__(self, post: Callable, on_event: Callable | None = None) -> None:
+        self._post = post
+        self._on_event = on_event
+        self._lock = threading.Lock()
+        self._clients: dict[int, _ClientHand] = {}
+        self.holder: int | None = None
+        """Client id holding the hand, or None."""
+        self.grabs = 0
+        self.releases = 0
+
+    # -- clients ------------------------------------------------------------------------------------
+    def add_client(self, client: viser.ClientHandle, at: tuple[float, float]) -> None:
+        g = client.scene.add_transform_controls(
+            "/hand_gizmo", scale=GIZMO_SCALE, line_width=3.0, active_axes=(True, True, False), disable_rotations=True,
+            depth_test=False, position=(at[0], at[1], 0.01),
+        )  # fmt: skip
+        cid = client.client_id
+
+        @g.on_update
+        async def _(event: viser.TransformControlsEvent) -> None:
+            self._gizmo_event(cid, event.phase, event.target.position)
+
+        with self._lock:
+            self._clients[cid] = _ClientHand(g, last_pos=at)
+
+    def remove_client(self, client_id: int) -> None:
+        """A browser left: forget its gizmo; if it held the hand, let go."""
+        with self._lock:
+            self._clients.pop(client_id, None)
+            held = self.holder == client_id
+            if held:
+                self.holder = None
+        if held:
+            self._release()
+
+    @property
+    def client_ids(self) -> list[int]:
+        with self._lock:
+            return list(self._clients)
+
+    def dragging(self, client_id: int) -> bool:
+        with self._lock:
+            c = self._clients.get(client_id)
+            return bool(c and c.dragging)
+
+    # -- events -------------------------------------------------------------------------------------
+    def _gizmo_event(self, cid: int, phase: str, position: np.ndarray) -> None:
+        xy = (float(position[0]), float(position[1]))
+        release = False
+        grab = False
+        with self._lock:
+            c = self._clients.get(cid)
+            if c is None:
+                return
+            if phase == "start":
+                c.dragging = True
+                self.holder = cid
+                grab = True
+            elif phase == "end":
+                c.dragging = False
+                c.last_pos = None  # snap back to the handle on the next frame
+                if self.holder == cid:
+                    self.holder = None
+                    release = True
+            held = self.holder == cid
+        if grab:
+            self.grabs += 1
+            if self._on_event is not None:
+                self._on_event("grab", cid)
+        if held:
+            self._post(lambda s, xy=xy: s.set_live_target(xy))
+        if release:
+            self._release()
+
+    def _release(self) -> None:
+        self.releases += 1
+        self._post(lambda s: s.set_live_target(None))
+        if self._on_event is not None:
+            self._on_event("release", None)
+
+    def release_all(self) -> None:
+        """Let go (e.g. the session was swapped)."""
+        with self._lock:
+            held = self.holder is not None
+            self.holder = None
+        if held:
+            self._release()
+
+    # -- per frame ----------------------------------------------------------------------------------
+    def follow(self, handle_xy: tuple[float, float]) -> None:
+        """Snap every gizmo nobody is dragging to the handle (cheap when nothing moved)."""
+        with self._lock:
+            items = list(self._clients.values())
+        for c in items:
+            if c.dragging:
+                continue
+            last = c.last_pos
+            if last is None or abs(last[0] - handle_xy[0]) > 2e-4 or abs(last[1] - handle_xy[1]) > 2e-4:
+                c.last_pos = handle_xy
+                try:
+                    c.gizmo.position = (handle_xy[0], handle_xy[1], 0.01)
+                except Exception:  # a client that just left
+                    pass

@@ -1,0 +1,500 @@
+"""The browser lab in a real headless Chromium against a real ``pter-lab serve`` (no mocks).
+
+One browser per module; each test starts its own lab (in-process on a free loopback port,
+with a private copy of the paths folder) except the first, which runs ``pter-lab serve
+--port 0`` as a subprocess, reads the URL it prints and stops it with Ctrl-C. Every test saves
+a screenshot in its ``tmp_path``.
+
+Skipped when /usr/bin/chromium is missing (``apt-get install chromium``), unless
+PTER_LAB_REQUIRE_BROWSER=1, in which case they fail. The few tests at the end check the UI's
+pure helpers (geometry, file names, the real-time runner) and need no browser.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.ui_helpers import (
+    CANVAS,
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    VIEWPORT,
+    browser_problem,
+    inside_canvas,
+    open_page,
+    require_browser,
+    text_input,
+    to_page,
+    wait_until,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+
+
+@pytest.fixture(scope="module")
+def browser():
+    problem = browser_problem()
+    if problem is not None:
+        if require_browser():
+            pytest.fail(f"PTER_LAB_REQUIRE_BROWSER=1 but {problem}")
+        pytest.skip(problem)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def paths_dir(tmp_path):
+    d = tmp_path / "lab" / "paths"
+    d.mkdir(parents=True)
+    for f in (REPO / "paths").glob("*.yaml"):
+        shutil.copy(f, d / f.name)
+    return d
+
+
+@pytest.fixture
+def make_lab(paths_dir):
+    from pter_lab.ui.app import Lab
+
+    labs = []
+
+    def make(**kw):
+        kw.setdefault("law", "free")
+        lab = Lab(host="127.0.0.1", port=0, paths_dir=paths_dir, **kw).start()
+        labs.append(lab)
+        return lab
+
+    yield make
+    for lab in labs:
+        lab.stop()
+
+
+@pytest.fixture
+def page_on(browser):
+    """``page_on(lab)`` → (page, client); every page is closed when the test ends."""
+    pages = []
+
+    def open_(lab, **kw):
+        page, client = open_page(browser, lab, **kw)
+        pages.append(page)
+        return page, client
+
+    yield open_
+    for page in pages:
+        if not page.is_closed():
+            page.close()
+
+
+def handle_xy(lab) -> tuple[float, float]:
+    snap = lab.runner.snapshot
+    return snap.session.device.handle(*snap.frame.state.theta)
+
+
+def gizmo_grip(xy) -> tuple[float, float, float]:
+    """The centre of the gizmo's XY-plane square (~0.28·scale from its origin)."""
+    from pter_lab.ui.hand import GIZMO_SCALE
+
+    d = 0.28 * GIZMO_SCALE
+    return (xy[0] + d, xy[1] + d, 0.01)
+
+
+def steps_advance(lab, timeout: float = 5.0) -> None:
+    k0 = lab.runner.snapshot.frame.k
+    wait_until(lambda: lab.runner.snapshot.frame.k > k0 + 50, timeout, what="the physics to keep stepping")
+
+
+# ---------------------------------------------------------------------------------------------------
+@pytest.mark.browser
+def test_serve_subprocess_renders_the_linkage(browser, tmp_path, paths_dir):
+    """`pter-lab serve --port 0` prints its real URL; the page shows the linkage; Ctrl-C stops it."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--law", "manual",
+         "--paths-dir", str(paths_dir)],
+        cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        url = None
+        t_end = time.monotonic() + 30
+        lines = []
+        while url is None and time.monotonic() < t_end:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            m = re.search(r"pter-lab serve: (http://127\.0\.0\.1:(\d+)/)", line)
+            if m:
+                url = m.group(1)
+        assert url is not None, "".join(lines) + proc.stderr.read() if proc.poll() is not None else "".join(lines)
+        assert int(re.search(r":(\d+)/", url).group(1)) > 0
+        page = browser.new_page(viewport=VIEWPORT)
+        page.goto(url)
+        page.wait_for_selector(CANVAS, timeout=20_000)
+        page.get_by_text("Connected").first.wait_for(timeout=20_000)
+        page.get_by_label("Law", exact=True).wait_for(timeout=20_000)
+        # the live panel reports the physics running (its text is rendered by the server)
+        page.get_by_text(re.compile(r"physics +\d+ Hz of 1000")).first.wait_for(timeout=10_000)
+        time.sleep(1.0)
+        shot = tmp_path / "serve.png"
+        page.screenshot(path=str(shot))
+        assert shot.stat().st_size > 10_000
+        _assert_linkage_pixels(shot)
+        page.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, err = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err
+
+
+def _assert_linkage_pixels(shot: Path) -> None:
+    """The middle of the canvas (between the two docked panels) is not blank: lines were drawn."""
+    try:
+        from PIL import Image
+    except ImportError:
+        return
+    img = Image.open(shot).convert("RGB")
+    w, h = img.size
+    crop = img.crop((int(0.3 * w), int(0.2 * h), int(0.7 * w), int(0.8 * h)))
+    colours = crop.getcolors(maxcolors=1 << 20) or []
+    blue = sum(n for n, (r, g, b) in colours if b > 150 and r < 120)  # the path and link 1
+    dark = sum(n for n, (r, g, b) in colours if r < 60 and g < 60 and b < 60)  # base and handle
+    assert blue > 500, f"no path/link pixels in the scene ({blue})"
+    assert dark > 200, f"no base/handle pixels in the scene ({dark})"
+
+
+@pytest.mark.browser
+def test_law_dropdown_switches_the_session_law_and_a_scenario_plays(make_lab, page_on, tmp_path):
+    lab = make_lab(law="free")
+    page, _ = page_on(lab)
+    page.get_by_label("Law", exact=True).click()
+    page.get_by_role("option", name="manual", exact=True).click()
+    wait_until(lambda: lab.runner.snapshot.session.law.name == "manual", 5.0, what="the law to become manual")
+    # the sliders are the manual law's own params declarations
+    from pter_lab.control import LAWS
+
+    names = [q.name for q in LAWS["manual"].params]
+    assert list(lab.panel.param_handles) == names
+    page.get_by_text("clutch_direct (N·m)").first.wait_for(timeout=5_000)
+    # moving a slider changes the running law's parameter
+    lab.panel.param_handles["brake1"].value = 2.0
+    wait_until(lambda: lab.runner.snapshot.session.law.p["brake1"] == 2.0, 5.0, what="brake1 = 2 N·m")
+    page.get_by_label("Law", exact=True).click()
+    page.get_by_role("option", name="lock", exact=True).click()
+    wait_until(lambda: lab.runner.snapshot.session.law.name == "lock", 5.0, what="the law to become lock")
+    assert lab.panel.param_handles == {}
+    page.screenshot(path=str(tmp_path / "law.png"))
+    # a bundled scenario plays as a scripted drag, with its own law; then back to the live hand
+    page.get_by_label("Scenario", exact=True).click()
+    page.get_by_role("option", name="scenarios/guided_base_arc.yaml", exact=True).click()
+    page.get_by_role("button", name="Play scenario", exact=True).click()
+    wait_until(lambda: lab.runner.snapshot.session.script.targets, 5.0, what="the scenario session")
+    assert lab.runner.snapshot.session.law.name == "impedance"
+    wait_until(lambda: lab.panel.law.value == "impedance", 5.0, what="the panel to show the scenario's law")
+    wait_until(lambda: lab.runner.snapshot.t > 0.5, 5.0, what="the script to play")
+    page.screenshot(path=str(tmp_path / "scenario.png"))
+    page.get_by_role("button", name="Back to live hand", exact=True).click()
+    wait_until(lambda: not lab.runner.snapshot.session.script.targets, 5.0, what="a live session again")
+    assert lab.runner.snapshot.session.law.name == "impedance"
+
+
+@pytest.mark.browser
+def test_dragging_the_gizmo_moves_the_handle(make_lab, page_on, tmp_path):
+    lab = make_lab(law="free")
+    page, client = page_on(lab)
+    x0, y0 = handle_xy(lab)
+    start = to_page(page, client.camera, gizmo_grip((x0, y0)))
+    goal_world = (x0 + 0.10, y0 - 0.06)
+    end = to_page(page, client.camera, gizmo_grip(goal_world))
+    assert inside_canvas(page, start) and inside_canvas(page, end)
+    page.mouse.move(*start)
+    page.mouse.down()
+    page.mouse.move(*end, steps=4)
+    wait_until(lambda: lab.hand.holder == client.client_id, 5.0, what="the browser to hold the hand")
+    tgt = wait_until(lambda: lab.runner.snapshot.frame.target, 5.0, what="a live hand target")
+    # the handle is pulled to where the gizmo was dragged
+    wait_until(lambda: math.dist(handle_xy(lab), goal_world) < 0.02, 10.0, what="the handle to reach the drag point")
+    page.screenshot(path=str(tmp_path / "drag.png"))
+    page.mouse.up()
+    assert math.dist(tgt, goal_world) < 0.05
+    wait_until(lambda: lab.runner.snapshot.frame.target is None, 5.0, what="the hand to let go")
+    assert lab.hand.holder is None
+    # the gizmo snaps back to the handle
+    giz = lab.hand._clients[client.client_id].gizmo
+    wait_until(lambda: math.dist(tuple(giz.position[:2]), handle_xy(lab)) < 0.01, 5.0, what="the gizmo to snap back")
+    assert math.dist(handle_xy(lab), (x0, y0)) > 0.05
+
+
+@pytest.mark.browser
+def test_draw_mode_click_and_save_writes_a_valid_path_file(make_lab, page_on, paths_dir, tmp_path):
+    lab = make_lab(law="free")
+    page, client = page_on(lab)
+    page.get_by_label("Draw mode").check()
+    wait_until(lambda: lab.panel.draw_mode.value, 5.0, what="draw mode on")
+    points = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46)]  # clear of the handle's gizmo
+    for p in points:
+        xy = to_page(page, client.camera, (p[0], p[1], 0.0))
+        assert inside_canvas(page, xy)
+        page.mouse.click(*xy)
+        n = points.index(p) + 1
+        wait_until(lambda n=n: len(lab.panel.draft) >= n, 5.0, what=f"click {n} to be registered")
+    assert len(lab.panel.draft) == len(points)
+    for got, want in zip(lab.panel.draft, points, strict=True):
+        assert math.dist(got, want) < 0.01
+    text_input(page, "Path name").fill("my test path!")
+    page.get_by_role("button", name="Save drawn path", exact=True).click()
+    file = wait_until(lambda: (paths_dir / "my_test_path.yaml").exists() and paths_dir / "my_test_path.yaml", 5.0,
+                      what="the path file")  # fmt: skip
+    page.get_by_text("Path saved").first.wait_for(timeout=5_000)
+    page.screenshot(path=str(tmp_path / "draw.png"))
+    r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "paths", "check", str(file)], cwd=REPO, env=ENV,
+                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr
+    # the session follows the new path, and the dropdown offers it
+    wait_until(lambda: getattr(lab.runner.snapshot.session.path, "name", None) == "my test path!", 5.0,
+               what="the session to follow the drawn path")  # fmt: skip
+    assert lab.panel.path.value == "my_test_path.yaml"
+    # saving the same name again never overwrites
+    before = file.read_text()
+    page.get_by_label("Draw mode").check()
+    for p in points[:2]:
+        page.mouse.click(*to_page(page, client.camera, (p[0], p[1] - 0.05, 0.0)))
+    wait_until(lambda: len(lab.panel.draft) == 2, 5.0, what="two more clicks")
+    page.get_by_role("button", name="Save drawn path", exact=True).click()
+    wait_until(lambda: (paths_dir / "my_test_path_2.yaml").exists(), 5.0, what="a second, suffixed file")
+    assert file.read_text() == before
+
+
+@pytest.mark.browser
+def test_energy_chart_receives_data(make_lab, page_on, tmp_path):
+    lab = make_lab(law="manual")
+    page, _ = page_on(lab)
+    lab.runner.post(lambda s: s.set_live_target((0.15, 0.35)))
+    page.get_by_text("Energy (J)").first.wait_for(timeout=10_000)
+
+    def charted():
+        data = lab.plots.energy.data
+        return len(data[0]) >= 10 and max(abs(v) for v in data[1]) > 1e-4  # human work flowed in
+
+    wait_until(charted, 10.0, what="energy samples with human work")
+    t = lab.plots.energy.data[0]
+    assert all(b > a for a, b in zip(t[:-1], t[1:], strict=True))
+    assert len(lab.plots.power.data) == 5 and len(lab.plots.error.data) == 2
+    assert page.locator(".uplot canvas").count() >= 3
+    page.screenshot(path=str(tmp_path / "energy.png"))
+
+
+@pytest.mark.browser
+def test_two_pages_one_closes_mid_drag(make_lab, page_on, tmp_path):
+    lab = make_lab(law="free")
+    page_a, client_a = page_on(lab)
+    page_b, client_b = page_on(lab, known={client_a.client_id}, viewport={"width": 1000, "height": 600})  # a watcher
+    x0, y0 = handle_xy(lab)
+    start = to_page(page_a, client_a.camera, gizmo_grip((x0, y0)))
+    end = to_page(page_a, client_a.camera, gizmo_grip((x0 + 0.08, y0 - 0.04)))
+    page_a.mouse.move(*start)
+    page_a.mouse.down()
+    page_a.mouse.move(*end, steps=4)
+    wait_until(lambda: lab.hand.holder == client_a.client_id, 5.0, what="page A to hold the hand")
+    wait_until(lambda: lab.runner.snapshot.frame.target is not None, 5.0, what="a live target")
+    page_b.screenshot(path=str(tmp_path / "two_pages_b_watching.png"))
+    page_a.close()  # mid-drag: the mouse button is still down
+    wait_until(lambda: client_a.client_id not in lab.server.get_clients(), 10.0, what="page A to disconnect")
+    wait_until(lambda: lab.hand.holder is None, 5.0, what="the hand to be released")
+    wait_until(lambda: lab.runner.snapshot.frame.target is None, 5.0, what="the live target to be cleared")
+    assert lab.runner.alive and not lab.runner.errors
+    steps_advance(lab)
+    assert client_b.client_id in lab.server.get_clients()
+    giz = lab.hand._clients[client_b.client_id].gizmo
+    wait_until(lambda: math.dist(tuple(giz.position[:2]), handle_xy(lab)) < 0.01, 5.0, what="B's gizmo on the handle")
+    page_b.screenshot(path=str(tmp_path / "two_pages_b_after.png"))
+
+
+@pytest.mark.browser
+def test_bad_upload_shows_a_notification(make_lab, page_on, paths_dir, tmp_path):
+    lab = make_lab(law="free")
+    page, _ = page_on(lab)
+    before = sorted(p.name for p in paths_dir.iterdir())
+    bad = b"version: 1\nname: nonsense\nshape: blob\n"
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "bad_path.yaml", "mimeType": "application/x-yaml", "buffer": bad}]
+    )
+    page.get_by_text("Upload rejected").first.wait_for(timeout=10_000)
+    page.get_by_text(re.compile(r"upload bad_path\.yaml: shape")).first.wait_for(timeout=5_000)
+    page.screenshot(path=str(tmp_path / "bad_upload.png"))
+    # too large: refused before parsing
+    big = b"# " + b"x" * (70 * 1024) + b"\n"
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "huge.yaml", "mimeType": "application/x-yaml", "buffer": big}]
+    )
+    page.get_by_text(re.compile(r"at most 64 KB")).first.wait_for(timeout=10_000)
+    assert sorted(p.name for p in paths_dir.iterdir()) == before
+    assert lab.runner.alive and not lab.runner.errors
+    steps_advance(lab)
+    # a good upload is saved into the paths folder and followed
+    good = (REPO / "paths" / "straight_line.yaml").read_bytes()
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "../escape me.yaml", "mimeType": "application/x-yaml", "buffer": good}]
+    )
+    page.get_by_text("Path uploaded").first.wait_for(timeout=10_000)
+    new = set(p.name for p in paths_dir.iterdir()) - set(before)
+    assert len(new) == 1 and (paths_dir / new.pop()).parent == paths_dir
+    assert not (paths_dir.parent / "escape me.yaml").exists()
+    # ... and the current path downloads as a valid path file
+    with page.expect_download(timeout=10_000) as dl:
+        page.get_by_role("button", name="Download path", exact=True).click()
+    got = tmp_path / dl.value.suggested_filename
+    dl.value.save_as(got)
+    from pter_lab.paths import load_path
+
+    assert load_path(got).to_dict()["shape"] == "line"
+
+
+@pytest.mark.browser
+def test_record_a_live_drag_and_replay_it(make_lab, page_on, paths_dir, tmp_path):
+    lab = make_lab(law="manual")
+    page, client = page_on(lab)
+    page.get_by_role("button", name="Start recording", exact=True).click()
+    wait_until(lambda: lab.runner.snapshot.recording, 5.0, what="recording to start")
+    x0, y0 = handle_xy(lab)
+    page.mouse.move(*to_page(page, client.camera, gizmo_grip((x0, y0))))
+    page.mouse.down()
+    page.mouse.move(*to_page(page, client.camera, gizmo_grip((x0 + 0.08, y0 - 0.03))), steps=5)
+    time.sleep(0.6)
+    page.mouse.up()
+    time.sleep(0.3)
+    text_input(page, "Recording name").fill("drag test")
+    rec_dir = paths_dir.parent / "recordings"
+    rec_dir.write_text("a file where the recordings folder should be")  # the first save must fail
+    page.get_by_role("button", name="Stop and save recording", exact=True).click()
+    page.get_by_text("Recording not saved").first.wait_for(timeout=10_000)
+    assert lab.panel.pending_recording is not None  # kept, not lost
+    rec_dir.unlink()
+    page.get_by_role("button", name="Retry saving recording", exact=True).click()
+    file = wait_until(lambda: rec_dir.is_dir() and next(iter(rec_dir.glob("*.yaml")), None), 10.0,
+                      what="the recording file")  # fmt: skip
+    page.get_by_text("Recording saved").first.wait_for(timeout=5_000)
+    assert file.name == "drag_test.yaml" and lab.panel.pending_recording is None
+    page.screenshot(path=str(tmp_path / "recorded.png"))
+    from pter_lab.cli import main
+
+    assert main(["run", str(file)]) == 0  # `pter-lab run` replays it
+    from pter_lab.scenario import Scenario
+
+    sc = Scenario.from_yaml(file)
+    assert sc.controller.law == "manual" and len(sc.script.targets) >= 20
+    assert max(math.dist(k.at, (x0, y0)) for k in sc.script.targets) > 0.05  # the drag is in it
+
+
+# -- the UI's helpers, no browser needed --------------------------------------------------------------
+def test_workspace_outline_is_the_image_of_the_joint_limits():
+    from pter_lab.physics.device import Device
+    from pter_lab.ui import draw
+
+    dev = Device.default()
+    (outline,) = draw.workspace_outline(dev)
+    assert math.dist(outline[0], outline[-1]) < 1e-12  # closed
+    for x, y in outline[::7]:
+        theta = dev._ik(x, y)
+        assert dev.limits.problem(*theta, tol=1e-7) is None  # on the boundary, not outside
+
+    # the start pose lies inside (ray casting), a point beyond reach outside
+    def inside(px, py):
+        c = False
+        for (x1, y1), (x2, y2) in zip(outline[:-1], outline[1:], strict=True):
+            if (y1 > py) != (y2 > py) and px < x1 + (py - y1) * (x2 - x1) / (y2 - y1):
+                c = not c
+        return c
+
+    assert inside(0.0, 0.40) and not inside(0.0, 0.65) and not inside(0.0, 0.05)
+    for x, y in [(0.0, 0.40), (0.3, 0.2), (-0.35, 0.3)]:
+        assert inside(x, y) == (dev.reach_problem(x, y) is None)
+
+
+def test_linkage_is_a_parallelogram():
+    from pter_lab.physics.device import Device
+    from pter_lab.ui import draw
+
+    dev = Device.default()
+    th1, th2 = 0.3, 1.9
+    p = draw.linkage(dev.l1, dev.l2, th1, th2, 0.1)
+    assert math.dist(p["handle"], dev.handle(th1, th2)) < 1e-12
+    assert math.dist(p["elbow"], dev.elbow(th1)) < 1e-12
+    coupler = p["coupler_end"] - p["link2_end"]
+    link1 = p["elbow"] - p["base"]
+    assert abs(coupler[0] * link1[1] - coupler[1] * link1[0]) < 1e-12  # parallel to link 1
+    fa, q = p["handle"] - p["elbow"], p["coupler_end"] - p["elbow"]
+    assert abs(fa[0] * q[1] - fa[1] * q[0]) < 1e-12  # the coupler joins the forearm
+    for tau in (0.0, 3.0, -20.0):
+        assert draw.torque_arc(0.05, th1, tau, 8.0).shape == (26, 2, 3)  # fixed shape
+
+
+def test_file_names_are_sanitised_and_never_overwrite(tmp_path):
+    from pter_lab.errors import InputError
+    from pter_lab.ui import files
+
+    assert files.sanitize_name("../../etc/passwd") == "etc_passwd"
+    assert files.sanitize_name("my path!.yaml") == "my_path"
+    assert files.sanitize_name("...", "x") == "x"
+    assert len(files.sanitize_name("a" * 500)) == files.MAX_NAME
+    a = files.write_new(tmp_path, "p", "one")
+    b = files.write_new(tmp_path, "p", "two")
+    assert (a.name, b.name) == ("p.yaml", "p_2.yaml") and a.read_text() == "one"
+    outside = tmp_path.parent / "outside.yaml"
+    outside.write_text("x")
+    (tmp_path / "link.yaml").symlink_to(outside)
+    assert files.list_yaml(tmp_path) == ["p.yaml", "p_2.yaml"]
+    for bad in ("../outside.yaml", str(outside), "link.yaml", "nope.yaml"):
+        with pytest.raises(InputError):
+            files.resolve_in(tmp_path, bad)
+
+
+def test_realtime_runner_keeps_time_and_applies_commands():
+    from pter_lab.control import make_law
+    from pter_lab.physics.device import Device
+    from pter_lab.session import Session
+    from pter_lab.ui.realtime import RealtimeRunner
+
+    dev = Device.default()
+    s = Session(dev, None, make_law("free", dev, None), dt=0.001)
+    r = RealtimeRunner(s, nice_boost=0).start()
+    try:
+        t0 = time.perf_counter()
+        r.post(lambda s: s.set_live_target((0.1, 0.4)))
+        time.sleep(1.0)
+        snap = r.snapshot
+        wall = time.perf_counter() - t0
+        assert snap.t == pytest.approx(wall, abs=0.15)  # real time at 1 kHz
+        assert snap.frame.target is not None
+        r.pause()
+        wait_until(lambda: r.snapshot.paused, 2.0, what="pause")
+        k = r.snapshot.frame.k
+        r.single_step()
+        wait_until(lambda: r.snapshot.frame.k == k + 1, 2.0, what="one step")
+        time.sleep(0.1)
+        assert r.snapshot.frame.k == k + 1
+        r.reset()
+        wait_until(lambda: r.snapshot.frame.k == 0, 2.0, what="reset")
+        r.play()
+        wait_until(lambda: r.snapshot.frame.k > 50, 2.0, what="play")
+        assert not r.errors
+    finally:
+        r.stop()
+    assert not r.alive
