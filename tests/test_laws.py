@@ -137,3 +137,18 @@ def test_velocity_field_desired_torque_never_asks_for_energy(dev, path):
         out = law.control(o)
         p = out.tau_desired[0] * o.omega[0] + out.tau_desired[1] * o.omega[1]
         assert p <= 1e-9 * (1 + abs(o.omega[0]) + abs(o.omega[1])) ** 2
+
+
+def test_sensed_kinematics_agree_with_the_device_model(dev):
+    from pter_lab.control.common import kinematics
+
+    for o in random_observations(dev, 50, seed=2):
+        k = kinematics(dev, o)
+        (j11, j12), (j21, j22) = jac = dev.jacobian(*o.theta)
+        (d11, d12), (d21, d22) = dev.jacobian_dot(*o.theta, *o.omega)
+        w1, w2 = o.omega
+        assert k.x == pytest.approx(dev.handle(*o.theta), abs=1e-15)
+        assert k.jac == jac
+        assert k.jdot_omega == pytest.approx((d11 * w1 + d12 * w2, d21 * w1 + d22 * w2), abs=1e-14)
+        assert k.mass == pytest.approx(dev.mass_matrix(*o.theta), abs=1e-16)
+        assert k.centrifugal == pytest.approx(dev.centrifugal(*o.theta, *o.omega), abs=1e-14)

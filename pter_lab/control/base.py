@@ -90,6 +90,8 @@ class Law:
         self.p = {q.name: float(params.get(q.name, q.default)) for q in self.params}
         self.translator = translator
         self.dt = dt
+        self.c_max = tuple(a.max_torque for a in device.actuators)
+        """Capacity limits of the four actuators (N·m)."""
 
     def reset(self) -> None:
         """Forget any internal state (filters, path progress)."""

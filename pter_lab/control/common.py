@@ -37,19 +37,26 @@ class Kinematics(NamedTuple):
 
 
 def kinematics(device: Device, obs: Observation) -> Kinematics:
+    """Sensed kinematics (the device model's formulas, with each sine and cosine computed once)."""
     th1, th2 = obs.theta
     w1, w2 = obs.omega
-    (j11, j12), (j21, j22) = jac = device.jacobian(th1, th2)
-    (d11, d12), (d21, d22) = device.jacobian_dot(th1, th2, w1, w2)
     fx, fy = obs.force
+    l1, l2 = device.l1, device.l2
+    s1, c1, s2, c2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
+    j11, j12, j21, j22 = -l1 * s1, -l2 * s2, l1 * c1, l2 * c2
+    # J̇ω = (−l1 c1 ω1² − l2 c2 ω2², −l1 s1 ω1² − l2 s2 ω2²)
+    q1, q2 = w1 * w1, w2 * w2
+    d12 = th1 - th2
+    m12 = device.m12
+    sd = m12 * math.sin(d12)
     return Kinematics(
-        x=device.handle(th1, th2),
-        xdot=(j11 * w1 + j12 * w2, j21 * w1 + j22 * w2),
-        jac=jac,
-        jdot_omega=(d11 * w1 + d12 * w2, d21 * w1 + d22 * w2),
-        mass=device.mass_matrix(th1, th2),
-        centrifugal=device.centrifugal(th1, th2, w1, w2),
-        hand_torque=(j11 * fx + j21 * fy, j12 * fx + j22 * fy),
+        (l1 * c1 + l2 * c2, l1 * s1 + l2 * s2),
+        (j11 * w1 + j12 * w2, j21 * w1 + j22 * w2),
+        ((j11, j12), (j21, j22)),
+        (-l1 * c1 * q1 - l2 * c2 * q2, -l1 * s1 * q1 - l2 * s2 * q2),
+        (device.m11, m12 * math.cos(d12), device.m22),
+        (sd * q2, -sd * q1),
+        (j11 * fx + j21 * fy, j12 * fx + j22 * fy),
     )
 
 
@@ -99,8 +106,7 @@ def slip_directions(obs: Observation, kin: Kinematics, deadband: float) -> tuple
 def translate(law, obs: Observation, kin: Kinematics, tau: tuple[float, float], **extra: float) -> ControlOutput:
     """Hand a desired actuator torque to the law's translator."""
     dirs = slip_directions(obs, kin, law.p.get("slip_deadband", SLIP_DEADBAND.default))
-    cmax = tuple(a.max_torque for a in law.device.actuators)
-    tr = law.translator.translate(tau, dirs, cmax)
+    tr = law.translator.translate(tau, dirs, law.c_max)
     if tr.region_found is not None:
         extra["region_found"] = float(tr.region_found)
     return ControlOutput(tr.capacities, tau, tr.tau_achieved, tr.reachable, extra=extra)
