@@ -7,11 +7,7 @@ from pathlib import Path
 
 from pter_lab.errors import InputError
 from pter_lab.physics.device import ACTUATORS
-from pter_lab.session import TRACE_COLUMNS, Session
-
-# Extra per-row values the session records after the trace columns (for the figure).
-_EXTRA = ("diss_brake1", "diss_brake2", "diss_clutch_direct", "diss_clutch_inverting",
-          "stopping", "joint_stops", "transfer_direct", "transfer_inverting", "motor_work")  # fmt: skip
+from pter_lab.session import RECORD_EXTRA, TRACE_COLUMNS, Session
 
 
 def summary(m: dict) -> str:
@@ -72,7 +68,7 @@ def write_plot(session: Session, file: str | Path, title: str) -> None:
                          "matplotlib installed (pip install 'pter-lab[plot]')") from None  # fmt: skip
     import numpy as np
 
-    cols = {c: i for i, c in enumerate(TRACE_COLUMNS + _EXTRA)}
+    cols = {c: i for i, c in enumerate(TRACE_COLUMNS + RECORD_EXTRA)}
     data = np.array(session.rows) if session.rows else np.zeros((0, len(cols)))
     t = data[:, cols["t"]] if len(data) else np.zeros(0)
     fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))

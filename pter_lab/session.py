@@ -31,6 +31,11 @@ TRACE_COLUMNS: tuple[str, ...] = (
     "power_brake1", "power_brake2", "power_clutch_direct", "power_clutch_inverting",
     "kinetic", "human_work", "path_error",
 )  # fmt: skip
+# What a recorded row holds after the trace columns (cumulative J), for the figure.
+RECORD_EXTRA: tuple[str, ...] = (
+    "diss_brake1", "diss_brake2", "diss_clutch_direct", "diss_clutch_inverting",
+    "stopping", "joint_stops", "transfer_direct", "transfer_inverting", "motor_work",
+)  # fmt: skip
 
 
 class Frame(NamedTuple):
