@@ -106,10 +106,15 @@ class Scenario:
                    seed, start, hand, script, f.source, device_spec, path_spec)  # fmt: skip
 
     def with_controller(self, law: str | None = None, translator: str | None = None) -> Scenario:
-        """The same scenario under another law and/or translator (law params reset when the law changes)."""
+        """The same scenario under another law and/or translator. When the law changes, the
+        params the new law also declares are kept (``impedance`` → ``active`` keeps its gains),
+        the others dropped."""
+        from pter_lab.control import law_class
+
         c = self.controller
         if law is not None and law != c.law:
-            c = Controller(law, c.translator, {})
+            names = {p.name for p in law_class(law).params}
+            c = Controller(law, c.translator, {k: v for k, v in c.params.items() if k in names})
         if translator is not None:
             c = Controller(c.law, translator, c.params)
         return replace(self, controller=c)

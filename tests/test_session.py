@@ -99,3 +99,22 @@ def test_live_target_is_smoothed_without_force_spikes():
     assert max(steps) < 2.0
     s.set_live_target(None)
     assert s.step().hand_force == (0.0, 0.0)
+
+
+def test_passivity_protects_where_the_active_twin_goes_unstable():
+    """The hand lets go 1 cm off the path under a stiff undamped impedance: the active twin's
+    motors pump energy in (sampled, filtered velocity makes the spring unstable); the passive
+    device, with no energy to give, does not move at all."""
+    sc = Scenario.from_yaml(REPO / "scenarios" / "released_off_path.yaml")
+    out = {}
+    for law in ("impedance", "active"):
+        s = Session.from_scenario(sc, law=law)  # the twin keeps the file's gains
+        assert s.law.p["stiffness"] == 20000 and s.law.p["damping"] == 0
+        s.run(sc.steps)
+        out[law] = s.metrics(scenario=sc.name, wall_time=0.0)
+    passive, active = out["impedance"]["energy_J"], out["active"]["energy_J"]
+    assert passive["kinetic_final"] == 0.0 and passive["motor_work"] == 0.0 and passive["human_work"] == 0.0
+    assert out["impedance"]["final"]["handle"] == pytest.approx([0.0, 0.36], abs=1e-12)
+    # the motors (saturated at 6 N·m) pump energy in and sustain an oscillation across the path
+    assert active["motor_work"] > 0.05 and active["kinetic_final"] > 1e-3 and active["human_work"] == 0.0
+    assert out["active"]["path_error_m"]["max"] > 0.02

@@ -65,9 +65,17 @@ class Active(Impedance):
     doc = "The impedance law on ideal joint motors: the active twin, allowed to inject energy."
     uses_translator = False
     passive = False
-    params = tuple(q for q in Impedance.params if q.name != "slip_deadband")
+    params = tuple(q for q in Impedance.params if q.name != "slip_deadband") + (
+        Param(
+            "motor_limit", 6.0, "N·m", "torque limit of each motor (the passive actuators' capacity)", 0.0, 100.0, 0.1
+        ),
+    )
 
     def control(self, obs: Observation) -> ControlOutput:
         kin = kinematics(self.device, obs)
         tau = self.desired_torque(obs, kin)
-        return ControlOutput(OFF, tau, tau, True, motor_torque=tau)
+        # a real motor saturates: scale the torque vector down (its direction kept)
+        peak = max(abs(tau[0]), abs(tau[1]))
+        limit = self.p["motor_limit"]
+        motor = tau if peak <= limit else (tau[0] * limit / peak, tau[1] * limit / peak)
+        return ControlOutput(OFF, tau, motor, peak <= limit, motor_torque=motor)
