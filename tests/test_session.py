@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -118,3 +119,41 @@ def test_passivity_protects_where_the_active_twin_goes_unstable():
     # the motors (saturated at 6 N·m) pump energy in and sustain an oscillation across the path
     assert active["motor_work"] > 0.05 and active["kinetic_final"] > 1e-3 and active["human_work"] == 0.0
     assert out["active"]["path_error_m"]["max"] > 0.02
+
+
+@pytest.mark.parametrize(
+    "clutch, path, start",
+    [("clutch_direct", "base_arc", [0.0, 0.40]), ("clutch_inverting", "radial_line", [0.0, 0.40])],
+)
+def test_manual_clutch_holds_the_constraint_to_1e9_under_a_scripted_drag(tmp_path, clutch, path, start):
+    """A device without coil lag, the clutch held by `manual`, a scripted hand pushing in
+    many directions: the handle stays on the base circle / radial line to 1e-9 m."""
+    dev = (REPO / "pter_lab" / "data" / "pter.yaml").read_text().replace("time_constant: 0.015", "time_constant: 0")
+    (tmp_path / "dev.yaml").write_text(dev)
+    pushes = "\n".join(
+        f"    - {{from: {0.25 * k}, to: {0.25 * k + 0.25}, constant: [{1.5 * math.cos(2.4 * k):.3f}, {1.5 * math.sin(2.4 * k):.3f}]}}"
+        for k in range(12)
+    )
+    (tmp_path / "s.yaml").write_text(
+        f"""version: 1
+device: dev.yaml
+path: {REPO / "paths" / (path + ".yaml")}
+controller: {{law: manual, params: {{{clutch}: 6.0}}}}
+duration: 3.0
+sensors: realistic
+start: {{handle: {start}}}
+hand:
+  forces:
+{pushes}
+"""
+    )
+    sc = Scenario.from_yaml(tmp_path / "s.yaml")
+    s = Session.from_scenario(sc, record=True)
+    s.run(sc.steps)
+    x, y = (np.array([r[i] for r in s.rows]) for i in (5, 6))  # trace columns x, y
+    if clutch == "clutch_direct":  # on the circle about the base through the start
+        err = np.abs(np.hypot(x, y) - math.hypot(*start))
+    else:  # on the radial line through the base and the start
+        err = np.abs(x * start[1] - y * start[0]) / math.hypot(*start)
+    assert err.max() < 1e-9
+    assert np.hypot(x - start[0], y - start[1]).max() > 0.005  # the hand did move it along
