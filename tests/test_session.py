@@ -131,8 +131,8 @@ def test_manual_clutch_holds_the_constraint_to_1e9_under_a_scripted_drag(tmp_pat
     dev = (REPO / "pter_lab" / "data" / "pter.yaml").read_text().replace("time_constant: 0.015", "time_constant: 0")
     (tmp_path / "dev.yaml").write_text(dev)
     pushes = "\n".join(
-        f"    - {{from: {0.25 * k}, to: {0.25 * k + 0.25}, constant: [{1.5 * math.cos(2.4 * k):.3f}, {1.5 * math.sin(2.4 * k):.3f}]}}"
-        for k in range(12)
+        f"    - {{from: {0.25 * k}, to: {0.25 * k + 0.25}, constant: [{fx:.3f}, {fy:.3f}]}}"
+        for k, (fx, fy) in enumerate((1.5 * math.cos(2.4 * j), 1.5 * math.sin(2.4 * j)) for j in range(12))
     )
     (tmp_path / "s.yaml").write_text(
         f"""version: 1
