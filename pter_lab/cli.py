@@ -23,7 +23,7 @@ class _Parser(argparse.ArgumentParser):
         raise InputError("command line", "", message, "valid arguments (see --help)")
 
 
-def _progress_printer(total: int, label: str):
+def _progress_printer(label: str):
     """A progress bar on stderr, shown only when the run will take more than ~2 s."""
     t0 = time.perf_counter()
     shown = False
@@ -54,7 +54,7 @@ def run_scenario(file: str, law: str | None = None, translator: str | None = Non
     sc = Scenario.from_yaml(file)
     session = Session.from_scenario(sc, law=law, translator=translator, record=record)
     steps = sc.steps
-    cb = _progress_printer(steps, Path(file).name) if progress else None
+    cb = _progress_printer(Path(file).name) if progress else None
     t0 = time.perf_counter()
     session.run(steps, cb)
     wall = time.perf_counter() - t0

@@ -157,3 +157,14 @@ hand:
         err = np.abs(x * start[1] - y * start[0]) / math.hypot(*start)
     assert err.max() < 1e-9
     assert np.hypot(x - start[0], y - start[1]).max() > 0.005  # the hand did move it along
+
+
+def test_ledger_snapshot_does_not_move_with_later_steps():
+    sc = Scenario.from_yaml(REPO / "scenarios" / "guided_square.yaml")
+    s = Session.from_scenario(sc)
+    s.run(200)
+    snap = s.ledger.snapshot()
+    before = (list(snap.dissipated), list(snap.transfer), snap.human_work)
+    s.run(200)
+    assert (snap.dissipated, snap.transfer, snap.human_work) == before
+    assert s.ledger.human_work != snap.human_work

@@ -264,10 +264,6 @@ class Device:
         c = self.m12 * math.cos(theta1 - theta2)
         return 0.5 * (self.m11 * omega1 * omega1 + 2.0 * c * omega1 * omega2 + self.m22 * omega2 * omega2)
 
-    @property
-    def decoupled(self) -> bool:
-        return self.m12 == 0.0
-
     def coil_table(self, dt: float) -> tuple[tuple[float, float, float], ...]:
         """Per actuator (c_max, exp(−dt/τ) or 0 without lag, residual): the coil update for dt."""
         table = self._coil_tables.get(dt)

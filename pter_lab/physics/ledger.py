@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from pter_lab.physics.device import ACTUATORS
 from pter_lab.physics.dynamics import StepInfo
@@ -60,9 +60,9 @@ class EnergyLedger:
             self.violations += 1
         self.steps += 1
 
-    @property
-    def dissipated_total(self) -> float:
-        return sum(self.dissipated) + self.stopping
+    def snapshot(self) -> EnergyLedger:
+        """A copy that later steps do not change (for viewers in other threads)."""
+        return replace(self, dissipated=list(self.dissipated), transfer=list(self.transfer))
 
     def as_dict(self) -> dict:
         """The ``energy_J`` block of the metrics JSON (DESIGN.md §7)."""

@@ -29,31 +29,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from pter_lab.physics.ledger import EnergyLedger
 from pter_lab.session import Frame, Session
 
 RECORD_RATE_HZ = 50.0
 """Sampling rate of the hand target while recording (Hz)."""
-
-
-@dataclass(frozen=True, slots=True)
-class LedgerView:
-    """A copy of the energy ledger's totals at one instant (J unless noted)."""
-
-    kinetic: float
-    human_work: float
-    motor_work: float
-    dissipated: tuple[float, float, float, float]
-    """Slip work per actuator (≤ 0), actuator order."""
-    stopping: float
-    joint_stops: float
-    transfer: tuple[float, float]
-    """Energy each clutch (direct, inverting) moved from link 1 to link 2."""
-    residual: float
-    violations: int
-    """Steps in which some passive actuator did positive work beyond round-off."""
-    max_actuator_power: float
-    """Largest actuator power of any step (W); ≤ 0 for a passive device."""
-    steps: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,7 +76,7 @@ class Snapshot:
     generation: int
     """Increases when the session is swapped or reset (trace and plots restart)."""
     frame: Frame
-    ledger: LedgerView
+    ledger: EnergyLedger
     health: Health
     paused: bool
     finished: bool
@@ -151,13 +131,6 @@ def raise_thread_priority(boost: int) -> int | None:
         return os.getpriority(os.PRIO_PROCESS, tid)
     except OSError:
         return None
-
-
-def ledger_view(led) -> LedgerView:
-    return LedgerView(
-        led.kinetic, led.human_work, led.motor_work, tuple(led.dissipated), led.stopping, led.joint_stops,
-        tuple(led.transfer), led.residual, led.violations, led.max_actuator_power, led.steps,
-    )  # fmt: skip
 
 
 class RealtimeRunner:
@@ -412,7 +385,7 @@ class RealtimeRunner:
         )  # fmt: skip
         self._seq += 1
         return Snapshot(
-            seq=self._seq, session=s, generation=self._generation, frame=s.frame, ledger=ledger_view(s.ledger),
+            seq=self._seq, session=s, generation=self._generation, frame=s.frame, ledger=s.ledger.snapshot(),
             health=health, paused=self._paused, finished=self._finished, recording=self._recording is not None,
             recording_interrupted=self._interrupted is not None, t=s.k * s.dt,
         )  # fmt: skip
