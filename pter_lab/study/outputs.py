@@ -119,6 +119,7 @@ def report_markdown(summary: dict) -> str:
             fm = _FMT[m]
             cells.append(f"{_f(e['diff_mean'], '+' + fm)} [{_f(lo, '+' + fm)}, {_f(hi, '+' + fm)}] ({_p(e['p_holm'])})")
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    lines += _per_path_lines(s, conds)
     if s.get("sweep"):
         sw = s["sweep"]
         lines += ["", f"## Sweep: {sw['objective']} on {s['n_train']} training users (mean; lower is better)", ""]
@@ -131,6 +132,52 @@ def report_markdown(summary: dict) -> str:
     lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {s['timing']['where']} ({s['timing']['trials_run']} trials "
               f"run, {s['timing']['chunks_reused']} chunks reused).", ""]  # fmt: skip
     return "\n".join(lines)
+
+
+PER_PATH_METRICS = ("rms_error_mm", "human_work_J")
+"""The metrics the report also breaks down by path."""
+
+
+def passivity_gap(summary: dict, path: str, metric: str = "rms_error_mm") -> tuple[str, float, float] | None:
+    """(best passive condition, its mean, its mean ÷ the ``active`` twin's) on one path, or None.
+
+    "Passive" is every condition whose law is not ``active``; the best is the lowest mean of
+    ``metric`` over the held-out users on ``path`` (a path's stem).
+    """
+    laws = {c["name"]: c["law"] for c in summary["conditions"]}
+    per = summary["metrics"][metric]["per_path"].get(path)
+    twins = [c for c, law in laws.items() if law == "active" and c in (per or {})]
+    if not per or not twins:
+        return None
+    passive = {c: e["mean"] for c, e in per.items() if laws.get(c) != "active" and e["mean"] is not None}
+    if not passive:
+        return None
+    best = min(passive, key=lambda c: passive[c])
+    twin = per[twins[0]]["mean"]
+    return best, passive[best], (passive[best] / twin if twin else math.inf)
+
+
+def _per_path_lines(s: dict, conds: list[str]) -> list[str]:
+    paths = s["paths"]
+    lines: list[str] = []
+    for m in PER_PATH_METRICS:
+        lines += ["", f"## Per path: {METRICS[m][2]}, mean [95 % CI]", ""]
+        lines += ["| condition | " + " | ".join(paths) + " |", "|" + "---|" * (len(paths) + 1)]
+        for c in conds:
+            cells = []
+            for p in paths:
+                e = s["metrics"][m]["per_path"][p][c]
+                lo, hi = e["ci95"]
+                cells.append(f"{_f(e['mean'], _FMT[m])} [{_f(lo, _FMT[m])}, {_f(hi, _FMT[m])}]")
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    gaps = [passivity_gap(s, p) for p in paths]
+    if any(g is not None for g in gaps):
+        lines += ["", "## The passivity gap: best passive condition ÷ the `active` twin, RMS path error", ""]
+        lines += ["| path | best passive condition | its RMS (mm) | ÷ active |", "|---|---|---|---|"]
+        for p, g in zip(paths, gaps):
+            if g is not None:
+                lines.append(f"| {p} | {g[0]} | {g[1]:.2f} | {g[2]:.2f}× |")
+    return lines
 
 
 def write_figures(summary: dict, out: Path) -> list[str]:

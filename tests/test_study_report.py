@@ -1,0 +1,61 @@
+"""The study report's per-path tables and its passivity-gap table, recomputed from results.csv."""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_study import spec_of, study_dict
+
+from pter_lab.study.outputs import passivity_gap
+from pter_lab.study.run import run_study
+
+
+@pytest.fixture(scope="module")
+def ran(tmp_path_factory):
+    out = tmp_path_factory.mktemp("gap")
+    d = study_dict(users=3, duration=0.2, conditions=[{"law": "free"}, {"law": "damping"}, {"law": "active"}])
+    summary = run_study(spec_of(d), out, progress=False)
+    with open(out / "results.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return summary, rows, (out / "report.md").read_text()
+
+
+def _mean_mm(rows, cond, path_stem):
+    v = [1e3 * float(r["path_error_m.rms"]) for r in rows
+         if r["phase"] == "main" and r["condition"] == cond and Path(r["path_file"]).stem == path_stem]  # fmt: skip
+    assert v
+    return float(np.mean(v))
+
+
+def test_per_path_table_holds_each_paths_mean_over_users(ran):
+    summary, rows, report = ran
+    for p in summary["paths"]:
+        for c in ("free", "damping", "active"):
+            e = summary["metrics"]["rms_error_mm"]["per_path"][p][c]
+            assert e["mean"] == pytest.approx(_mean_mm(rows, c, p), rel=1e-12)
+    section = report.split("## Per path: RMS path error (mm)")[1].split("##")[0]
+    row = next(line for line in section.splitlines() if line.startswith("| damping |"))
+    cells = [c.strip() for c in row.strip("|").split("|")][1:]
+    for p, cell in zip(summary["paths"], cells):
+        assert float(cell.split()[0]) == pytest.approx(_mean_mm(rows, "damping", p), abs=0.005)
+
+
+def test_passivity_gap_is_the_best_non_active_mean_over_the_twins(ran):
+    summary, rows, report = ran
+    for p in summary["paths"]:
+        best, mean, ratio = passivity_gap(summary, p)
+        means = {c: _mean_mm(rows, c, p) for c in ("free", "damping")}
+        assert best == min(means, key=means.get) and mean == pytest.approx(means[best], rel=1e-12)
+        assert ratio == pytest.approx(means[best] / _mean_mm(rows, "active", p), rel=1e-12)
+        line = re.search(rf"^\| {p} \| {re.escape(best)} \| [0-9.]+ \| ([0-9.]+)× \|$", report, re.M)
+        assert line and float(line.group(1)) == pytest.approx(ratio, abs=0.005)
+
+
+def test_no_gap_table_without_an_active_twin():
+    summary = {"conditions": [{"name": "free", "law": "free"}],
+               "metrics": {"rms_error_mm": {"per_path": {"p": {"free": {"mean": 1.0}}}}}}  # fmt: skip
+    assert passivity_gap(summary, "p") is None
