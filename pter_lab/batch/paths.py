@@ -20,10 +20,20 @@ same order (so they agree to the last bit or two; the tests hold them to 1e-12):
   intervals also give the same distance).
 
 A hint of NaN means "no hint" (the scalar ``hint_s=None``).
+
+For the simulated users, which must see the scalar's numbers to the bit, every shape also
+answers ``nearest_s`` (the arc length of the nearest point only), ``point_at`` and
+``tangent_at`` for (N,) arrays bit for bit as the scalar shape does: the closed forms
+elementwise, with ``atan2`` taken from Python's ``math`` (numpy's differs from it in the last
+bit for a few per cent of arguments; its ``sin``, ``cos``, ``mod`` and ``sqrt`` agree); the
+spline's ``point_at``/``tangent_at`` ask the scalar spline member by member (its arc-length
+inversion is a per-member Newton loop), and its ``nearest_s`` is the batched projection
+(equal to 1e-12, not to the bit).
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -56,6 +66,14 @@ def _pair(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack((x, y), axis=-1)
 
 
+_atan2_py = np.frompyfunc(math.atan2, 2, 1)
+
+
+def exact_atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Python's ``math.atan2`` elementwise (bit for bit the scalar paths')."""
+    return _atan2_py(y, x).astype(float)
+
+
 class BatchPath:
     """A scalar path answered for N points at a time (subclasses per shape).
 
@@ -74,6 +92,23 @@ class BatchPath:
         """Nearest points to the queries ``(x, y)`` (m, (N,) each); ``hint_s`` (m, (N,), NaN = none)
         warm-starts the spline and is ignored by the closed forms."""
         raise NotImplementedError
+
+    def nearest_s(self, x: np.ndarray, y: np.ndarray, hint_s: np.ndarray | None = None) -> np.ndarray:
+        """Arc length of the nearest point (m), (N,): the scalar ``nearest(...).s`` to the bit
+        (the spline's: to 1e-12)."""
+        return self.nearest(x, y, hint_s).s
+
+    def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The scalar ``point_at`` per member: (x, y), (N,) each (m)."""
+        pts = np.array([self.path.point_at(v) for v in np.asarray(s, dtype=float).tolist()], dtype=float)
+        pts = pts.reshape(-1, 2)
+        return pts[:, 0].copy(), pts[:, 1].copy()
+
+    def tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The scalar ``tangent_at`` per member: (tx, ty), (N,) each."""
+        tan = np.array([self.path.tangent_at(v) for v in np.asarray(s, dtype=float).tolist()], dtype=float)
+        tan = tan.reshape(-1, 2)
+        return tan[:, 0].copy(), tan[:, 1].copy()
 
     def distance(self, x: np.ndarray, y: np.ndarray, hint_s: np.ndarray | None = None) -> np.ndarray:
         """Exact distance from each query to the path (m), (N,)."""
@@ -124,6 +159,14 @@ class BatchLine(BatchPath):
         norm = np.broadcast_to(np.array([-ty, tx]), (n, 2))
         return BatchNearest(_pair(px, py), d, s, tang, norm, np.zeros(n), np.copysign(d, v))
 
+    def point_at(self, s):
+        s = self.wrap(s)
+        return self._x0 + s * self._tx, self._y0 + s * self._ty
+
+    def tangent_at(self, s):
+        n = np.asarray(s).shape[0]
+        return np.full(n, self._tx), np.full(n, self._ty)
+
 
 class BatchCircle(BatchPath):
     def __init__(self, path: Circle) -> None:
@@ -152,6 +195,20 @@ class BatchCircle(BatchPath):
             off,
         )
 
+    def nearest_s(self, x, y, hint_s=None):
+        dx = np.asarray(x, dtype=float) - self._cx
+        dy = np.asarray(y, dtype=float) - self._cy
+        s = self._r * np.mod(exact_atan2(dy, dx), TAU)
+        return np.where(s >= self.length, 0.0, s)
+
+    def point_at(self, s):
+        a = self.wrap(s) / self._r
+        return self._cx + self._r * np.cos(a), self._cy + self._r * np.sin(a)
+
+    def tangent_at(self, s):
+        a = self.wrap(s) / self._r
+        return -np.sin(a), np.cos(a)
+
 
 class BatchArc(BatchPath):
     def __init__(self, path: Arc) -> None:
@@ -178,6 +235,22 @@ class BatchArc(BatchPath):
         off = np.where(clamped, off_end, off_in)
         curv = np.full(x.shape[0], 1.0 / r)
         return BatchNearest(_pair(px, py), d, r * rel, _pair(-sa, ca), _pair(-ca, -sa), curv, np.copysign(d, off))
+
+    def nearest_s(self, x, y, hint_s=None):
+        dx = np.asarray(x, dtype=float) - self._cx
+        dy = np.asarray(y, dtype=float) - self._cy
+        rel = np.mod(exact_atan2(dy, dx) - self._a0, TAU)
+        sweep = self._sweep
+        rel = np.where(rel > sweep, np.where(rel - sweep < TAU - rel, sweep, 0.0), rel)
+        return self._r * rel
+
+    def point_at(self, s):
+        a = self._a0 + self.wrap(s) / self._r
+        return self._cx + self._r * np.cos(a), self._cy + self._r * np.sin(a)
+
+    def tangent_at(self, s):
+        a = self._a0 + self.wrap(s) / self._r
+        return -np.sin(a), np.cos(a)
 
 
 class BatchPolyline(BatchPath):
@@ -229,6 +302,27 @@ class BatchPolyline(BatchPath):
             np.zeros(x.shape[0]),
             off,
         )
+
+    def _locate(self, s):
+        s = self.wrap(s)
+        k = np.minimum(self._nseg - 1, np.maximum(0, np.searchsorted(self._as0, s, side="right") - 1))
+        return k, s - self._as0[k]
+
+    def point_at(self, s):
+        k, u = self._locate(s)
+        u = np.minimum(u, self._alen[k])
+        return self._ax[k] + u * self._atx[k], self._ay[k] + u * self._aty[k]
+
+    def tangent_at(self, s):
+        k, u = self._locate(s)
+        at_vertex = u == 0.0
+        if not self.closed:
+            at_vertex_end = (k == self._nseg - 1) & (u >= self._alen[k])
+            vk = np.where(at_vertex, k, len(self._vx) - 1)
+            at_vertex = at_vertex | at_vertex_end
+        else:
+            vk = k
+        return np.where(at_vertex, self._vtx[vk], self._atx[k]), np.where(at_vertex, self._vty[vk], self._aty[k])
 
 
 class BatchSpline(BatchPath):

@@ -16,9 +16,11 @@ Not vectorised, and why:
   members every 2,048 steps) into (N, 4096) arrays; the scalar draws the same blocks, and a
   block draw equals the same count of single draws (tested). The intent stream is read only
   when an episode starts, by the scalar stream object itself for just those members.
-* **Path queries.** The seen handle's projection (``nearest`` with the member's hint), the
-  reference point and tangent are asked of each member's scalar path, one member at a time:
-  the scalar answers to the bit, where the batched projections agree to 1e-12.
+* **Path queries** are batched per distinct path (the members that follow equal paths share
+  one :func:`pter_lab.batch.paths.batch_path`): ``nearest_s``, ``point_at``, ``tangent_at``
+  and ``arc_delta`` on (M,) arrays, bit for bit the scalar shape's (``atan2`` is Python's);
+  a spline's ``point_at``/``tangent_at`` still ask the scalar spline member by member, and
+  its projection agrees to 1e-12, not to the bit.
 * **Magnitudes.** ``hypot`` is Python's ``math.hypot`` per member: numpy's ``hypot`` differs
   from it in the last bit for about 0.6 % of arguments.
 """
@@ -31,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from pter_lab.batch.paths import batch_path
 from pter_lab.users.follower import FollowerParams, _Normals
 
 _BLOCK = 4096  # normals drawn per member and stream at a time (the scalar's block)
@@ -97,6 +100,16 @@ class BatchFollowers:
         if len(paths) != n or any(p is None for p in paths):
             raise ValueError("a follower needs a path to follow")
         self.paths = tuple(paths)
+        # members on equal paths share one batched path (all of them: no indexing at all)
+        groups: list[tuple[Any, list[int]]] = []
+        for i, p in enumerate(paths):
+            for q, idx in groups:
+                if p is q or p == q:
+                    idx.append(i)
+                    break
+            else:
+                groups.append((p, [i]))
+        self._groups = [(batch_path(q), slice(None) if len(idx) == n else np.array(idx)) for q, idx in groups]
         self.dt = dt
         self.closed = np.array([p.closed for p in paths], dtype=bool)
         self.length = np.array([p.length for p in paths], dtype=float)
@@ -119,11 +132,11 @@ class BatchFollowers:
         self._c = (np.zeros(n), np.zeros(n))
         hx = np.asarray(hx, dtype=float)
         hy = np.asarray(hy, dtype=float)
-        s0 = np.array([p.nearest(float(x), float(y)).s for p, x, y in zip(paths, hx.tolist(), hy.tolist())])
+        s0 = self._nearest_s(hx, hy, np.full(n, np.nan))
         self._s_hint = s0.copy()
         self._s_seen = s0.copy()
         self._s_ref = s0.copy()
-        ref0 = np.array([p.point_at(s) for p, s in zip(paths, s0.tolist())], dtype=float).reshape(n, 2)
+        ref0 = np.stack(self._point_at(s0), axis=1)
         self._start = np.stack((hx, hy), axis=1)
         self._ref0 = np.concatenate((s0[:, None], ref0), axis=1)  # (s, x, y) before the line fills
         k = int(self._d.max(initial=0)) + 2
@@ -137,6 +150,30 @@ class BatchFollowers:
         self._rows = np.arange(n)
         self.eq = None
 
+    def _nearest_s(self, x: np.ndarray, y: np.ndarray, hint: np.ndarray) -> np.ndarray:
+        out = np.empty(self.n)
+        for bp, idx in self._groups:
+            out[idx] = bp.nearest_s(x[idx], y[idx], hint[idx])
+        return out
+
+    def _arc_delta(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        out = np.empty(self.n)
+        for bp, idx in self._groups:
+            out[idx] = bp.arc_delta(a[idx], b[idx])
+        return out
+
+    def _point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        px, py = np.empty(self.n), np.empty(self.n)
+        for bp, idx in self._groups:
+            px[idx], py[idx] = bp.point_at(s[idx])
+        return px, py
+
+    def _tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        tx, ty = np.empty(self.n), np.empty(self.n)
+        for bp, idx in self._groups:
+            tx[idx], ty[idx] = bp.tangent_at(s[idx])
+        return tx, ty
+
     def _draw_gap(self, i: int) -> float:
         rate = self.params[i].intent_rate
         if rate <= 0.0:
@@ -145,19 +182,15 @@ class BatchFollowers:
 
     def force(self, t: float, x: np.ndarray, y: np.ndarray, xd: np.ndarray, yd: np.ndarray):
         """(fx, fy), each (N,): the arms' forces on the handles (N) during the step starting at t."""
-        n, k, dt, rows = self.n, self._k, self.dt, self._rows
+        k, dt, rows = self._k, self.dt, self._rows
         K, d = self._K, self._d
         # 1. the seen handle: x_{k-d}, or the start pose while the line fills
         self._seen_line[:, k % K, 0] = x
         self._seen_line[:, k % K, 1] = y
         seen = np.where((k >= d)[:, None], self._seen_line[rows, (k - d) % K], self._start)
         sx, sy = seen[:, 0], seen[:, 1]
-        s_near = np.empty(n)
-        delta = np.empty(n)
-        for i, p in enumerate(self.paths):
-            h = float(self._s_hint[i])
-            s_near[i] = sn = p.nearest(float(sx[i]), float(sy[i]), hint_s=h).s
-            delta[i] = p.arc_delta(h, sn)
+        s_near = self._nearest_s(sx, sy, self._s_hint)
+        delta = self._arc_delta(self._s_hint, s_near)
         self._s_seen = self._s_seen + delta
         self._s_hint = s_near
         # 2.-3. speed and reference (the reference as it was d + 1 steps ago, read before writing)
@@ -177,15 +210,11 @@ class BatchFollowers:
             s_ref = np.where(opn, clamped, s_ref)
             rate = np.where(opn & ((s_ref == self.length) | (s_ref == 0.0)), 0.0, rate)
         self._s_ref = s_ref
-        ref = np.empty((n, 2))
-        tan = np.empty((n, 2))
-        for i, p in enumerate(self.paths):
-            s = float(s_ref[i])
-            ref[i] = p.point_at(s)
-            tan[i] = p.tangent_at(s)
-        rx, ry, tx, ty = ref[:, 0], ref[:, 1], tan[:, 0], tan[:, 1]
+        rx, ry = self._point_at(s_ref)
+        tx, ty = self._tangent_at(s_ref)
         self._ref_line[:, k % K, 0] = s_ref
-        self._ref_line[:, k % K, 1:] = ref
+        self._ref_line[:, k % K, 1] = rx
+        self._ref_line[:, k % K, 2] = ry
         # 4. wander: OU, then one low-pass with the same time constant
         a, b, sw = self._a_wander, self._b_wander, self._s_wander
         n0, n1 = self._wander.pair()

@@ -152,3 +152,28 @@ def test_any_points_match_scalar(k, pts):
 def test_unknown_shape_is_refused():
     with pytest.raises(TypeError, match="no batch projection"):
         batch_path(object())  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("name", "path"), PATHS, ids=IDS)
+def test_follower_queries_are_the_scalar_to_the_bit(name, path):
+    """What the batched users ask (``nearest_s``, ``point_at``, ``tangent_at``) is the scalar
+    answer exactly (==) for the closed forms, at random arc lengths, at every vertex and end
+    (where the polyline's tangent switches to the vertex tangent), and at random points; the
+    spline's projection to the 1e-12 of the projection test."""
+    rng = np.random.default_rng(5)
+    bp = batch_path(path)
+    s = rng.uniform(-path.length, 2 * path.length, 300)
+    s[:3] = (0.0, path.length, -0.0)
+    if isinstance(path, Polyline):
+        s = np.concatenate((s, path.vertex_s, np.nextafter(np.array(path.vertex_s), np.inf)))
+    px, py = bp.point_at(s)
+    tx, ty = bp.tangent_at(s)
+    np.testing.assert_array_equal(np.stack((px, py), axis=1), [path.point_at(float(v)) for v in s])
+    np.testing.assert_array_equal(np.stack((tx, ty), axis=1), [path.tangent_at(float(v)) for v in s])
+    x, y = _queries(path, rng, 60)
+    got = bp.nearest_s(x, y, np.full(x.size, np.nan))
+    ref = np.array([path.nearest(float(a), float(b)).s for a, b in zip(x, y)])
+    if isinstance(path, Spline):
+        np.testing.assert_allclose(got, ref, rtol=_TOLERANCE, atol=_TOLERANCE * path.length)
+    else:
+        np.testing.assert_array_equal(got, ref)

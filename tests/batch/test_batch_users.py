@@ -40,21 +40,32 @@ def _people():
     ]
 
 
-@pytest.mark.parametrize("path_file", ["paths/base_arc.yaml", "paths/offset_circle.yaml", "paths/square.yaml"])
+MIXED = ["paths/base_arc.yaml", "paths/offset_circle.yaml", "paths/square.yaml", "paths/radial_line.yaml"]
+
+
+@pytest.mark.parametrize("path_file", ["paths/base_arc.yaml", "paths/offset_circle.yaml", "paths/square.yaml", "mixed"])
 def test_batch_followers_equal_scalar_followers(path_file):
     """N followers fed the same handle motion give the scalar forces exactly (==), every step,
-    with per-member delays, open and closed paths, intent episodes and saturation."""
-    path = load_path(path_file)
+    with per-member delays, open and closed paths, intent episodes and saturation; "mixed"
+    puts members on different paths in one batch (each path's members queried together, two
+    of them on equal but distinct path objects)."""
     people = _people()
+    if path_file == "mixed":
+        paths = [load_path(MIXED[i % len(MIXED)]) for i in range(len(people))]
+    else:
+        paths = [load_path(path_file)] * len(people)
     seeds = [11, 2**40 + 3, 7, 123456789, 0]
     dt = 0.001
-    x0, y0 = path.point_at(0.0)
-    starts = [(x0 + 0.01 * i, y0 - 0.005 * i) for i in range(len(people))]
+    starts = []
+    for i, path in enumerate(paths):
+        x0, y0 = path.point_at(0.0)
+        starts.append((x0 + 0.01 * i, y0 - 0.005 * i))
     scalar = [Follower(p, s) for p, s in zip(people, seeds)]
-    for u, h in zip(scalar, starts):
+    for u, h, path in zip(scalar, starts, paths):
         u.reset(path, dt, h)
     batch = BatchFollowers(people, seeds)
-    batch.reset([path] * len(people), dt, np.array([h[0] for h in starts]), np.array([h[1] for h in starts]))
+    batch.reset(paths, dt, np.array([h[0] for h in starts]), np.array([h[1] for h in starts]))
+    assert len(batch._groups) == min(len(set(map(id, paths))), len(MIXED))
     # the handle follows its own arm loosely (a crude point mass), so the loop is closed
     pos = np.array(starts, dtype=float)
     vel = np.zeros_like(pos)
