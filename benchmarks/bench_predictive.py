@@ -96,6 +96,61 @@ def cost(steps: int) -> None:
         print(f"| {label:44} | {med:18.0f} | {per * 1e6:20.0f} | {per / 1e-3 * 100:16.0f}% |", flush=True)
 
 
+MODES = [  # (label, params) of the predictive law: the real-time options against the default
+    ("default (10 candidates, plan every step)", {}),
+    ("plan_every 2", {"plan_every": 2}),
+    ("plan_every 3", {"plan_every": 3}),
+    ("plan_every 4", {"plan_every": 4}),
+    ("candidates 1 (cone family, 5)", {"candidates": 1}),
+    ("candidates 1, plan_every 2", {"candidates": 1, "plan_every": 2}),
+    ("candidates 0 (impedance + cone)", {"candidates": 0}),
+]
+
+
+def percentile(xs: list[float], q: float) -> float:
+    """The q-quantile of xs, nearest rank."""
+    ys = sorted(xs)
+    return ys[min(len(ys) - 1, max(0, math.ceil(q * len(ys)) - 1))]
+
+
+def modes(drags: list[Path], steps: int | None) -> None:
+    """Every mode of MODES on whole guided drags: CPU time of each whole session step (mean,
+    p99, max, over all the drags' steps), the most physics-step predictions one step made,
+    and the RMS path error per drag next to the default's."""
+    print(f"\nPredictive modes on {len(drags)} guided drags, realistic sensors, CPU time of each session step")
+    print("(hand, sensors, estimator, law, physics, books); the 1 kHz budget is 1000 µs")
+    results = []
+    for label, params in MODES:
+        times: list[float] = []
+        rms, viol, human, most = {}, 0, {}, 0
+        for file in drags:
+            s = session(file, "predictive", params)
+            n = steps or Scenario.from_yaml(file).steps
+            for _ in range(n):
+                t0 = time.thread_time_ns()
+                f = s.step()
+                times.append((time.thread_time_ns() - t0) / 1e3)
+                most = max(most, int(f.out.extra.get("predictions", 0.0)))
+            rms[file.stem] = math.sqrt(s.tracker.err_sq / s.tracker.n) * 1e3
+            human[file.stem] = s.ledger.human_work
+            viol += s.ledger.violations
+        results.append((label, params, times, rms, human, viol, most))
+        print(f"  {label}: mean {statistics.fmean(times):.0f} µs, p99 {percentile(times, 0.99):.0f} µs, "
+              f"max {max(times):.0f} µs", flush=True)  # fmt: skip
+    print("\n| mode | predictions/step (max) | mean µs | p99 µs | p99.9 µs | max µs | violations |")
+    print("|---|---|---|---|---|---|---|")
+    for label, _, times, _, _, viol, most in results:
+        print(f"| {label} | {most} | {statistics.fmean(times):.0f} | {percentile(times, 0.99):.0f} | "
+              f"{percentile(times, 0.999):.0f} | {max(times):.0f} | {viol} |")  # fmt: skip
+    base = results[0][3]
+    print("\nRMS path error per drag, mm (× the default's); human work J")
+    print("| mode | " + " | ".join(f.stem.removeprefix("guided_") for f in drags) + " |")
+    print("|---|" + "---|" * len(drags))
+    for label, _, _, rms, human, _, _ in results:
+        cells = [f"{rms[f.stem]:.2f} ({rms[f.stem] / base[f.stem]:.2f}×) / {human[f.stem]:.2f}" for f in drags]
+        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+
+
 def achievable(steps: int | None) -> None:
     print("\nActive twin, ideal sensors, no coil lag: steps whose wanted torque no passive actuator set gives")
     print("| drag | steps | outside the set | outside by > 0.1 N·m | twin power τ·θ̇ > 0.01 W |")
@@ -181,10 +236,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000, help="steps per cost run (default 2000)")
     ap.add_argument("--set-steps", type=int, default=None, help="steps per drag for the set figure (default all)")
     ap.add_argument("--ablation-steps", type=int, default=3000, help="steps per drag of the ablation (default 3000)")
-    ap.add_argument("--only", choices=["cost", "set", "ablation", "held"], default=None)
+    ap.add_argument("--mode-steps", type=int, default=None, help="steps per drag of the modes (default all)")
+    ap.add_argument("--drags", default=None, help="comma-separated drag names for the modes (default all 7)")
+    ap.add_argument("--only", choices=["cost", "modes", "set", "ablation", "held"], default=None)
     a = ap.parse_args()
     if a.only in (None, "cost"):
         cost(a.steps)
+    if a.only in (None, "modes"):
+        names = a.drags.split(",") if a.drags else None
+        drags = [f for f in DRAGS if names is None or f.stem.removeprefix("guided_") in names]
+        modes(drags, a.mode_steps)
     if a.only in (None, "set"):
         achievable(a.set_steps)
     if a.only in (None, "ablation"):

@@ -50,14 +50,30 @@ The law is greedy over its horizon: a person pulling the handle away from the pa
 path error bought with the person's force. The compare table gives the person's work next to
 the error.
 
-Cost per step: one physics step (≈ 60 µs) per candidate, plus the impedance torque and its
-translation; ``benchmarks/bench_predictive.py`` measures it.
+Cost per step: one physics step (≈ 60 µs) per distinct candidate, plus the impedance torque
+and its translation; ``benchmarks/bench_predictive.py --only modes`` measures it (mean, p99 and
+max CPU time of whole session steps on the guided drags).
+
+Real time (``plan_every`` = k, default 1): a plan is the evaluation of the candidate set from
+one state. With k = 1 it is made, run and chosen within the step (the law above). With k > 1
+its predictions (the distinct candidates, then the twin's with ``reference = 1``) are spread
+over up to k steps, at most ⌈predictions / k⌉ a step, all from the state, coil state, path
+frame and candidates of the step it started on; the next plan starts the step after it
+completes. Meanwhile the law sends the candidate the last completed plan chose *by kind*,
+rebuilt from each step's own state (the cone answer of this step, or a brake at full, or the
+previous command held), so the plan it acts on is 0 … 2k − 2 steps old; until the first plan
+completes it sends the cone answer. The worst step is bounded by the prediction count (each
+prediction's own cost still varies with the fixed point's passes). The choice of a plan equals,
+to the bit, what the law planning every step would choose from the plan's start
+(tests/test_predictive.py); every command is still a capacity in [0, c_max].
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
+from pter_lab.config import check_number
 from pter_lab.control.base import OFF, ControlOutput, Law, Observation, Param
 from pter_lab.control.common import SLIP_DEADBAND, PathFrame
 from pter_lab.control.impedance import Impedance
@@ -90,6 +106,9 @@ class Predictive(Law):
               0.0, 1.0, 1.0),  # fmt: skip
         Param("candidates", 2.0, "0/1/2", "candidate set: 0 cone only, 1 cone family, 2 full structured set",
               0.0, 2.0, 1.0),  # fmt: skip
+        Param("plan_every", 1.0, "steps", "real-time option: spread each plan's predictions over at most this many "
+              "steps (⌈predictions / plan_every⌉ a step), the last plan's choice held meanwhile; 1: plan every step",
+              1.0, 10.0, 1.0),  # fmt: skip
         Param("stiffness", 3000.0, "N/m", "spring along the path normal of the cone candidate's impedance",
               0.0, 20000.0, 50.0),  # fmt: skip
         Param("damping", 60.0, "N·s/m", "damper along the path normal of the cone candidate's impedance",
@@ -108,6 +127,24 @@ class Predictive(Law):
         self.lag_compensation = False
         self.reset()
 
+    # options taken as whole numbers (a fraction is an error, not rounded)
+    INTEGER_PARAMS = ("horizon_steps", "candidates", "plan_every")
+
+    @classmethod
+    def validate(cls, params: Any, source: str, field: str) -> dict[str, float]:
+        """As :meth:`Law.validate`, and ``horizon_steps``, ``candidates`` and ``plan_every``
+        must be whole numbers."""
+        values = super().validate(params, source, field)
+        for name in cls.INTEGER_PARAMS:
+            if name in values:
+                check_number(values[name], source, f"{field}.{name}", integer=True)
+        return values
+
+    def _restart(self) -> None:
+        super()._restart()
+        self.plan = None
+        self.index, self.cost = 0, math.nan
+
     def reset(self) -> None:
         super().reset()
         self.impedance.path = self.path
@@ -115,7 +152,14 @@ class Predictive(Law):
         self.frame = PathFrame()
         self.command: tuple[float, float, float, float] = OFF
         self.last_prediction: State | None = None
-        """Predicted state at the horizon for the chosen command (for tests and diagnostics)."""
+        """Predicted state at the horizon for the chosen command, on the step a plan completes
+        (None on the others; for tests and diagnostics)."""
+        self.plan: _Plan | None = None
+        """The plan under way (``plan_every`` > 1), or None."""
+        self.index = 0
+        """Index in :data:`CANDIDATES` of the candidate the last completed plan chose."""
+        self.cost = math.nan
+        """Its predicted cost."""
 
     def candidates(self, cone: tuple[float, float, float, float]) -> list[tuple[float, float, float, float]]:
         """The candidate commands, in :data:`CANDIDATES` order, for the set the params choose."""
@@ -132,11 +176,12 @@ class Predictive(Law):
             out = [u if k == 2 else self.compensate(u) for k, u in enumerate(out)]
         return out  # type: ignore[return-value]
 
-    def predict(self, obs: Observation, command: tuple[float, ...]) -> State:
-        """The state the law predicts at the horizon for ``command`` held (raises StepError)."""
+    def predict(self, obs: Observation, command: tuple[float, ...], coil: tuple[float, ...] | None = None) -> State:
+        """The state the law predicts at the horizon for ``command`` held (raises StepError),
+        from the coil state ``coil`` (default: :attr:`coil_model`, the coils now)."""
         dev = self.device
         h = int(round(self.p["horizon_steps"]))
-        st = State(obs.theta, obs.omega, self.coil_model, obs.t)
+        st = State(obs.theta, obs.omega, self.coil_model if coil is None else coil, obs.t)
         if h == 1 or self.p["chained"] < 0.5:
             return dynamics.step(dev, st, command, obs.force, h * self.dt)[0]
         for _ in range(h):
@@ -160,63 +205,127 @@ class Predictive(Law):
         return (j11 * w1 + j12 * w2, j21 * w1 + j22 * w2)
 
     def control(self, obs: Observation) -> ControlOutput:
-        dev = self.device
         imp = self.impedance.control(obs)
         cone = imp.capacities
         cands = self.candidates(cone)
+        done = 0
         if self.path is None or len(cands) == 1:
-            chosen, pred, index, cost = cone, None, 0, math.nan
+            self.plan = None
+            self.index, self.cost, pred = 0, math.nan, None
         else:
-            x = dev.handle(*obs.theta)
-            near = self.frame.at(self.path, x)
-            (tx, ty), (nx, ny), e = near.tangent, near.normal, near.signed_offset
-            p = self.p
-            big_t, wt, rho = p["lookahead"], p["tangent_weight"], p["effort"] * 1e-6
-            cmax = self.c_max
-            preds: list[tuple[float, State | None, tuple[float, float], float]] = []
-            seen: dict[tuple[float, ...], int] = {}
-            for u in cands:
-                if u in seen:  # the same command twice (e.g. a zero cone answer): no second prediction
-                    preds.append(preds[seen[u]])
-                    continue
-                seen[u] = len(preds)
-                try:
-                    s = self.predict(obs, u)
-                except StepError:
-                    preds.append((math.inf, None, (0.0, 0.0), 0.0))
-                    continue
-                hx, hy = dev.handle(*s.theta)
-                (j11, j12), (j21, j22) = dev.jacobian(*s.theta)
-                w1, w2 = s.omega
-                vx, vy = j11 * w1 + j12 * w2, j21 * w1 + j22 * w2
-                ep = e + nx * (hx - x[0]) + ny * (hy - x[1])
-                vn = nx * vx + ny * vy
-                effort = sum((ui / m) ** 2 for ui, m in zip(u, cmax))
-                preds.append((ep + big_t * vn, s, (vx, vy), effort))
-            # slowing the person: along the path against the all-off prediction (reference 0),
-            # or along the active twin's predicted motion against the twin (reference 1)
-            if p["reference"] >= 0.5 and imp.tau_desired is not None:
-                ux, uy = self.twin_velocity(obs, imp.tau_desired)
-                speed = math.hypot(ux, uy)
-                ux, uy = (ux / speed, uy / speed) if speed > 0.0 else (0.0, 0.0)
-                ref = speed
-            else:
-                vo = preds[1][2]
-                vt_off = tx * vo[0] + ty * vo[1]
-                ux, uy = (tx, ty) if vt_off >= 0.0 else (-tx, -ty)
-                ref = abs(vt_off)
-            best = math.inf
-            index, pred = 0, None
-            for k, (g, s, vel, effort) in enumerate(preds):
-                if s is None:
-                    continue
-                slow = max(ref - (ux * vel[0] + uy * vel[1]), 0.0)
-                j = g * g + wt * (big_t * slow) ** 2 + rho * effort
-                if j < best:
-                    best, index, pred = j, k, s
-            chosen = cands[index] if pred is not None else cone
-            cost = best
+            if self.plan is None:  # a new plan from this step's state and candidates
+                self.plan = _Plan(self, obs, cands, imp.tau_desired)
+            plan = self.plan
+            done = plan.run(self)
+            pred = None
+            if plan.complete:
+                self.index, pred, self.cost = plan.choose(self)
+                self.plan = None
+        # the candidate of the last completed plan, by kind, built from this step's state
+        chosen = cands[self.index]
         self.command = (float(chosen[0]), float(chosen[1]), float(chosen[2]), float(chosen[3]))
         self.last_prediction = pred
-        extra = {"candidate": float(index), "predicted_cost": cost}
+        extra = {"candidate": float(self.index), "predicted_cost": self.cost, "predictions": float(done)}
         return ControlOutput(self.command, extra=extra)
+
+
+class _Plan:
+    """One evaluation of the candidate set from one state, run over one or more steps.
+
+    The jobs are the distinct candidate commands in order (a command given twice is predicted
+    once), then the active twin's prediction with ``reference = 1``; :meth:`run` does at most
+    ``quota`` = ⌈jobs / plan_every⌉ of them per call. With ``plan_every = 1`` a plan is made,
+    run and chosen within one step."""
+
+    def __init__(self, law: Predictive, obs: Observation, cands, tau) -> None:
+        dev = law.device
+        self.obs = obs
+        self.coil = law.coil_model
+        self.cands = cands
+        x = dev.handle(*obs.theta)
+        self.x = x
+        near = law.frame.at(law.path, x)
+        self.tangent, self.normal, self.offset = near.tangent, near.normal, near.signed_offset
+        self.tau = tau if law.p["reference"] >= 0.5 else None
+        self.seen: dict[tuple[float, ...], int] = {}
+        self.slot: list[int] = []  # for each candidate, the index of its prediction
+        jobs: list[int] = []
+        for k, u in enumerate(cands):
+            if u not in self.seen:
+                self.seen[u] = len(jobs)
+                jobs.append(k)
+            self.slot.append(self.seen[u])
+        self.jobs = jobs
+        self.preds: list[tuple[float, State | None, tuple[float, float], float]] = []
+        self.twin: tuple[float, float] | None = None
+        total = len(jobs) + (self.tau is not None)
+        every = int(round(law.p["plan_every"]))
+        self.quota = -(-total // every)
+        self.total = total
+        self.done = 0
+
+    @property
+    def complete(self) -> bool:
+        return self.done >= self.total
+
+    def run(self, law: Predictive) -> int:
+        """Do the next ``quota`` jobs; returns how many physics-step predictions that took."""
+        dev = law.device
+        obs = self.obs
+        (nx, ny), e, x = self.normal, self.offset, self.x
+        big_t = law.p["lookahead"]
+        cmax = law.c_max
+        n = 0
+        while n < self.quota and not self.complete:
+            if self.done < len(self.jobs):
+                u = self.cands[self.jobs[self.done]]
+                try:
+                    s = law.predict(obs, u, self.coil)
+                except StepError:
+                    s = None
+                if s is None:
+                    self.preds.append((math.inf, None, (0.0, 0.0), 0.0))
+                else:
+                    hx, hy = dev.handle(*s.theta)
+                    (j11, j12), (j21, j22) = dev.jacobian(*s.theta)
+                    w1, w2 = s.omega
+                    vx, vy = j11 * w1 + j12 * w2, j21 * w1 + j22 * w2
+                    ep = e + nx * (hx - x[0]) + ny * (hy - x[1])
+                    vn = nx * vx + ny * vy
+                    effort = sum((ui / m) ** 2 for ui, m in zip(u, cmax))
+                    self.preds.append((ep + big_t * vn, s, (vx, vy), effort))
+            else:
+                self.twin = law.twin_velocity(obs, self.tau)
+            self.done += 1
+            n += 1
+        return n
+
+    def choose(self, law: Predictive) -> tuple[int, State | None, float]:
+        """(candidate index, its predicted state, its cost) of the least predicted cost; the
+        cone answer (index 0, no state, cost inf) when no prediction could be computed."""
+        p = law.p
+        big_t, wt, rho = p["lookahead"], p["tangent_weight"], p["effort"] * 1e-6
+        # slowing the person: along the path against the all-off prediction (reference 0),
+        # or along the active twin's predicted motion against the twin (reference 1)
+        if self.twin is not None:
+            ux, uy = self.twin
+            speed = math.hypot(ux, uy)
+            ux, uy = (ux / speed, uy / speed) if speed > 0.0 else (0.0, 0.0)
+            ref = speed
+        else:
+            tx, ty = self.tangent
+            vo = self.preds[self.slot[1]][2]
+            vt_off = tx * vo[0] + ty * vo[1]
+            ux, uy = (tx, ty) if vt_off >= 0.0 else (-tx, -ty)
+            ref = abs(vt_off)
+        best = math.inf
+        index, pred = 0, None
+        for k in range(len(self.cands)):
+            g, s, vel, effort = self.preds[self.slot[k]]
+            if s is None:
+                continue
+            slow = max(ref - (ux * vel[0] + uy * vel[1]), 0.0)
+            j = g * g + wt * (big_t * slow) ** 2 + rho * effort
+            if j < best:
+                best, index, pred = j, k, s
+        return index, pred, best
