@@ -44,16 +44,13 @@ def test_batch_rows_match_scalar_rows(laws):
 
 
 def test_batch_rows_do_not_depend_on_the_chunk():
-    """A trial's row is the same whichever trials share its batch (every seed is the user's:
-    a mixed-up stream would change the row by far more than round-off). Not to the bit: a
-    batch of one member differs from a larger one in the last bits (the damping law's least
-    squares, ``pter_lab/batch/control/damping.py``, goes through matrix products whose BLAS
-    path depends on the row count)."""
+    """A trial's row is the same to the bit whichever trials share its batch (every seed is the
+    user's, and every member's arithmetic is its own: no matrix product over the stacked
+    members; ``tests/batch/test_batch_membership.py`` checks every law's trajectories)."""
     trials = _trials([("damping", None)], users=4, duration=0.3)
     whole = run_chunk(trials, "batch")
     parts = run_chunk(trials[:1], "batch") + run_chunk(trials[1:], "batch")
-    assert whole[1:] == parts[1:]  # batches of 4 and 3: bit for bit
-    assert all(_close(whole[0][k], parts[0][k]) for k in whole[0])
+    assert whole == parts
 
 
 def test_batch_engine_is_registered():

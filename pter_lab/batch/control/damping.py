@@ -24,10 +24,20 @@ from pter_lab.control.damping import _FIT, Damping, joint_damping
 _W = np.array([1.0, math.sqrt(2.0), 1.0])
 _F = _FIT * _W[:, None]  # (3, 4)
 _SUPPORTS = tuple(s for k in (1, 2) for s in itertools.combinations(range(4), k))
+# per support: its columns F_s (3, k) and (F_sᵀF_s)⁻¹ᵀ (k, k), as Python floats; the products
+# with them are written out term by term (below), in a fixed order, so that a member's fit
+# never depends on how many members share the batch (a matrix product on stacked rows may go
+# through BLAS, whose summation order depends on the shape)
+_SUPPORT_DATA = tuple(
+    (sup, _F[:, sup].tolist(), np.linalg.inv(_F[:, sup].T @ _F[:, sup]).T.tolist()) for sup in _SUPPORTS
+)
 
 
 def fit_coefficients(c11: np.ndarray, c12: np.ndarray, c22: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The scalar ``fit_coefficients`` for every member: ((N, 4) c, (N,) residual)."""
+    """The scalar ``fit_coefficients`` for every member: ((N, 4) c, (N,) residual).
+
+    Every member's numbers are elementwise arithmetic on that member alone (no matrix product
+    over the batch), so they are the same to the bit whatever else is in the batch."""
     n = c11.shape[0]
     a = np.abs(c12)
     dom = (a <= c11) & (a <= c22)
@@ -39,20 +49,24 @@ def fit_coefficients(c11: np.ndarray, c12: np.ndarray, c22: np.ndarray) -> tuple
     res = np.zeros(n)
     idx = np.flatnonzero(~dom)
     if idx.size:
-        b = np.stack((c11[idx], c12[idx], c22[idx]), axis=1) * _W  # (M, 3)
-        best_r = np.sqrt((b * b).sum(axis=1))  # the empty support: c = 0
+        b = (c11[idx] * _W[0], c12[idx] * _W[1], c22[idx] * _W[2])
+        best_r = np.sqrt((b[0] * b[0] + b[1] * b[1]) + b[2] * b[2])  # the empty support: c = 0
         best_c = np.zeros((idx.size, 4))
-        for sup in _SUPPORTS:
-            f = _F[:, sup]  # (3, k)
-            g = f.T @ f
-            x = (b @ f) @ np.linalg.inv(g).T  # least squares on the support, (M, k)
-            r = x @ f.T - b
-            r = np.sqrt((r * r).sum(axis=1))
-            better = np.all(x >= 0.0, axis=1) & (r < best_r)
+        for sup, f, ginv_t in _SUPPORT_DATA:
+            k = len(sup)
+            # least squares on the support: x = (bᵀ F_s)(F_sᵀF_s)⁻ᵀ, (M,) per column
+            bf = [(b[0] * f[0][j] + b[1] * f[1][j]) + b[2] * f[2][j] for j in range(k)]
+            x = [bf[0] * ginv_t[0][j] if k == 1 else bf[0] * ginv_t[0][j] + bf[1] * ginv_t[1][j] for j in range(k)]
+            rr = None
+            for i in range(3):
+                ri = (x[0] * f[i][0] if k == 1 else x[0] * f[i][0] + x[1] * f[i][1]) - b[i]
+                rr = ri * ri if rr is None else rr + ri * ri
+            r = np.sqrt(rr)
+            better = (x[0] >= 0.0) & (r < best_r) if k == 1 else (x[0] >= 0.0) & (x[1] >= 0.0) & (r < best_r)
             best_r = np.where(better, r, best_r)
-            full = np.zeros((idx.size, 4))
-            full[:, sup] = x
-            best_c = np.where(better[:, None], full, best_c)
+            for col in range(4):
+                new = x[sup.index(col)] if col in sup else 0.0
+                best_c[:, col] = np.where(better, new, best_c[:, col])
         c[idx] = best_c
         res[idx] = best_r
     return c, res
