@@ -122,6 +122,7 @@ def modes(drags: list[Path], steps: int | None) -> None:
     results = []
     for label, params in MODES:
         times: list[float] = []
+        passes: list[int] = []
         rms, viol, human, most = {}, 0, {}, 0
         for file in drags:
             s = session(file, "predictive", params)
@@ -131,22 +132,26 @@ def modes(drags: list[Path], steps: int | None) -> None:
                 f = s.step()
                 times.append((time.thread_time_ns() - t0) / 1e3)
                 most = max(most, int(f.out.extra.get("predictions", 0.0)))
+                passes.append(int(f.out.extra.get("prediction_passes", 0.0)))
             rms[file.stem] = math.sqrt(s.tracker.err_sq / s.tracker.n) * 1e3
             human[file.stem] = s.ledger.human_work
             viol += s.ledger.violations
-        results.append((label, params, times, rms, human, viol, most))
+        results.append((label, params, times, passes, rms, human, viol, most))
         print(f"  {label}: mean {statistics.fmean(times):.0f} µs, p99 {percentile(times, 0.99):.0f} µs, "
               f"max {max(times):.0f} µs", flush=True)  # fmt: skip
-    print("\n| mode | predictions/step (max) | mean µs | p99 µs | p99.9 µs | max µs | violations |")
-    print("|---|---|---|---|---|---|---|")
-    for label, _, times, _, _, viol, most in results:
+    print("\nCPU µs per session step (depends on the load), and the law's fixed-point passes per step (each an")
+    print("exact friction solve, ~10-15 µs on an idle core: the machine-independent measure of its work)")
+    print("| mode | predictions/step max | mean µs | p99 µs | p99.9 µs | max µs | passes mean | p99 | max | viol. |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for label, _, times, passes, _, _, viol, most in results:
         print(f"| {label} | {most} | {statistics.fmean(times):.0f} | {percentile(times, 0.99):.0f} | "
-              f"{percentile(times, 0.999):.0f} | {max(times):.0f} | {viol} |")  # fmt: skip
-    base = results[0][3]
+              f"{percentile(times, 0.999):.0f} | {max(times):.0f} | {statistics.fmean(passes):.1f} | "
+              f"{percentile(passes, 0.99)} | {max(passes)} | {viol} |")  # fmt: skip
+    base = results[0][4]
     print("\nRMS path error per drag, mm (× the default's); human work J")
     print("| mode | " + " | ".join(f.stem.removeprefix("guided_") for f in drags) + " |")
     print("|---|" + "---|" * len(drags))
-    for label, _, _, rms, human, _, _ in results:
+    for label, _, _, _, rms, human, _, _ in results:
         cells = [f"{rms[f.stem]:.2f} ({rms[f.stem] / base[f.stem]:.2f}×) / {human[f.stem]:.2f}" for f in drags]
         print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
 

@@ -160,6 +160,8 @@ class Predictive(Law):
         """Index in :data:`CANDIDATES` of the candidate the last completed plan chose."""
         self.cost = math.nan
         """Its predicted cost."""
+        self.passes = 0
+        """Fixed-point passes (each an exact friction solve) of this step's predictions."""
 
     def candidates(self, cone: tuple[float, float, float, float]) -> list[tuple[float, float, float, float]]:
         """The candidate commands, in :data:`CANDIDATES` order, for the set the params choose."""
@@ -183,9 +185,12 @@ class Predictive(Law):
         h = int(round(self.p["horizon_steps"]))
         st = State(obs.theta, obs.omega, self.coil_model if coil is None else coil, obs.t)
         if h == 1 or self.p["chained"] < 0.5:
-            return dynamics.step(dev, st, command, obs.force, h * self.dt)[0]
+            st, info = dynamics.step(dev, st, command, obs.force, h * self.dt)
+            self.passes += info.passes
+            return st
         for _ in range(h):
-            st = dynamics.step(dev, st, command, obs.force, self.dt)[0]
+            st, info = dynamics.step(dev, st, command, obs.force, self.dt)
+            self.passes += info.passes
         return st
 
     def twin_velocity(self, obs: Observation, tau: tuple[float, float]) -> tuple[float, float]:
@@ -197,9 +202,10 @@ class Predictive(Law):
         motor = tau if peak <= limit else (tau[0] * limit / peak, tau[1] * limit / peak)
         h = int(round(self.p["horizon_steps"]))
         try:
-            s = dynamics.step(dev, State(obs.theta, obs.omega), OFF, obs.force, h * self.dt, motor_torque=motor)[0]
+            s, info = dynamics.step(dev, State(obs.theta, obs.omega), OFF, obs.force, h * self.dt, motor_torque=motor)
         except StepError:
             return (0.0, 0.0)
+        self.passes += info.passes
         (j11, j12), (j21, j22) = dev.jacobian(*s.theta)
         w1, w2 = s.omega
         return (j11 * w1 + j12 * w2, j21 * w1 + j22 * w2)
@@ -209,6 +215,7 @@ class Predictive(Law):
         cone = imp.capacities
         cands = self.candidates(cone)
         done = 0
+        self.passes = 0
         if self.path is None or len(cands) == 1:
             self.plan = None
             self.index, self.cost, pred = 0, math.nan, None
@@ -225,7 +232,8 @@ class Predictive(Law):
         chosen = cands[self.index]
         self.command = (float(chosen[0]), float(chosen[1]), float(chosen[2]), float(chosen[3]))
         self.last_prediction = pred
-        extra = {"candidate": float(self.index), "predicted_cost": self.cost, "predictions": float(done)}
+        extra = {"candidate": float(self.index), "predicted_cost": self.cost, "predictions": float(done),
+                 "prediction_passes": float(self.passes)}  # fmt: skip
         return ControlOutput(self.command, extra=extra)
 
 
