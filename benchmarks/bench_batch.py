@@ -90,47 +90,61 @@ def scalar_rate(law: str, translator: str | None, steps: int) -> float:
 
 
 def profile(n: int, law: str, translator: str | None, steps: int) -> dict[str, float]:
-    """Seconds per step of each stage, measured by timing the stage functions in place."""
-    b = build(n, law, translator)
+    """CPU seconds per step of each stage for N guided-square members (see profile_session)."""
+    return profile_session(build(n, law, translator), steps)
+
+
+def profile_session(b: BatchSession, steps: int) -> dict[str, float]:
+    """CPU seconds per step of each stage of ``b``, measured by timing the stage functions in
+    place (``time.process_time``, each stage exclusive of the stages it calls): the simulated
+    users (or the scripted hands), sensors, law (its estimator and lag compensation), translator,
+    friction (every exact friction solve), integrator (the rest of the physics step; a law's
+    model prediction, e.g. the Kalman estimator's, steps the physics too and counts here and
+    under friction), ledger, tracker, and the loop around them."""
+    import pter_lab.batch.session as bsession
+
     b.run(10)
-    acc = {k: 0.0 for k in ("hand", "sensors", "law", "translator", "friction", "integrator", "ledger", "tracker")}
+    acc = {k: 0.0 for k in ("users", "sensors", "law", "translator", "friction", "integrator", "ledger", "tracker")}
+    clock = time.process_time
+    stack: list[float] = []  # time spent in timed callees of each open timed call
 
     def timed(fn, key):
         def wrapper(*a, **kw):
-            t0 = time.perf_counter()
+            t0 = clock()
+            stack.append(0.0)
             try:
                 return fn(*a, **kw)
             finally:
-                acc[key] += time.perf_counter() - t0
+                el = clock() - t0
+                acc[key] += el - stack.pop()
+                if stack:
+                    stack[-1] += el
 
         return wrapper
 
-    saved = (b.hand.force, b.sensors.read, b.law.control, b.ledger.add, b.tracker.path, b.tracker.torque,
-             bdyn.step, bfriction.velocity, bfriction.impulses)  # fmt: skip
-    b.hand.force = timed(b.hand.force, "hand")
+    saved = (bdyn.step, bfriction.velocity, bfriction.impulses, b._law_step)
+    if b.users is not None:
+        b.users.force = timed(b.users.force, "users")
+    else:
+        b.hand.force = timed(b.hand.force, "users")
     b.sensors.read = timed(b.sensors.read, "sensors")
-    b.law.control = timed(b.law.control, "law")
-    if b.law.translator is not None:
-        b.law.translator.translate = timed(b.law.translator.translate, "translator")
+    b._law_step = timed(b._law_step, "law")
+    tr = getattr(b.law, "translator", None)
+    if tr is not None:
+        tr.translate = timed(tr.translate, "translator")
     b.ledger.add = timed(b.ledger.add, "ledger")
     b.tracker.path = timed(b.tracker.path, "tracker")
     bdyn.step = timed(bdyn.step, "integrator")
     bfriction.velocity = timed(bfriction.velocity, "friction")
     bfriction.impulses = timed(bfriction.impulses, "friction")
-    import pter_lab.batch.session as bsession
-
     bsession.dynamics.step = bdyn.step
-    t0 = time.perf_counter()
+    t0 = clock()
     try:
         b.run(steps)
     finally:
-        bdyn.step, bfriction.velocity, bfriction.impulses = saved[6], saved[7], saved[8]
+        bdyn.step, bfriction.velocity, bfriction.impulses, b._law_step = saved
         bsession.dynamics.step = bdyn.step
-        if b.law.translator is not None:
-            del b.law.translator.translate
-    total = time.perf_counter() - t0
-    acc["law"] -= acc["translator"]
-    acc["integrator"] -= acc["friction"]
+    total = clock() - t0
     acc["loop"] = total - sum(acc.values())
     return {k: v / steps for k, v in acc.items()}
 
@@ -208,7 +222,7 @@ def main() -> None:
         tot = sum(prof.values())
         label = law + (f"+{tr}" if tr else "")
         parts = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in prof.items() if v > 0.0)
-        print(f"profile {label}, N = {n:,}: {1e3 * tot:.1f} ms/step = {parts} (ms)")
+        print(f"profile {label}, N = {n:,}: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
 
 

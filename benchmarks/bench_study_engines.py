@@ -1,32 +1,62 @@
-"""CPU time of one study chunk on the scalar and the batch engine, and how far their rows differ.
+"""CPU time of study work on the scalar and the batch engine, and how far their rows differ.
 
-A chunk is N users of one condition on one path (the trials ``pter-lab study`` builds for
-``studies/passive_laws.yaml`` with ``--users N``, main phase, the offset circle). Each engine
-runs the same chunk: ``ScalarEngine`` one scalar ``Session`` per trial, ``BatchEngine`` one
-``BatchSession`` of N members with batched followers. Prints CPU seconds
-(``time.process_time``; the machine is shared, so wall time would mean little),
-session-steps per CPU second, and the largest difference between the rows' floats: relative (1e-12 floor), except the
+The work is the trials ``pter-lab study`` builds for ``studies/passive_laws.yaml`` with
+``--users N`` (main phase) for one condition, cut into chunks as the runner does
+(``pter_lab.study.runner.chunks``):
+
+* ``scalar``: one scalar ``Session`` per trial (chunks of ``--chunk`` users on one path);
+* ``batch, one path``: the batch engine on the scalar chunking (one ``BatchSession`` of
+  ``--chunk`` members per path), the way the study ran on the batch engine before its chunks
+  held every path;
+* ``batch``: the batch engine on its own chunking (one condition on every path for at least
+  ``BATCH_MIN_USERS`` users per chunk: one ``BatchSession`` of users × paths members).
+
+Prints CPU seconds (``time.process_time``: the machine is shared, so wall time would mean
+little), session-steps per CPU second, the speed-up against the scalar engine, and the largest
+difference between the batch rows and the scalar rows: relative (1e-12 floor), except the
 energy balance's round-off books (``BOOKS``), compared in joules.
 
+``--baseline DIR`` also times the batch engine of another checkout of pter-lab (e.g.
+``git worktree add /tmp/before <commit>``) on the same work, alternating with this one, and
+prints the before/after CPU ratio (both on the same machine state).
+``--profile`` prints where a batch step's time goes, by stage, at ``--profile-n`` members.
+
 Run: .venv/bin/python benchmarks/bench_study_engines.py [--users 10 200] [--duration 0.5]
+     [--chunk 10] [--no-scalar] [--baseline DIR] [--profile]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
-from pter_lab.study.runner import make_trials
-from pter_lab.study.spec import StudySpec
-from pter_lab.study.trials import run_chunk
-
-STUDY = Path(__file__).resolve().parent.parent / "studies" / "passive_laws.yaml"
+ROOT = Path(__file__).resolve().parent.parent
+STUDY = ROOT / "studies" / "passive_laws.yaml"
 LAWS = (("damping", None), ("impedance", "cone"))
 
 
+def trials_for(users: int, duration: float, law: str, translator: str | None, path_index: int | None = None) -> list:
+    """The main-phase trials of one condition (every path, or one)."""
+    from pter_lab.study.runner import make_trials
+    from pter_lab.study.spec import StudySpec
+
+    spec = StudySpec.from_yaml(STUDY).with_overrides(users=users, duration=duration)
+    cond = [c for c in spec.conditions if (c.law, c.translator) == (law, translator)]
+    out = make_trials(spec, "main", cond, range(users))
+    return [t for t in out if path_index is None or t.path_index == path_index]
+
+
 def chunk(users: int, duration: float, law: str, translator: str | None) -> list:
+    """``users`` trials of one condition on the offset circle (path 1), users from 0."""
+    from pter_lab.study.runner import make_trials
+    from pter_lab.study.spec import StudySpec
+
     spec = StudySpec.from_yaml(STUDY).with_overrides(users=users, duration=duration)
     cond = [c for c in spec.conditions if (c.law, c.translator) == (law, translator)]
     return [t for t in make_trials(spec, "main", cond, range(users)) if t.path_index == 1]
@@ -52,26 +82,108 @@ def differences(a: list[dict], b: list[dict]) -> tuple[float, float]:
     return rel, books
 
 
+def run_work(trials: list, engine: str, chunking: str, size: int) -> tuple[list[dict], float]:
+    """Rows (in trial order) and CPU seconds of ``trials`` cut as ``chunking`` ("scalar" or "batch")."""
+    from pter_lab.study.runner import chunks
+    from pter_lab.study.trials import run_chunk
+
+    work = chunks(trials, size, chunking)
+    where = {id(t): i for i, t in enumerate(trials)}
+    rows: list = [None] * len(trials)
+    t0 = time.process_time()
+    for c in work:
+        for t, r in zip(c, run_chunk(c, engine)):
+            rows[where[id(t)]] = r
+    return rows, time.process_time() - t0
+
+
+def _child(args: argparse.Namespace) -> None:
+    """In a --baseline subprocess: CPU seconds of the batch engine on one measurement (JSON)."""
+    law, tr = args.child_law, args.child_translator or None
+    trials = trials_for(args.child_users, args.duration, law, tr)
+    from pter_lab.study import runner
+
+    chunking = "batch" if hasattr(runner, "BATCH_MIN_USERS") and args.child_chunking == "batch" else "scalar"
+    _, cpu = run_work(trials, "batch", chunking, args.chunk)
+    print(json.dumps({"cpu": cpu, "chunking": chunking}))
+
+
+def child_cpu(tree: Path, users: int, duration: float, law: str, tr: str | None, chunking: str, size: int) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--child-law", law, "--child-translator", tr or "",
+           "--child-users", str(users), "--child-chunking", chunking, "--duration", str(duration),
+           "--chunk", str(size)]  # fmt: skip
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def profile_study(n: int, law: str, tr: str | None, steps: int) -> dict[str, float]:
+    """Seconds per step by stage of one BatchSession of ``n`` study members (every path)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_batch import profile_session
+
+    from pter_lab.batch.session import BatchSession
+
+    per_path = math.ceil(n / 3)
+    trials = trials_for(per_path, 1.0, law, tr)[:n]
+    return profile_session(BatchSession.from_scenarios([t.scenario() for t in trials]), steps)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--users", type=int, nargs="+", default=[10, 200])
+    ap.add_argument("--users", type=int, nargs="+", default=[10, 200], help="users per condition (main phase)")
     ap.add_argument("--duration", type=float, default=0.5)
+    ap.add_argument("--chunk", type=int, default=10, help="the study's chunk (users); the bundled study's is 10")
+    ap.add_argument("--no-scalar", action="store_true", help="skip the scalar engine (and the row comparison)")
+    ap.add_argument("--baseline", type=Path, help="another pter-lab checkout to time the batch engine of")
+    ap.add_argument("--profile", action="store_true", help="per-stage profile of a batch step")
+    ap.add_argument("--profile-n", type=int, nargs="+", default=[200, 10_000])
+    ap.add_argument("--child-law", help=argparse.SUPPRESS)
+    ap.add_argument("--child-translator", help=argparse.SUPPRESS)
+    ap.add_argument("--child-users", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--child-chunking", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child_law:
+        _child(args)
+        return
+    from pter_lab.study.runner import BATCH_MIN_USERS
+
+    print(f"load average {os.getloadavg()[0]:.1f} at start ({os.cpu_count()} cores); CPU seconds, one process")
     for n in args.users:
         for law, tr in LAWS:
-            trials = chunk(n, args.duration, law, tr)
-            cpu, rows = {}, {}
-            for eng in ("scalar", "batch"):
-                t0 = time.process_time()
-                rows[eng] = run_chunk(trials, eng)
-                cpu[eng] = time.process_time() - t0
-            steps = len(trials) * round(args.duration / trials[0].dt)
             name = law + (f"+{tr}" if tr else "")
-            rel, books = differences(rows["scalar"], rows["batch"])
-            print(f"{name:16s} N={len(trials):4d}: scalar {cpu['scalar']:7.1f} CPU s ({steps / cpu['scalar']:7.0f} "
-                  f"session-steps/s), batch {cpu['batch']:7.1f} CPU s ({steps / cpu['batch']:7.0f}/s), "
-                  f"speed-up {cpu['scalar'] / cpu['batch']:.2f}x; rows: {rel:.1e} rel, books {books:.1e} J",
-                  flush=True)  # fmt: skip
+            trials = trials_for(n, args.duration, law, tr)
+            steps = len(trials) * round(args.duration / trials[0].dt)
+            print(f"\n{name}, {n} users x 3 paths x {args.duration} s = {steps:,} session-steps "
+                  f"(chunk {args.chunk}; batch chunks of max(chunk, {BATCH_MIN_USERS}) users x 3 paths)")  # fmt: skip
+            res = {}
+            if not args.no_scalar:
+                res["scalar"] = run_work(trials, "scalar", "scalar", args.chunk)
+            res["batch, one path"] = run_work(trials, "batch", "scalar", args.chunk)
+            res["batch"] = run_work(trials, "batch", "batch", args.chunk)
+            for label, (rows, cpu) in res.items():
+                line = f"  {label:16s} {cpu:8.1f} CPU s  {steps / cpu:10,.0f} session-steps/CPU s"
+                if "scalar" in res and label != "scalar":
+                    rel, books = differences(res["scalar"][0], rows)
+                    line += f"  {res['scalar'][1] / cpu:5.2f}x scalar; rows vs scalar: {rel:.1e} rel, "
+                    line += f"books {books:.1e} J"
+                print(line, flush=True)
+            if args.baseline:
+                for chunking in ("scalar", "batch"):
+                    before = child_cpu(args.baseline, n, args.duration, law, tr, chunking, args.chunk)
+                    after = child_cpu(ROOT, n, args.duration, law, tr, chunking, args.chunk)
+                    print(f"  batch engine, {chunking} chunking: before ({args.baseline}, its "
+                          f"{before['chunking']} chunking) {before['cpu']:.1f} CPU s, after {after['cpu']:.1f} CPU s: "
+                          f"{before['cpu'] / after['cpu']:.2f}x", flush=True)  # fmt: skip
+    if args.profile:
+        for n in args.profile_n:
+            for law, tr in LAWS:
+                prof = profile_study(n, law, tr, 50 if n >= 5000 else 100)
+                tot = sum(prof.values())
+                parts = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in prof.items() if v > 0.0)
+                name = law + (f"+{tr}" if tr else "")
+                print(f"profile {name}, {n:,} study members: {1e3 * tot:.2f} ms/step = {parts} (ms, CPU)")
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

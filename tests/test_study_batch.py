@@ -88,3 +88,51 @@ def test_cli_engines_write_the_same_csv_to_round_off(tmp_path):
             if x == y:
                 continue
             assert _close(float(x), float(y)), (col, x, y)
+
+
+def test_batch_chunks_hold_a_condition_on_every_path():
+    """Engine batch: a chunk is one (phase, condition) on every path for max(chunk,
+    BATCH_MIN_USERS) consecutive users; every trial is in exactly one chunk; the scalar
+    chunking is unchanged (one path per chunk)."""
+    from pter_lab.study.runner import BATCH_MIN_USERS
+
+    spec = StudySpec.from_yaml("studies/passive_laws.yaml").with_overrides(users=BATCH_MIN_USERS + 7, duration=0.1)
+    conds = spec.conditions[:2]
+    trials = make_trials(spec, "main", conds, range(spec.users))
+    work = chunks(trials, 10, "batch")
+    assert len(work) == 2 * 2  # 2 conditions, users in blocks of BATCH_MIN_USERS
+    assert sorted(id(t) for c in work for t in c) == sorted(id(t) for t in trials)
+    for c in work:
+        assert len({(t.phase, t.condition) for t in c}) == 1
+        assert {t.path_index for t in c} == set(range(len(spec.paths)))
+        users = sorted({t.user for t in c})
+        assert users == list(range(users[0], users[-1] + 1)) and len(c) == len(users) * len(spec.paths)
+    assert len(work[0]) == BATCH_MIN_USERS * len(spec.paths)
+    assert all(len({t.path_index for t in c}) == 1 and len(c) <= 10 for c in chunks(trials, 10))
+
+
+def test_chunk_files_are_not_shared_between_engines(tmp_path):
+    """A chunk written by one engine is never read back by the other (their rows agree to
+    round-off, not to the bit), even under the same id; the scalar ids are the plain hash of
+    the trials (those of studies run before the engines were told apart)."""
+    import hashlib
+    import json
+    from dataclasses import asdict
+
+    from pter_lab.study.runner import ChunkStore, chunk_id
+
+    trials = _trials([("free", None)], users=2, duration=0.1)
+    text = json.dumps([asdict(t) for t in trials], sort_keys=True, default=str)
+    assert chunk_id(trials) == chunk_id(trials, "scalar") == hashlib.sha256(text.encode()).hexdigest()[:20]
+    assert chunk_id(trials, "batch") != chunk_id(trials)
+    store = ChunkStore(tmp_path)
+    rows = [{"a": 1.0}, {"a": 2.0}]
+    store.save("c", rows, 0.1, "batch")
+    assert store.load("c", "batch") == rows
+    assert store.load("c", "scalar") is None
+    store.save("c", rows, 0.1, "scalar")
+    assert store.load("c", "scalar") == rows and store.load("c", "batch") is None
+    store.file("d").write_text(json.dumps({"rows": rows}), encoding="utf-8")  # no engine recorded
+    assert store.load("d") == rows and store.load("d", "batch") is None
+    store.file("e").write_text("[1, 2]", encoding="utf-8")  # not a chunk file
+    assert store.load("e") is None

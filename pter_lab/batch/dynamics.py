@@ -150,61 +150,88 @@ def step(
     scalar_members |= ~(np.isfinite(fx) & np.isfinite(fy) & np.isfinite(tm1) & np.isfinite(tm2))
     i11_d, i22_d = 1.0 / m11, 1.0 / m22
     vt1_d, vt2_d = p1 * i11_d, p2 * i22_d
+    every_coupled, every_hand = bool(coupled.all()), bool(hand.all())
+
+    def quantities(v1, v2):
+        """The pass quantities of every member at the velocity guess v (the scalar pass's
+        arithmetic; the branches for a decoupled device or no hand force by np.where, or not
+        at all when every member takes the same one)."""
+        q1 = th1 + 0.5 * h * v1
+        q2 = th2 + 0.5 * h * v2
+        mc = m12 * np.cos(q1 - q2)
+        gs = -m12 * np.sin(q1 - q2) * v1 * v2
+        if not every_coupled:
+            mc = np.where(coupled, mc, 0.0)
+            gs = np.where(coupled, gs, 0.0)
+        g1, g2 = gs, -gs
+        det = m11 * m22 - mc * mc
+        i11, i12, i22 = m22 / det, -mc / det, m11 / det
+        pp1 = p1 + 0.5 * h * g1
+        pp2 = p2 + 0.5 * h * g2
+        vt1 = i11 * pp1 + i12 * pp2
+        vt2 = i12 * pp1 + i22 * pp2
+        if not every_coupled:
+            i11 = np.where(coupled, i11, i11_d)
+            i12 = np.where(coupled, i12, 0.0)
+            i22 = np.where(coupled, i22, i22_d)
+            vt1 = np.where(coupled, vt1, vt1_d)
+            vt2 = np.where(coupled, vt2, vt2_d)
+        d1, d2 = 0.5 * h * v1, 0.5 * h * v2
+        a1, a2 = th1 + d1, th2 + d2
+        th_1 = l1 * (-np.sin(a1) * fx + np.cos(a1) * fy) * _sinc(d1)
+        th_2 = l2 * (-np.sin(a2) * fx + np.cos(a2) * fy) * _sinc(d2)
+        if not every_hand:
+            th_1 = np.where(hand, th_1, 0.0)
+            th_2 = np.where(hand, th_2, 0.0)
+        f1, f2 = h * (th_1 + tm1), h * (th_2 + tm2)
+        vs1 = vt1 + i11 * f1 + i12 * f2
+        vs2 = vt2 + i12 * f1 + i22 * f2
+        return mc, g1, g2, i11, i12, i22, th_1, th_2, f1, f2, vs1, vs2
+
+    # The fixed-point passes. A member is done at the first pass whose guess v is the fixed
+    # point (the scalar's rule: ``change <= PASS_TOL·(1 + |v1| + |v2|)``, or at once for an
+    # explicit step); its v is then frozen and its final pass quantities are computed once,
+    # for every member together, after the loop (the same arithmetic on the same v). Only the
+    # members still iterating go through the friction solve.
     v1, v2 = w1.copy(), w2.copy()
     change = np.full(n, np.inf)
     prev = np.full(n, np.inf)
     passes = np.zeros(n, dtype=np.int64)
     live = ~scalar_members
-    keep = {}  # the quantities of each member's final pass
-    names = ("mc", "g1", "g2", "i11", "i12", "i22", "th_1", "th_2", "f1", "f2", "vs1", "vs2")
-    for key in names:
-        keep[key] = np.zeros(n)
     rows, has = dev.stop_rows, dev.has_stops & stops
-    while live.any():
+    while True:
         passes += live
-        q1 = th1 + 0.5 * h * v1
-        q2 = th2 + 0.5 * h * v2
-        mc = np.where(coupled, m12 * np.cos(q1 - q2), 0.0)
-        gs = np.where(coupled, -m12 * np.sin(q1 - q2) * v1 * v2, 0.0)
-        g1, g2 = gs, -gs
-        det = m11 * m22 - mc * mc
-        i11 = np.where(coupled, m22 / det, i11_d)
-        i12 = np.where(coupled, -mc / det, 0.0)
-        i22 = np.where(coupled, m11 / det, i22_d)
-        pp1 = p1 + 0.5 * h * g1
-        pp2 = p2 + 0.5 * h * g2
-        vt1 = np.where(coupled, i11 * pp1 + i12 * pp2, vt1_d)
-        vt2 = np.where(coupled, i12 * pp1 + i22 * pp2, vt2_d)
-        d1, d2 = 0.5 * h * v1, 0.5 * h * v2
-        a1, a2 = th1 + d1, th2 + d2
-        th_1 = np.where(hand, l1 * (-np.sin(a1) * fx + np.cos(a1) * fy) * _sinc(d1), 0.0)
-        th_2 = np.where(hand, l2 * (-np.sin(a2) * fx + np.cos(a2) * fy) * _sinc(d2), 0.0)
-        f1, f2 = h * (th_1 + tm1), h * (th_2 + tm2)
-        vs1 = vt1 + i11 * f1 + i12 * f2
-        vs2 = vt2 + i12 * f1 + i22 * f2
-        bad = live & ~(np.isfinite(vs1) & np.isfinite(vs2))
-        scalar_members |= bad
-        live &= ~bad
-        fin = live & (~implicit | (change <= PASS_TOL * (1.0 + np.abs(v1) + np.abs(v2))))
-        if fin.any():
-            here = dict(zip(names, (mc, g1, g2, i11, i12, i22, th_1, th_2, f1, f2, vs1, vs2)))
-            for key in names:
-                keep[key] = np.where(fin, here[key], keep[key])
-            live &= ~fin
+        live &= implicit & ~(change <= PASS_TOL * (1.0 + np.abs(v1) + np.abs(v2)))
         fail = live & ((passes >= MAX_PASSES) | (change > prev))
-        scalar_members |= fail
-        live &= ~fail
+        if fail.any():
+            scalar_members |= fail
+            live &= ~fail
         if not live.any():
             break
+        mc, *_, vs1, vs2 = quantities(v1, v2)
+        bad = live & ~(np.isfinite(vs1) & np.isfinite(vs2))
+        if bad.any():
+            scalar_members |= bad
+            live &= ~bad
         idx = np.flatnonzero(live)
-        nv1, nv2 = bfriction.velocity(m11[idx], mc[idx], m22[idx], vs1[idx], vs2[idx], wcap[idx])
-        viol = _violates(rows[idx], has[idx], th1[idx], th2[idx], h, nv1, nv2)
+        if not idx.size:
+            break
+        if idx.size == n:
+            nv1, nv2 = bfriction.velocity(m11, mc, m22, vs1, vs2, wcap)
+            viol = _violates(rows, has, th1, th2, h, nv1, nv2)
+        else:
+            nv1, nv2 = bfriction.velocity(m11[idx], mc[idx], m22[idx], vs1[idx], vs2[idx], wcap[idx])
+            viol = _violates(rows[idx], has[idx], th1[idx], th2[idx], h, nv1, nv2)
         if viol.any():
             scalar_members[idx[viol]] = True
             live[idx[viol]] = False
         prev[idx], change[idx] = change[idx], np.abs(nv1 - v1[idx]) + np.abs(nv2 - v2[idx])
         v1[idx], v2[idx] = nv1, nv2
-    mc, g1, g2, i11, i12, i22, th_1, th_2, f1, f2, vs1, vs2 = (keep[key] for key in names)
+    final = quantities(v1, v2)
+    scalar_members |= ~(np.isfinite(final[-2]) & np.isfinite(final[-1]))
+    if scalar_members.any():  # their numbers come from the scalar step: zeros meanwhile
+        final = tuple(np.where(scalar_members, 0.0, q) for q in final)
+    mc, g1, g2, i11, i12, i22, th_1, th_2, f1, f2, vs1, vs2 = final
     v1, v2 = bfriction.velocity(m11, mc, m22, vs1, vs2, wcap)
     scalar_members |= _violates(rows, has, th1, th2, h, v1, v2) & ~scalar_members
     lam, stuck = bfriction.impulses(m11, mc, m22, vs1, vs2, wcap, v1, v2)

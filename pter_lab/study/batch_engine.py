@@ -1,6 +1,7 @@
 """The batch engine of a study: a chunk's trials as the members of one :class:`BatchSession`.
 
-A chunk is a list of trials of one condition on one path (different users). :class:`BatchEngine`
+A chunk is a list of trials of one condition (different users; on the batch engine's chunking,
+:func:`pter_lab.study.runner.chunks`, every path of the study). :class:`BatchEngine`
 builds their scenarios exactly as :class:`~pter_lab.study.trials.ScalarEngine` does
 (:meth:`Trial.scenario`), steps them together in :class:`pter_lab.batch.session.BatchSession`
 with the simulated users batched by :class:`pter_lab.batch.users.BatchFollowers`, and returns
@@ -9,8 +10,9 @@ scalar ``Session.metrics`` run on the member's books)::
 
     rows = BatchEngine().run_chunk(trials)
 
-Trials that cannot share a batch (another law, translator, dt or duration) are run as
-separate batches, in the chunk's order.
+Every trial of the chunk that can share a batch (the same law, translator, parameters, dt and
+duration; paths, users and seeds may differ) is a member of one batch; trials that cannot are
+run as separate batches. A member's row does not depend on which others share its batch.
 """
 
 from __future__ import annotations

@@ -1,9 +1,17 @@
 """Running a study: trials in chunks, kept on disk as they finish, in process or on Dask.
 
-The work is cut into chunks of one condition on one path for up to ``chunk`` consecutive
-users. Each finished chunk is written to ``OUT/chunks/<hash>.json`` (the hash is of the
-chunk's trials, so a changed study never reuses a stale chunk); a rerun skips every chunk
-already there, and Ctrl-C loses only the chunks still running.
+The work is cut into chunks. On the scalar engine a chunk is one condition on one path for up
+to ``chunk`` consecutive users. On the batch engine a chunk is one condition on *every* path
+for at least :data:`BATCH_MIN_USERS` (or ``chunk``, if larger) consecutive users, so one
+``BatchSession`` steps them all (its cost per step is mostly fixed numpy overhead below a
+few hundred members). Rows never depend on the chunking: every seed belongs to a user, and a
+batch member's numbers do not depend on the other members (``tests/batch/test_batch_membership.py``).
+
+Each finished chunk is written to ``OUT/chunks/<hash>.json`` (the hash is of the chunk's
+trials, and for an engine other than the scalar one of the engine's name too, so a changed
+study never reuses a stale chunk and the scalar chunk ids of existing studies stay as they
+were); the file records the engine, and a chunk written by another engine is never reused. A
+rerun skips every chunk already there, and Ctrl-C loses only the chunks still running.
 
 Executors: in this process (default); ``workers=N`` starts a ``dask.distributed.LocalCluster``
 of N single-threaded worker processes; ``scheduler=ADDRESS`` uses an existing Dask cluster.
@@ -44,8 +52,19 @@ def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], us
     return out
 
 
-def chunks(trials: Sequence[Trial], size: int) -> list[list[Trial]]:
-    """Consecutive users of one (phase, condition, path), at most ``size`` per chunk."""
+BATCH_MIN_USERS = 50
+"""Fewest users per chunk on the batch engine (times the number of paths: its batch size)."""
+
+
+def chunks(trials: Sequence[Trial], size: int, engine: str = "scalar") -> list[list[Trial]]:
+    """The chunks of ``trials`` (in their order within each chunk).
+
+    Scalar engine: consecutive users of one (phase, condition, path), at most ``size`` per
+    chunk. Batch engine: consecutive users of one (phase, condition), ``max(size,
+    BATCH_MIN_USERS)`` per chunk, each on every path they have trials on.
+    """
+    if engine == "batch":
+        return _batch_chunks(trials, max(size, BATCH_MIN_USERS))
     out: list[list[Trial]] = []
     for t in trials:
         if out and len(out[-1]) < size and (out[-1][0].phase, out[-1][0].condition, out[-1][0].path_index) == (
@@ -57,8 +76,26 @@ def chunks(trials: Sequence[Trial], size: int) -> list[list[Trial]]:
     return out
 
 
-def chunk_id(trials: Sequence[Trial]) -> str:
-    text = json.dumps([asdict(t) for t in trials], sort_keys=True, default=str)
+def _batch_chunks(trials: Sequence[Trial], users: int) -> list[list[Trial]]:
+    groups: dict[tuple, dict[int, list[Trial]]] = {}
+    for t in trials:
+        groups.setdefault((t.phase, t.condition), {}).setdefault(t.user, []).append(t)
+    out: list[list[Trial]] = []
+    for per_user in groups.values():
+        order = list(per_user)
+        for k in range(0, len(order), users):
+            block = set(order[k : k + users])
+            out.append(sorted((t for u in block for t in per_user[u]), key=lambda t: (t.path_index, t.user)))
+    return out
+
+
+def chunk_id(trials: Sequence[Trial], engine: str = "scalar") -> str:
+    """The chunk's file name: a hash of its trials (and of the engine, but for the scalar
+    engine, whose ids are those of studies run before the engines were told apart)."""
+    data: Any = [asdict(t) for t in trials]
+    if engine != "scalar":
+        data = {"engine": engine, "trials": data}
+    text = json.dumps(data, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -125,13 +162,17 @@ class ChunkStore:
     def file(self, cid: str) -> Path:
         return self.dir / f"{cid}.json"
 
-    def load(self, cid: str) -> list[dict] | None:
+    def load(self, cid: str, engine: str = "scalar") -> list[dict] | None:
+        """The rows of chunk ``cid`` if it was written by ``engine`` (else None: run it again)."""
         f = self.file(cid)
         if not f.exists():
             return None
         try:
-            return json.loads(f.read_text(encoding="utf-8"))["rows"]
-        except (OSError, ValueError, KeyError):
+            data = json.loads(f.read_text(encoding="utf-8"))
+            if data.get("engine", "scalar") != engine:
+                return None  # another engine's rows (equal to round-off, not to the bit)
+            return data["rows"]
+        except (OSError, ValueError, KeyError, AttributeError):
             return None  # a damaged chunk is run again
 
     def save(self, cid: str, rows: list[dict], wall: float, engine: str) -> None:
@@ -225,11 +266,12 @@ class Executor:
 def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk: int, label: str,
                show_progress: bool = True) -> tuple[list[dict], dict]:  # fmt: skip
     """Run (or load) every chunk; returns (rows in trial order, timing figures)."""
-    work = chunks(trials, chunk)
-    ids = [chunk_id(c) for c in work]
+    engine = executor.engine
+    work = chunks(trials, chunk, engine)
+    ids = [chunk_id(c, engine) for c in work]
     done: dict[int, list[dict]] = {}
     for i, cid in enumerate(ids):
-        rows = store.load(cid)
+        rows = store.load(cid, engine)
         if rows is not None and len(rows) == len(work[i]):
             done[i] = rows
     todo = [i for i in range(len(work)) if i not in done]
@@ -242,7 +284,11 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
         store.save(ids[i], rows, wall, executor.engine)
         done[i] = rows
         wall_chunks += wall
-    out = [r for i in range(len(work)) for r in done[i]]
+    where = {id(t): k for k, t in enumerate(trials)}
+    out: list[dict] = [{}] * len(trials)
+    for i, c in enumerate(work):
+        for t, r in zip(c, done[i], strict=True):
+            out[where[id(t)]] = r
     steps = sum(round(t.duration / t.dt) for i in todo for t in work[i])
     timing = {"chunks": len(work), "chunks_run": len(todo), "chunks_reused": len(work) - len(todo),
               "trials_run": sum(len(work[i]) for i in todo), "wall_s": time.perf_counter() - t0,
