@@ -53,8 +53,10 @@ def _inverse(m11, m12, m22):
     return m22 / det, -m12 / det, m11 / det
 
 
-def fast_velocity(m11, m12, m22, vs1, vs2, w):
-    """v⁺ (N,), (N,) without stops, and ok: (N,) bool, False where no face's conditions held.
+def _fast_velocity_all(m11, m12, m22, vs1, vs2, w):
+    """:func:`fast_velocity` with every face of every member computed at once ((N, 8) arrays,
+    each member taking its valid face of lowest rank in the scalar order: the same face, so
+    the same numbers); fewer numpy calls, more arithmetic: the faster way for small N.
 
     Args:
         m11, m12, m22: (N,) entries of the step inertia (kg·m²).
@@ -107,6 +109,73 @@ def fast_velocity(m11, m12, m22, vs1, vs2, w):
     return v1, v2, found | origin
 
 
+_ALL_FACES_BELOW = 1024
+"""Members below which :func:`fast_velocity` computes every face at once (same numbers)."""
+
+
+def fast_velocity(m11, m12, m22, vs1, vs2, w):
+    """v⁺ (N,), (N,) without stops, and ok: (N,) bool, False where no face's conditions held.
+
+    The scalar fast path's loop, for every member at once: the faces in the scalar's order
+    outward from the sector of v* (sector k, then the ray at its start), each tried only on
+    the members no earlier face settled, so each member takes the first valid face, as the
+    scalar does; then the origin.
+
+    Args:
+        m11, m12, m22: (N,) entries of the step inertia (kg·m²).
+        vs1, vs2: (N,) v* (rad/s).
+        w: (N, 4) impulse capacities h·c_i (N·m·s).
+    """
+    n = len(vs1)
+    if n < _ALL_FACES_BELOW:
+        return _fast_velocity_all(m11, m12, m22, vs1, vs2, w)
+    i11, i12, i22 = _inverse(m11, m12, m22)
+    mv1 = m11 * vs1 + m12 * vs2
+    mv2 = m12 * vs1 + m22 * vs2
+    home = (np.trunc(np.arctan2(vs2, vs1) * scalar._EIGHTHS).astype(np.int64)) % 8
+    v1, v2 = np.zeros(n), np.zeros(n)
+    found = np.zeros(n, dtype=bool)
+    rest = np.arange(n)  # the members not settled yet, and their arrays (compacted as they settle)
+    cur = (m11, m12, m22, i11, i12, i22, vs1, vs2, mv1, mv2, w, home)
+    for off in (0, 1, -1, 2, -2, 3, -3, 4):
+        a11, a12, a22, j11, j12, j22, c1, c2, q1, q2, ww, hm = cur
+        k = (hm + off) % 8
+        sv1, sv2, ok_s = _sector(k, j11, j12, j22, c1, c2, ww)
+        rv1, rv2, ok_r = _ray(k, a11, a12, a22, q1, q2, ww)
+        ok_r &= ~ok_s
+        hit = ok_s | ok_r
+        if hit.any():
+            at = rest[hit]
+            v1[at] = np.where(ok_s[hit], sv1[hit], rv1[hit])
+            v2[at] = np.where(ok_s[hit], sv2[hit], rv2[hit])
+            found[at] = True
+            keep = ~hit
+            if not keep.any():
+                break
+            rest = rest[keep]
+            cur = tuple(a[keep] for a in cur)
+    # origin: M v* in the zonogon, on the normals of all four generators
+    origin = np.ones(n, dtype=bool)
+    for a, b in _NORMALS:
+        cap = w[:, 0] * abs(a) + w[:, 1] * abs(b) + w[:, 2] * abs(a - b) + w[:, 3] * abs(a + b)
+        origin &= np.abs(a * mv1 + b * mv2) <= cap
+    return v1, v2, found | origin
+
+
+def _sector(k, i11, i12, i22, vs1, vs2, w):
+    """The stationary point of open sector k (N,) of every member and whether it lies strictly
+    inside it (the scalar fast path's sector test): (v1, v2, ok)."""
+    ss = _SS[k]
+    s0, s1, s2, s3 = ss[:, 0], ss[:, 1], ss[:, 2], ss[:, 3]
+    w0, w1, w2, w3 = w[:, 0], w[:, 1], w[:, 2], w[:, 3]
+    g1 = w0 * s0 + w2 * s2 + w3 * s3
+    g2 = w1 * s1 - w2 * s2 + w3 * s3
+    sv1 = vs1 - (i11 * g1 + i12 * g2)
+    sv2 = vs2 - (i12 * g1 + i22 * g2)
+    ok = (s0 * sv1 > 0.0) & (s1 * sv2 > 0.0) & (s2 * (sv1 - sv2) > 0.0) & (s3 * (sv1 + sv2) > 0.0)
+    return sv1, sv2, ok
+
+
 def _ray(k, m11, m12, m22, mv1, mv2, w):
     """The stationary point on ray k (N,) of every member and whether its kink absorbs the
     rest (the scalar fast path's ray test): (v1, v2, ok)."""
@@ -138,13 +207,7 @@ def home_velocity(m11, m12, m22, vs1, vs2, w):
     # the sector v* lies in (the scalar's search starts from the truncated angle, which for
     # negative angles is the next sector: it only orders the tests of faces, one of which holds)
     home = (np.floor(np.arctan2(vs2, vs1) * scalar._EIGHTHS).astype(np.int64)) % 8
-    ss = _SS[home]
-    s0, s1, s2, s3 = ss[:, 0], ss[:, 1], ss[:, 2], ss[:, 3]
-    g1 = w0 * s0 + w2 * s2 + w3 * s3
-    g2 = w1 * s1 - w2 * s2 + w3 * s3
-    sv1 = vs1 - (i11 * g1 + i12 * g2)
-    sv2 = vs2 - (i12 * g1 + i22 * g2)
-    ok_s = (s0 * sv1 > 0.0) & (s1 * sv2 > 0.0) & (s2 * (sv1 - sv2) > 0.0) & (s3 * (sv1 + sv2) > 0.0)
+    sv1, sv2, ok_s = _sector(home, i11, i12, i22, vs1, vs2, w)
     av1, av2, ok_a = _ray(home, m11, m12, m22, mv1, mv2, w)
     bv1, bv2, ok_b = _ray((home + 1) % 8, m11, m12, m22, mv1, mv2, w)
     origin = np.ones(len(vs1), dtype=bool)

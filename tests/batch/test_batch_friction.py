@@ -113,3 +113,26 @@ def test_split_of_four_stuck_actuators_equals_the_scalar_least_norm_split():
     assert np.allclose(got[ok] @ a[:, 0], r1[ok], rtol=0.0, atol=1e-15)
     assert np.allclose(got[ok] @ a[:, 1], r2[ok], rtol=0.0, atol=1e-15)
     assert np.all(np.abs(got[ok]) <= w[ok] * (1.0 + 1e-12))
+
+
+def test_fast_path_is_the_scalar_fast_path_either_way():
+    """``fast_velocity`` has two ways to the same answer (every face of every member at once
+    for small batches, the scalar's face loop on the shrinking set of unsettled members for
+    large ones): both give, for each member, the scalar fast path's face and numbers to the
+    bit (==), and the same "no face" members, so no member's result depends on the batch size."""
+    rng = np.random.default_rng(13)
+    m11, m12, m22, vs1, vs2, w = _random_problems(rng, 3000)
+    on_line = rng.choice([1.0, -1.0, 0.0], 3000)
+    vs2[::3] = (vs1 * on_line)[::3]  # v* on the slip lines: ties between a sector and its rays
+    small = bfriction._fast_velocity_all(m11, m12, m22, vs1, vs2, w)
+    assert len(vs1) >= bfriction._ALL_FACES_BELOW
+    large = bfriction.fast_velocity(m11, m12, m22, vs1, vs2, w)
+    for a, b in zip(small, large):
+        assert np.array_equal(a, b)
+    v1, v2, ok = large
+    ref = [friction._fast_optimum(*map(float, (a, b, c, d, e)), tuple(map(float, f)))
+           for a, b, c, d, e, f in zip(m11, m12, m22, vs1, vs2, w)]  # fmt: skip
+    assert np.array_equal(ok, [r is not None for r in ref])
+    got = np.stack((v1, v2), axis=1)[ok]
+    assert np.array_equal(got, np.array([r for r in ref if r is not None]))
+    assert ok.mean() > 0.9
