@@ -10,8 +10,11 @@ page, restarts the drag and measures for ``--seconds`` (20 by default):
 - the largest lag of the simulation behind the wall clock;
 - scene updates: sent by the server's view loop, and message batches delivered to the page
   (one per websocket message, counted inside the page), and the page's animation frames;
-- CPU: the server process (``time.process_time`` in the child), its stepping thread (Linux
-  schedstat: running, and runnable but waiting for a core), all chromium processes;
+- the page's own frame rate as the lab shows it (the page measures it and reports it back) and
+  the scene update cap the server derived from it;
+- CPU: the server process (``time.process_time`` in the child), the physics process (Linux
+  /proc: CPU, and schedstat of its threads: running, runnable but waiting for a core), all
+  chromium processes;
 - the machine's load average (this benchmark itself keeps 2 cores busy).
 
 Usage::
@@ -28,7 +31,10 @@ through viser's own message dispatch, with the lab's upload guard and with viser
 alone; how long ``pter-lab serve`` takes to refuse a bad ``--port`` / ``--host``.
 
 Experiments: BENCH_NO_PRIORITY=1 leaves the server's priority alone; BENCH_VIEW_HZ=30 sets
-the scene update rate; ``--ws-events`` also counts websocket frames through Playwright.
+the most scene updates a second; BENCH_RT=0 keeps the physics loop out of the real-time class
+(SCHED_FIFO, used where permitted); ``--physics thread`` runs the physics in a thread of the server
+process as before (the default is its own process); ``--ws-events`` also counts websocket
+frames through Playwright.
 
 Aim: physics at the control rate with < 0.5 % missed deadlines with one browser, scene >= 30 Hz.
 The figures depend on what else the machine runs: the load average is printed with them.
@@ -124,36 +130,61 @@ def chromium_cpu_seconds() -> float:
 
 
 # -- child: the server -----------------------------------------------------------------------------------
-def child(scenario: str, law: str) -> None:
+def process_cpu_seconds(pid: int | None) -> float:
+    """CPU time used so far by process ``pid`` (Linux /proc; 0 elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            raw = fh.read()
+    except (OSError, TypeError):
+        return 0.0
+    fields = raw[raw.rfind(")") + 2 :].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def sched_seconds(pid: int | None) -> tuple[float, float]:
+    """(running, runnable-but-waiting) seconds so far, summed over the threads of process ``pid``
+    (Linux schedstat)."""
+    run = wait = 0.0
+    try:
+        tasks = os.listdir(f"/proc/{pid}/task")
+    except (OSError, TypeError):
+        return 0.0, 0.0
+    for tid in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/schedstat") as fh:
+                a, b, _ = fh.read().split()
+            run, wait = run + int(a) / 1e9, wait + int(b) / 1e9
+        except (OSError, ValueError):
+            pass
+    return run, wait
+
+
+def child(scenario: str, law: str, physics: str) -> None:
     from pter_lab.ui.app import PROCESS_PRIORITY_BOOST, Lab
     from pter_lab.ui.realtime import raise_thread_priority
 
     # what `pter-lab serve` does (pter_lab.ui.app.serve), minus its Ctrl-C loop
     nice = raise_thread_priority(0 if os.environ.get("BENCH_NO_PRIORITY") else PROCESS_PRIORITY_BOOST)
     kw = {"view_hz": float(os.environ["BENCH_VIEW_HZ"])} if os.environ.get("BENCH_VIEW_HZ") else {}
-    lab = Lab(scenario=scenario, law=law, port=0, **kw).start()
-    print(json.dumps({"url": lab.url}), flush=True)
-    tid = lab.runner._thread.native_id if lab.runner._thread is not None else None
+    if os.environ.get("BENCH_RT"):
+        kw["realtime_priority"] = int(os.environ["BENCH_RT"])
+    lab = Lab(scenario=scenario, law=law, port=0, physics=physics, **kw).start()
+    print(json.dumps({"url": lab.url, "physics_start_s": lab.runner.start_s}), flush=True)
     stop = threading.Event()
-
-    def sched() -> tuple[float, float]:
-        """(running, runnable-but-waiting) seconds of the stepping thread so far (Linux schedstat)."""
-        try:
-            with open(f"/proc/self/task/{tid}/schedstat") as fh:
-                run, wait, _ = fh.read().split()
-            return int(run) / 1e9, int(wait) / 1e9
-        except (OSError, ValueError):
-            return 0.0, 0.0
 
     def publish() -> None:
         while not stop.is_set():
-            h = lab.runner.snapshot.health
-            run, wait = sched()
+            snap = lab.runner.snapshot
+            h = snap.health
+            pid = lab.runner.pid if lab.runner.mode == "process" else None
+            run, wait = sched_seconds(pid)
+            fps = lab.panel.slowest_page_fps()
             print(json.dumps({
                 "wall": time.perf_counter(), "cpu": time.process_time(), "steps": h.steps, "missed": h.missed,
                 "dropped": h.dropped, "rate": h.rate_hz, "max_lag": h.max_lag_s, "view_frames": lab.view_frames,
-                "t": lab.runner.snapshot.t, "priority": lab.runner.priority, "nice": nice,
-                "physics_run": run, "physics_runq": wait,
+                "t": snap.t, "priority": lab.runner.priority, "nice": nice, "physics_cpu": process_cpu_seconds(pid),
+                "physics_run": run, "physics_runq": wait, "page_fps": fps, "view_cap": lab.view_cap_hz(),
+                "restarts": lab.runner.restarts, "realtime": lab.runner.realtime,
             }), flush=True)  # fmt: skip
             stop.wait(0.5)
 
@@ -161,7 +192,7 @@ def child(scenario: str, law: str) -> None:
     try:
         for line in sys.stdin:  # the parent says "lag-reset", or closes stdin to stop
             if line.strip() == "lag-reset":
-                lab.runner.control(lambda r: setattr(r, "_max_lag", 0.0))
+                lab.runner.reset_max_lag()
     finally:
         stop.set()
         lab.stop()
@@ -171,10 +202,11 @@ def child(scenario: str, law: str) -> None:
 class Server:
     """The child process and the latest statistics it published."""
 
-    def __init__(self, scenario: Path, law: str) -> None:
+    def __init__(self, scenario: Path, law: str, physics: str = "process") -> None:
         env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-        self.proc = subprocess.Popen([sys.executable, __file__, "--child", str(scenario), law], cwd=REPO, env=env,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)  # fmt: skip
+        self.proc = subprocess.Popen([sys.executable, __file__, "--child", str(scenario), law, physics], cwd=REPO,
+                                     env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)  # fmt: skip
+        self.physics_start_s: float | None = None
         self.latest: dict = {}
         self.url: str | None = None
         threading.Thread(target=self._read, daemon=True).start()
@@ -185,6 +217,7 @@ class Server:
                 d = json.loads(line)
                 if "url" in d:
                     self.url = d["url"]
+                    self.physics_start_s = d.get("physics_start_s")
                 else:
                     self.latest = d
 
@@ -250,7 +283,7 @@ def measure_with_browser(server: Server, args, tmp: Path) -> dict:
     return out
 
 
-def report(args, m: dict, tmp: Path) -> None:
+def report(args, m: dict, tmp: Path, server: Server) -> None:
     s0, s1 = m["s0"], m["s1"]
     wall = s1["wall"] - s0["wall"]
     span = m["w1"] - m["w0"]
@@ -258,27 +291,37 @@ def report(args, m: dict, tmp: Path) -> None:
     missed = s1["missed"] - s0["missed"]
     dropped = s1["dropped"] - s0["dropped"]
     cpu = (s1["cpu"] - s0["cpu"]) / wall
+    pcpu = (s1["physics_cpu"] - s0["physics_cpu"]) / wall
     prun = (s1["physics_run"] - s0["physics_run"]) / wall
     pwait = (s1["physics_runq"] - s0["physics_runq"]) / wall
     load = os.getloadavg()
     who = "no browser" if args.no_browser else f"one headless Chromium page {args.width}x{args.height}"
-    print(f"bench_serve: {args.seconds:g} s window, law {args.law}, {who}")
+    print(f"bench_serve: {args.seconds:g} s window, law {args.law}, {who}, physics in "
+          f"{'its own process' if args.physics == 'process' else 'a thread of the server'}")  # fmt: skip
     print(f"  physics rate         {steps / wall:8.1f} steps/s (target 1000); simulated {s1['t'] - s0['t']:.2f} s "
           f"in {wall:.2f} s")  # fmt: skip
     print(f"  missed deadlines     {100 * (missed + dropped) / max(1, steps + dropped):8.3f} %  ({missed} late + "
           f"{dropped} dropped of {steps + dropped}; budget: 1 ms slot + 10 ms batching)")  # fmt: skip
     print(f"  max lag behind wall  {1e3 * s1['max_lag']:8.1f} ms")
-    print(f"  scene updates sent   {(s1['view_frames'] - s0['view_frames']) / wall:8.1f} /s (server view loop)")
+    print(f"  scene updates sent   {(s1['view_frames'] - s0['view_frames']) / wall:8.1f} /s (server view loop; cap "
+          f"at the end {s1.get('view_cap', math.nan):.0f} /s)")  # fmt: skip
     if not args.no_browser:
         print(f"  message batches      {(m['m1'] - m['m0']) / span:8.1f} /s delivered to the page "
               f"(one per websocket message)")  # fmt: skip
         if args.ws_events:
             print(f"  websocket messages   {(m['f1'] - m['f0']) / span:8.1f} /s seen by Playwright")
         print(f"  browser frames       {(m['r1'] - m['r0']) / span:8.1f} /s (requestAnimationFrame, software WebGL)")
+        fps = s1.get("page_fps")
+        print(f"  page fps in the lab  {fps if fps is not None else math.nan:8.1f} /s (reported by the page, last 2 s)")
     print(f"  server CPU           {100 * cpu:8.1f} % of one core (nice: process {s1.get('nice')}, "
           f"stepping thread {s1.get('priority')})")  # fmt: skip
-    print(f"  stepping thread      {100 * prun:8.1f} % of one core running; runnable but waiting for a core "
-          f"{100 * pwait:.1f} % of the time")  # fmt: skip
+    if args.physics == "process":
+        print(f"  physics process CPU  {100 * pcpu:8.1f} % of one core (its threads: running {100 * prun:.1f} %, "
+              f"runnable but waiting for a core {100 * pwait:.1f} % of the time); started in "
+              f"{server.physics_start_s:.2f} s, restarts {s1.get('restarts')}; loop "
+              f"{'SCHED_FIFO' if s1.get('realtime') else 'not real-time (nice only)'})")  # fmt: skip
+    else:
+        print("  physics              in the server process (its CPU is in the server's)")
     if not args.no_browser:
         print(f"  browser CPU          {100 * (m['b1'] - m['b0']) / span:8.1f} % of one core (all chromium processes)")
     print(f"  load average         {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
@@ -370,16 +413,18 @@ def measure_readouts(samples: int = 400) -> None:
     work the view thread does ten times a second with the GIL held (the websocket encoding for
     each browser comes on top)."""
     from pter_lab.ui.app import Lab
+    from pter_lab.ui.realtime import RealtimeRunner
 
-    lab = Lab(port=0, law="impedance")  # not started: stepped here, by hand
+    lab = Lab(port=0, law="impedance")  # not started: the server's copy of the session is stepped here
     try:
         s = lab.runner.session
+        r = RealtimeRunner(s)  # not started either: it only makes the snapshots
         s.set_live_target((0.12, 0.36))
         snaps = []
         for _ in range(samples):
             for _ in range(10):
                 s.step()
-            snaps.append(lab.runner._make_snapshot())
+            snaps.append(r._make_snapshot())
         t0 = time.process_time()
         for sn in snaps:
             lab.plots.sample(sn)
@@ -389,6 +434,7 @@ def measure_readouts(samples: int = 400) -> None:
         t2 = time.process_time()
     finally:
         lab.server.stop()
+        lab.runner.block.close()
     print(f"pter-lab serve readouts ({samples} samples, full 300-sample chart buffers after the first 300):")
     print(f"  charts: one sample + resend     {1e3 * (t1 - t0) / samples:6.2f} ms CPU")
     print(f"  status block + hand views       {1e3 * (t2 - t1) / samples:6.2f} ms CPU")
@@ -405,7 +451,9 @@ def main() -> int:
                     help="also count websocket frames through Playwright (adds load of its own)")  # fmt: skip
     ap.add_argument("--inputs", action="store_true", help="hostile input: upload memory, refused serve arguments")
     ap.add_argument("--readouts", action="store_true", help="CPU to build the charts and the status (no browser)")
-    ap.add_argument("--child", nargs=2, metavar=("SCENARIO", "LAW"), help=argparse.SUPPRESS)
+    ap.add_argument("--physics", choices=("process", "thread"), default="process",
+                    help="where the physics runs (default: its own process, as pter-lab serve)")  # fmt: skip
+    ap.add_argument("--child", nargs=3, metavar=("SCENARIO", "LAW", "PHYSICS"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.inputs:
         measure_inputs()
@@ -420,7 +468,7 @@ def main() -> int:
         print("bench_serve: /usr/bin/chromium is missing (apt-get install chromium)", file=sys.stderr)
         return 2
     tmp = Path(tempfile.mkdtemp(prefix="pter_bench_"))
-    server = Server(write_scenario(tmp, args.law, duration=max(30.0, args.seconds + 8.0)), args.law)
+    server = Server(write_scenario(tmp, args.law, duration=max(30.0, args.seconds + 8.0)), args.law, args.physics)
     if server.wait_url() is None:
         print("bench_serve: the server did not start", file=sys.stderr)
         server.proc.kill()
@@ -432,7 +480,7 @@ def main() -> int:
             m = measure_with_browser(server, args, tmp)
     finally:
         server.stop()
-    report(args, m, tmp)
+    report(args, m, tmp, server)
     return 0
 
 

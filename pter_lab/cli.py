@@ -326,7 +326,7 @@ def cmd_serve(args) -> int:
     from pter_lab.ui.app import serve
 
     return serve(path=args.path, law=args.law, translator=args.translator, scenario=args.scenario, host=args.host,
-                 port=args.port, paths_dir=args.paths_dir, replay=args.replay)  # fmt: skip
+                 port=args.port, paths_dir=args.paths_dir, replay=args.replay, physics=args.physics)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -346,6 +346,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--port", type=int, default=8080)
     s.add_argument("--replay", metavar="FILE",
                    help="open on a replay: a trace (.csv, from run --trace) or a scenario/recording/trial (.yaml)")
+    s.add_argument("--physics", choices=("process", "thread"), default="process",
+                   help="where the 1 kHz physics runs: its own process (default) or a thread of the web server")
     s.set_defaults(func=cmd_serve)
 
     r = sub.add_parser("run", help="run a scenario headless")

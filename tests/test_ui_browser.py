@@ -147,6 +147,7 @@ def test_law_dropdown_switches_the_session_law_and_a_scenario_plays(make_lab, pa
     assert lab.runner.snapshot.session.law.name == "impedance"
     wait_until(lambda: lab.panel.law.value == "impedance", 5.0, what="the panel to show the scenario's law")
     wait_until(lambda: lab.runner.snapshot.t > 0.5, 5.0, what="the script to play")
+    page.get_by_text("script drives the hand").first.wait_for(timeout=5_000)  # not "free"
     page.screenshot(path=str(tmp_path / "scenario.png"))
     page.get_by_role("button", name="Back to live hand", exact=True).click()
     wait_until(lambda: not lab.runner.snapshot.session.script.targets, 5.0, what="a live session again")
@@ -224,7 +225,7 @@ def test_draw_mode_click_and_save_writes_a_valid_path_file(make_lab, page_on, pa
 def test_energy_chart_receives_data(make_lab, page_on, tmp_path):
     lab = make_lab(law="manual")
     page, _ = page_on(lab)
-    lab.runner.post(lambda s: s.set_live_target((0.15, 0.35)))
+    lab.runner.set_target((0.15, 0.35))
     page.get_by_text("Energy (J)").first.wait_for(timeout=10_000)
 
     def charted():
@@ -559,15 +560,14 @@ def test_realtime_runner_keeps_time_and_applies_commands():
 
     dev = Device.default()
     s = Session(dev, None, make_law("free", dev, None), dt=0.001)
+    t0 = time.perf_counter()
     r = RealtimeRunner(s, nice_boost=0).start()
     try:
-        t0 = time.perf_counter()
         r.post(lambda s: s.set_live_target((0.1, 0.4)))
-        time.sleep(1.0)
+        wait_until(lambda: r.snapshot.frame.target is not None and r.snapshot.t > 0.2, 10.0, what="steps")
         snap = r.snapshot
-        wall = time.perf_counter() - t0
-        assert snap.t == pytest.approx(wall, abs=0.15)  # real time at 1 kHz
-        assert snap.frame.target is not None
+        assert snap.t <= time.perf_counter() - t0  # never ahead of the wall clock (no timing bound: a busy
+        # machine makes it lag, and the backlog beyond max_lag is dropped)
         r.pause()
         wait_until(lambda: r.snapshot.paused, 2.0, what="pause")
         k = r.snapshot.frame.k

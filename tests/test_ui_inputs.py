@@ -135,7 +135,7 @@ def _residual(lab) -> float:
 def test_status_shows_the_damping_fit_residual_of_the_running_law(make_lab, paths_dir):
     """Off the diagonal-dominance cone the NNLS fit has a residual > 0; the status shows the law's own number."""
     lab = make_lab(law="damping", path=paths_dir / "radial_line.yaml")
-    lab.runner.post(lambda s: s.set_live_target((0.15, 0.35)))  # off the line, where C* is far from dominant
+    lab.runner.set_target((0.15, 0.35))  # off the line, where C* is far from dominant
     wait_until(lambda: _residual(lab) > 1.0, 10.0, what="a fit residual")
     lab.runner.pause()
     wait_until(lambda: lab.runner.snapshot.paused, 5.0, what="pause")

@@ -78,7 +78,7 @@ def test_charts_have_labelled_axes_sane_ranges_and_survive_cycling_through_every
             assert not re.search(r"(^|[^0-9.])[-−]0(\.0+)?($|[^0-9.])", text), text  # no "−0"
     heights = set()
     lines = set()
-    lab.runner.post(lambda s: s.set_live_target((0.14, 0.33)))  # load: the hand pulls throughout
+    lab.runner.set_target((0.14, 0.33))  # load: the hand pulls throughout
     for law in [*LAWS, "impedance"]:
         page.get_by_label("Law", exact=True).click()
         page.get_by_role("option", name=law, exact=True).click()
@@ -91,7 +91,7 @@ def test_charts_have_labelled_axes_sane_ranges_and_survive_cycling_through_every
     page.get_by_role("button", name="Reset", exact=True).click()
     wait_until(lambda: lab.runner.snapshot.t < 1.0, 10.0, what="the reset")
     page.get_by_role("button", name="Back to live hand").click()
-    lab.runner.post(lambda s: s.set_live_target((0.14, 0.33)))
+    lab.runner.set_target((0.14, 0.33))
     # after all that under load: x still ends at now, every series drawn
     wait_until(lambda: lab.runner.snapshot.t > 1.5, 20.0, what="time to go on")
     def all_drawn():
@@ -110,7 +110,7 @@ def test_charts_have_labelled_axes_sane_ranges_and_survive_cycling_through_every
 def test_energy_detail_on_demand_and_motor_work_for_the_active_twin(make_lab, page_on, tmp_path):
     lab = make_lab(law="active")
     page, client = page_on(lab)
-    lab.runner.post(lambda s: s.set_live_target((0.12, 0.36)))
+    lab.runner.set_target((0.12, 0.36))
     page.get_by_text(re.compile(r"motor in\s+[−0-9.]")).first.wait_for(timeout=10_000)
     page.get_by_text("stopping", exact=False).first.wait_for(timeout=5_000)  # explained under the chart
     n_visible = len([c for c in charts(page) if c["visible"]])

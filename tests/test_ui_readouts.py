@@ -118,6 +118,7 @@ def test_hand_text_tells_holder_loser_and_nobody():
     assert "another browser holds" in hand_text(4, 5)
     assert "free" in hand_text(4, None)
     assert not any(ch.isdigit() for ch in hand_text(4, 5))  # no browser ids
+    assert "free" not in hand_text(4, None, scripted=True) and "script drives" in hand_text(4, 5, scripted=True)
 
 
 # -- parameters --------------------------------------------------------------------------------------------

@@ -1,9 +1,10 @@
 """``pter-lab serve``: the browser lab (docs/browser.md).
 
-:class:`Lab` puts the pieces together: the session in its real-time stepping thread
-(:class:`~pter_lab.ui.realtime.RealtimeRunner`), the viser server (bound to 127.0.0.1 unless
+:class:`Lab` puts the pieces together: the session stepping in real time in a process of its
+own (:class:`~pter_lab.ui.physics_process.PhysicsProcess`, fed plain-data commands and read
+through a snapshot in shared memory), the viser server (bound to 127.0.0.1 unless
 told otherwise), the scene, the per-browser hand gizmos, the panel and the charts, and a view
-thread that reads the runner's snapshot 45 times a second and updates the scene (charts and
+thread that reads the physics snapshot 45 times a second and updates the scene (charts and
 readouts at 10 Hz). :func:`serve` runs a lab until Ctrl-C or SIGTERM; a recording in
 progress then is saved (and the console says where).
 
@@ -34,7 +35,7 @@ from pathlib import Path
 import viser
 import yaml
 
-from pter_lab.control import law_class, make_law
+from pter_lab.control import law_class
 from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
 from pter_lab.paths import load_path, workspace_problems
@@ -47,7 +48,8 @@ from pter_lab.ui.camera import PlanarCamera
 from pter_lab.ui.guard import UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
 from pter_lab.ui.panels import Panel, notify_error, path_yaml
-from pter_lab.ui.realtime import RealtimeRunner, Recording, raise_thread_priority
+from pter_lab.ui.physics_process import PhysicsError, PhysicsProcess, build_session, live_spec, scenario_spec
+from pter_lab.ui.realtime import Recording, raise_thread_priority
 from pter_lab.ui.replay import ReplayPlayer
 from pter_lab.ui.scene import SceneView
 from pter_lab.ui.serve_args import check_address
@@ -59,7 +61,9 @@ DEFAULT_PATH_FILE = "base_arc.yaml"
 DEFAULT_LAW = "impedance"
 
 VIEW_HZ = 45.0
-"""Scene updates per second (viser sends at most ~60 a second)."""
+"""Most scene updates per second (viser sends at most ~60 a second)."""
+MIN_VIEW_HZ = 10.0
+"""Fewest scene updates per second, however slowly a page draws."""
 READOUT_HZ = 10.0
 """Chart samples and readout updates per second."""
 REFUSAL_NOTICE_S = 5.0
@@ -67,6 +71,11 @@ REFUSAL_NOTICE_S = 5.0
 PROCESS_PRIORITY_BOOST = 15
 """``serve`` lowers its nice value by this much when allowed (root or CAP_SYS_NICE): on a busy
 machine the threads that hold the GIL are then preempted less, and the physics waits less."""
+REALTIME_PRIORITY = 10
+"""The physics loop's SCHED_FIFO priority where the OS allows it (root or CAP_SYS_NICE): nice
+values only weigh within a scheduling group (Linux autogroups: one per terminal session), so
+on a shared machine only the real-time class keeps other users' work from delaying a step.
+0 turns it off."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +120,10 @@ class Lab:
         recordings_dir: where recorded drags are saved (default: ``recordings/`` next to the
             paths folder).
         view_hz: scene update rate.
-        batch: the stepping thread's batch period (s).
+        batch: the physics loop's batch period (s).
+        physics: ``"process"`` (default: the physics runs in a process of its own) or
+            ``"thread"`` (in a thread of the server process, as before; for comparison).
+        realtime_priority: SCHED_FIFO priority of the physics loop where allowed (0: none).
     """
 
     def __init__(
@@ -129,6 +141,8 @@ class Lab:
         view_hz: float = VIEW_HZ,
         batch: float = 0.005,
         replay: str | Path | None = None,
+        physics: str = "process",
+        realtime_priority: int = REALTIME_PRIORITY,
     ) -> None:
         from pter_lab.replay import load_replay
 
@@ -153,7 +167,8 @@ class Lab:
             sc = Scenario.from_yaml(scenario)
             if path is not None:
                 raise InputError("command line", "--path", str(path), "no --path with --scenario (it names its path)")
-            session = Session.from_scenario(sc, law=law, translator=translator)
+            spec = scenario_spec(sc.source, law, translator)
+            session = build_session(spec, scenario=sc)
             self.live = self._live_from_scenario(sc)
             if sc.path is not None and sc.path_spec is not None:
                 self.register_path(sc.path, Path(sc.source).resolve().parent / sc.path_spec)
@@ -172,8 +187,13 @@ class Lab:
                 pfile = self.paths_dir / DEFAULT_PATH_FILE
                 p = load_path(pfile)
                 self.register_path(p, pfile)
-            session = self.new_live_session(law or DEFAULT_LAW, None, translator or "cone", p)
-        self.runner = RealtimeRunner(session, batch=batch, stop_at=stop_at)
+            spec, session = self.new_live_session(law or DEFAULT_LAW, None, translator or "cone", p)
+        if physics not in ("process", "thread"):
+            raise InputError("command line", "--physics", repr(physics), "process or thread")
+        self.runner = PhysicsProcess(spec, session, batch=batch, stop_at=stop_at, mode=physics,
+                                     realtime_priority=realtime_priority,
+                                     on_restart=self._on_physics_restart)  # fmt: skip
+        """The physics (its own process by default): plain-data commands, a snapshot to read."""
 
         # a browser that just left may still get a gizmo update: viser warns, it is harmless
         warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
@@ -189,7 +209,7 @@ class Lab:
         self.camera = PlanarCamera(self.scene.bounds)
         """Keeps every browser's view top-down and fits the workspace on load and resize."""
         self._refusal_notified: dict[int, float] = {}
-        self.hand = Hand(self.runner.post, on_event=self._on_hand_event, on_reject=self._on_hand_refused)
+        self.hand = Hand(self.runner.set_target, on_event=self._on_hand_event, on_reject=self._on_hand_refused)
         self.hand.attach_handle(self.scene.handle)
         self.panel = Panel(self)
         self.uploads = UploadGuard(self.server, files.MAX_UPLOAD_BYTES, self._on_upload_refused)
@@ -227,11 +247,13 @@ class Lab:
             raise InputError(source, field, "a path partly outside the workspace", "a reachable path (" +
                              "; ".join(p.describe() for p in problems[:3]) + ")")  # fmt: skip
 
-    def new_live_session(self, law: str, params: dict | None, translator: str | None, path) -> Session:
+    def new_live_session(self, law: str, params: dict | None, translator: str | None, path) -> tuple[dict, Session]:
+        """The plain description of a live session and the server's copy of it (which the
+        panels read: device, path, law; the physics process builds its own from the description)."""
         cfg = self.live
-        lw = make_law(law, cfg.device, path, params, translator, cfg.dt)
-        return Session(cfg.device, path, lw, dt=cfg.dt, hand=cfg.hand, sensors_ideal=cfg.sensors_ideal, seed=cfg.seed,
-                       start=cfg.start, name="live")  # fmt: skip
+        spec = live_spec(cfg.device_spec, cfg.dt, cfg.hand, cfg.sensors_ideal, cfg.seed, cfg.start, law, params,
+                         translator, path)  # fmt: skip
+        return spec, build_session(spec, path=path, device=cfg.device)
 
     def register_path(self, path, file: Path | None) -> None:
         """Remember which file a path object came from (None: drawn, not saved)."""
@@ -306,6 +328,15 @@ class Lab:
         notify_error(self.server.get_clients().get(client_id), "Hand target ignored",
                      f"{message}; the hand keeps its last target")  # fmt: skip
 
+    def _on_physics_restart(self, note: str) -> None:
+        """The physics process died (killed, or stuck) and a fresh one took over."""
+        print(f"pter-lab serve: {note}", file=sys.stderr, flush=True)
+        try:
+            self.hand.release_all()
+        except Exception:
+            pass
+        self.notify_all("Physics restarted", note)
+
     def _on_upload_refused(self, client_id: int, message: str) -> None:
         notify_error(self.server.get_clients().get(client_id), "Upload rejected", message)
 
@@ -320,20 +351,21 @@ class Lab:
     # -- scenarios -------------------------------------------------------------------------------------
     def play_scenario(self, file: Path) -> None:
         sc = Scenario.from_yaml(file)
-        session = Session.from_scenario(sc)
+        spec = scenario_spec(file)
+        session = build_session(spec, scenario=sc)
         if sc.path is not None and sc.path_spec is not None:
             self.register_path(sc.path, Path(sc.source).resolve().parent / sc.path_spec)
         self.hand.release_all()
         self.mode = f"scenario {file.name}"
-        self.runner.swap(session, stop_at=sc.steps, paused=False)
+        self.runner.swap(spec, session, stop_at=sc.steps, paused=False)
         self.panel.sync_from_session(session)
 
     def back_to_live(self, law: str, params: dict, translator: str) -> None:
         cur = self.runner.snapshot.session
-        session = self.new_live_session(law, params, translator, cur.path)
+        spec, session = self.new_live_session(law, params, translator, cur.path)
         self.hand.release_all()
         self.mode = "live hand"
-        self.runner.swap(session, stop_at=None, paused=False)
+        self.runner.swap(spec, session, stop_at=None, paused=False)
         self.panel.sync_from_session(session)
 
     def save_recording(self, rec: Recording, name: str, folder: Path | None = None) -> Path:
@@ -388,7 +420,7 @@ class Lab:
         recs = []
         try:
             rec = self.runner.stop_recording() if self.runner.alive else None
-        except TimeoutError:
+        except (TimeoutError, PhysicsError):
             rec = None
         if rec is not None:
             recs.append(rec)
@@ -415,29 +447,39 @@ class Lab:
         return lines
 
     # -- the view loop ------------------------------------------------------------------------------------
+    def view_cap_hz(self) -> float:
+        """The scene update rate now: no faster than the slowest page draws (its own frame rate,
+        reported by the page), between :data:`MIN_VIEW_HZ` and :attr:`view_hz`."""
+        fps = self.panel.slowest_page_fps()
+        if fps is None:
+            return self.view_hz
+        return max(min(MIN_VIEW_HZ, self.view_hz), min(self.view_hz, fps))
+
     def _view_loop(self) -> None:
-        period = 1.0 / self.view_hz
-        readout_every = max(1, round(self.view_hz / READOUT_HZ))
-        last_seq = -1
-        tick = 0
+        last_seq: tuple | None = None
         next_t = time.perf_counter()
+        next_readout = next_t
         while not self._stop.is_set():
+            period = 1.0 / self.view_cap_hz()
             try:
                 snap = self.runner.snapshot
-                tick += 1
+                readout = time.perf_counter() >= next_readout
+                if readout:
+                    next_readout = max(next_readout + 1.0 / READOUT_HZ, time.perf_counter() - 0.5)
                 if self.replay.active:  # a recorded run is shown: the live session waits, paused
-                    last_seq = -1  # the live scene is redrawn when the replay closes
+                    last_seq = None  # the live scene is redrawn when the replay closes
                     self.replay.advance()
                     self.replay.draw()
-                    if tick % readout_every == 0:
+                    if readout:
                         self.replay.readouts()
                         self.uploads.sweep_soon()
                         self.panel.update_status(snap, holder=self.hand.holder, mode="replay (live paused)")
                 else:
-                    if snap.seq != last_seq:
-                        last_seq = snap.seq
+                    shown = (id(snap.session), id(snap.session.path), snap.generation, snap.frame.k)
+                    if shown != last_seq:  # only what changed: a paused session is not redrawn
+                        last_seq = shown
                         self._view_frame(snap)
-                    if tick % readout_every == 0:
+                    if readout:
                         self._readouts(snap)
             except Exception:  # keep viewing; report once a second at most
                 print("pter-lab: view update failed:", traceback.format_exc(limit=4), file=sys.stderr)
@@ -490,6 +532,7 @@ def serve(
     port: int = 8080,
     paths_dir: str | None = None,
     replay: str | None = None,
+    physics: str = "process",
 ) -> int:
     """Run the browser lab until Ctrl-C or SIGTERM; returns the exit code (0; 1 if the
     physics thread died).
@@ -506,7 +549,7 @@ def serve(
     addr = check_address(host, port)
     nice = raise_thread_priority(PROCESS_PRIORITY_BOOST)  # before any thread exists: they all inherit it
     lab = Lab(path=path, law=law, translator=translator, scenario=scenario, host=host, port=port, paths_dir=paths_dir,
-              replay=replay)
+              replay=replay, physics=physics)
     previous = {}
     if threading.current_thread() is threading.main_thread():
         previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _interrupt)
@@ -523,12 +566,16 @@ def serve(
               f"physics {1.0 / s.dt:.0f} Hz, paths folder {lab.paths_dir}", flush=True)  # fmt: skip
         if host not in ("127.0.0.1", "localhost", "::1"):
             print(f"  listening on {host}: reachable from other machines", flush=True)
-        prio = f"raised (nice {nice}, physics thread {lab.runner.priority})" if nice is not None else "unchanged"
-        print(f"  process priority {prio}; Ctrl-C stops.", flush=True)
+        prio = f"raised (nice {nice}, physics {lab.runner.priority})" if nice is not None else "unchanged"
+        if lab.runner.realtime:
+            prio += f"; physics loop in the real-time class (SCHED_FIFO {REALTIME_PRIORITY})"
+        where = (f"in process {lab.runner.pid} (started in {lab.runner.start_s:.2f} s)" if lab.runner.mode == "process"
+                 else "in a thread of the server")  # fmt: skip
+        print(f"  physics {where}; process priority {prio}; Ctrl-C stops.", flush=True)
         while True:
             time.sleep(0.5)
             if not lab.runner.alive:
-                print("pter-lab: the physics thread stopped", file=sys.stderr)
+                print("pter-lab: the physics stopped", file=sys.stderr)
                 code = 1
                 break
     except KeyboardInterrupt:

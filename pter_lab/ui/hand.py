@@ -53,7 +53,8 @@ class Hand:
     """Routes gizmo drags of every browser to the session, one holder at a time.
 
     Args:
-        post: ``runner.post``: queues a change of the session.
+        post: ``set_target(xy)`` of the physics (:class:`~pter_lab.ui.physics_process.PhysicsProcess`):
+            moves the live hand target, or releases it with None.
         on_event: optional callback ``(kind, client)`` for ``"grab"`` / ``"release"`` (e.g. to
             warn that a playing script ignores the live hand).
         on_reject: optional callback ``(client_id, message)`` for a refused gizmo position.
@@ -171,7 +172,7 @@ class Hand:
             if self._on_event is not None:
                 self._on_event("grab", cid)
         if held and xy is not None:
-            self._post(lambda s, xy=xy: s.set_live_target(xy))
+            self._post(xy)
         if release:
             self._release()
 
@@ -193,12 +194,12 @@ class Hand:
             self._drop_holder(client_id)
             self.holder = client_id
         self.grabs += 1
-        self._post(lambda s, xy=xy: s.set_live_target(xy))
+        self._post(xy)
         return True
 
     def _release(self) -> None:
         self.releases += 1
-        self._post(lambda s: s.set_live_target(None))
+        self._post(None)
         if self._on_event is not None:
             self._on_event("release", None)
 

@@ -7,7 +7,8 @@ on the plane, undo, use, save), scenario (play a scenario as a scripted drag, ba
 hand, record the live drag as a scenario file) and readouts.
 
 GUI callbacks never touch the session: they build new objects (a law, a path, a session)
-and hand them to the stepping thread with ``runner.post`` / ``runner.swap``. Bad input (an
+and hand them to the physics process as plain data (``runner.set_law``, ``runner.set_path``,
+``runner.swap``). Bad input (an
 invalid upload, a path outside the workspace, a failed save) becomes a notification to the
 browser that caused it; the simulation keeps running.
 
@@ -21,6 +22,7 @@ escaped with :func:`~pter_lab.ui.guard.md`: viser's markdown renders raw HTML.
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from pathlib import Path
@@ -111,6 +113,8 @@ class Panel:
         self._upload_uid: dict[int, str] = {}
         self.hand_views: dict[int, Any] = {}
         self._rate_mark = (time.monotonic(), 0)
+        self.page_fps: dict[int, tuple[float, float]] = {}
+        """Per browser: (frames per second its page reported, when)."""
         self._scene_hz = 0.0
         """Per browser: the markdown saying who holds the hand."""
         session = lab.runner.snapshot.session
@@ -279,14 +283,10 @@ class Panel:
             notify_error(client, "Law not changed", f"{type(err).__name__}: {err}")
             return False
 
-        def cmd(s, law=law):
-            law.path = s.path
-            s.set_law(law)
-
         self.tuned[name] = dict(law.p)
         if before is not None:
             before(law)
-        self.lab.runner.post(cmd)
+        self.lab.runner.set_law(law, translator)  # the physics process builds the same law from plain data
         return True
 
     def _on_law(self, event) -> None:
@@ -392,7 +392,7 @@ class Panel:
     def set_path(self, path, file: Path | None) -> None:
         """Make ``path`` the session's path (and remember its file)."""
         self.lab.register_path(path, file)
-        self.lab.runner.post(lambda s, p=path: s.set_path(p))  # the view loop redraws it when it is in
+        self.lab.runner.set_path(path)  # the view loop redraws it when it is in
         self.show_path_info(path)
         name = self.lab.file_name_of(path)
         self.refresh_lists(select=name if name is not None else CURRENT_PATH)
@@ -633,7 +633,11 @@ class Panel:
         self.rec_info.content = "**● recording** the hand target at 50 Hz…"
 
     def _on_record_stop(self, event) -> None:
-        rec = self.lab.runner.stop_recording()
+        try:
+            rec = self.lab.runner.stop_recording()
+        except Exception as err:  # the physics did not answer in time, or restarted meanwhile
+            notify_error(event.client, "Recording not stopped", f"{type(err).__name__}: {err}")
+            return
         if rec is None:
             notify_error(event.client, "Not recording", "press *Start recording* first")
             return
@@ -683,11 +687,11 @@ class Panel:
             text = f"**passivity monitor** ✓ 0 violations (max actuator power {mp:.1e} W ≤ 0)"
         if text != self.passivity.content:
             self.passivity.content = text
-        self.update_hand_views(holder)
+        self.update_hand_views(holder, scripted=drives_hand(snap.session))
 
     def _scene_rate(self) -> str:
-        """Scene updates the server sent per second over the last ~2 s (measured here, at the
-        server: how fast each browser draws them is not reported back by viser)."""
+        """Scene updates the server sent per second over the last ~2 s, the cap it keeps to,
+        and the frame rate the slowest page reports (:data:`PAGE_FPS_JS`)."""
         now = time.monotonic()
         frames = self.lab.view_frames + getattr(self.lab.replay, "frames", 0)
         t0, f0 = self._rate_mark
@@ -695,17 +699,49 @@ class Panel:
             self._scene_hz = (frames - f0) / (now - t0)
             self._rate_mark = (now, frames)
         n = len(self.hand_views)
-        return (f"scene updates sent {self._scene_hz:4.0f}/s (of at most {self.lab.view_hz:.0f}) · "
+        fps = self.slowest_page_fps()
+        page = "page draws — fps" if fps is None else f"page draws {fps:.0f} fps"
+        return (f"scene {self._scene_hz:3.0f}/s sent (cap {self.lab.view_cap_hz():.0f}) · {page} · "
                 f"{n} browser{'s' if n != 1 else ''}")
+
+    # -- each page's frame rate, measured in the page ------------------------------------------------------
+    def _on_page_fps(self, client_id: int, value) -> None:
+        m = PAGE_FPS_RE.fullmatch(value if isinstance(value, str) else "")
+        if m is None:
+            return
+        fps = float(m.group(1))
+        if 0.0 <= fps <= 1000.0:
+            with self._lock:
+                self.page_fps[client_id] = (fps, time.monotonic())
+
+    def slowest_page_fps(self) -> float | None:
+        """The lowest frame rate a connected page reported in the last :data:`PAGE_FPS_FRESH_S`
+        seconds (None when none did)."""
+        now = time.monotonic()
+        with self._lock:
+            fresh = [f for cid, (f, t) in self.page_fps.items()
+                     if now - t <= PAGE_FPS_FRESH_S and cid in self.hand_views]  # fmt: skip
+        return min(fresh) if fresh else None
 
     # -- who holds the hand (one view per browser) ---------------------------------------------------------
     def add_client(self, client: viser.ClientHandle) -> None:
         """Give ``client`` its own line saying who holds the hand, and a *Take the hand* button."""
         cid = client.client_id
         with client.gui.add_folder("Hand", order=-100):
-            view = client.gui.add_markdown(hand_text(cid, self.lab.hand.holder))
+            view = client.gui.add_markdown(hand_text(cid, self.lab.hand.holder,
+                                                     scripted=drives_hand(self.lab.runner.snapshot.session)))
             btn = client.gui.add_button("Take the hand", icon=viser.Icon.HAND_GRAB,
                                         hint="hold the handle where it is now (stops another browser's drag)")
+            fps = client.gui.add_text("This page", "page fps —", disabled=True,
+                                      hint="frames per second this page draws (requestAnimationFrame, measured in "
+                                           "the page every 2 s); the scene is sent no faster than the slowest page")
+        fps.on_update(lambda e, cid=cid: self._on_page_fps(cid, e.target.value))
+        try:
+            from viser import _messages
+
+            client._websock_connection.queue_message(_messages.RunJavascriptMessage(source=PAGE_FPS_JS))
+        except Exception:  # viser changed: no page frame rate, the rest works
+            pass
 
         @btn.on_click
         async def _(event) -> None:
@@ -722,12 +758,13 @@ class Panel:
     def remove_client(self, client_id: int) -> None:
         with self._lock:
             self.hand_views.pop(client_id, None)
+            self.page_fps.pop(client_id, None)
 
-    def update_hand_views(self, holder: int | None) -> None:
+    def update_hand_views(self, holder: int | None, scripted: bool = False) -> None:
         with self._lock:
             views = list(self.hand_views.items())
         for cid, view in views:
-            text = hand_text(cid, holder)
+            text = hand_text(cid, holder, scripted=scripted)
             if text != view.content:
                 try:
                     view.content = text
@@ -773,12 +810,50 @@ def param_maximum(law: str, name: str, maximum: float, device) -> float:
     return maximum
 
 
+PAGE_FPS_JS = """
+(() => {
+  if (window.__pterPageFps) return;
+  window.__pterPageFps = true;
+  const setValue = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, "value").set;
+  let n = 0, t0 = performance.now();
+  function report(fps) {
+    for (const el of document.querySelectorAll("input")) {
+      if (el.value.startsWith("page fps")) {
+        setValue.call(el, "page fps " + fps.toFixed(1));
+        el.dispatchEvent(new Event("input", { bubbles: true }));
+        return;
+      }
+    }
+  }
+  function tick(t) {
+    n++;
+    if (t - t0 >= 2000) { report((n * 1000) / (t - t0)); n = 0; t0 = t; }
+    requestAnimationFrame(tick);
+  }
+  requestAnimationFrame(tick);
+})();
+"""
+"""Runs in each page (viser's RunJavascriptMessage): counts the page's animation frames and
+every 2 s writes the rate into the page's "This page" text box, which sends it to the server
+like any edit of a GUI input."""
+PAGE_FPS_RE = re.compile(r"page fps ([0-9]{1,4}(?:\.[0-9])?)")
+PAGE_FPS_FRESH_S = 6.0
+"""A page's frame rate older than this is not used (the page stopped reporting)."""
+
 STATUS_LINES = 9
 """Lines of the status block, whatever the law, mode and state."""
 
 
-def hand_text(client_id: int, holder: int | None) -> str:
-    """What browser ``client_id`` is told about the hand."""
+def drives_hand(session) -> bool:
+    """True when a script or a simulated user, not a browser, moves ``session``'s hand."""
+    script = session.script
+    return bool(script.targets or script.forces) or session.user is not None
+
+
+def hand_text(client_id: int, holder: int | None, scripted: bool = False) -> str:
+    """What browser ``client_id`` is told about the hand (``scripted``: a scenario drives it)."""
+    if scripted:
+        return "a **scenario's script drives the hand**: press *Back to live hand* to drag it yourself"
     if holder is None:
         return "the hand is **free**: drag the handle to take it"
     if holder == client_id:
@@ -824,9 +899,10 @@ def status_lines(snap, *, holder: int | None, mode: str, errors=(), view: str = 
     lines.append(f"hand {who} · |F| {fmag:.1f} N · path error " + (f"{1e3 * err:.1f} mm" if err == err else "—"))
     if errors:
         e = errors[-1]
-        lines.append(f"⚠️ {len(errors)} error(s) in the physics thread, last: {md(f'{type(e).__name__}: {e}', 200)}")
+        text = str(e) if type(e).__name__ == "PhysicsError" else f"{type(e).__name__}: {e}"
+        lines.append(f"⚠️ {len(errors)} error(s) in the physics, last: {md(text, 200)}")
     else:
-        lines.append("no errors in the physics thread")
+        lines.append("no errors in the physics")
     return lines
 
 

@@ -133,6 +133,21 @@ def raise_thread_priority(boost: int) -> int | None:
         return None
 
 
+def use_realtime_scheduling(priority: int) -> bool:
+    """Put the calling thread in Linux's real-time class (SCHED_FIFO at ``priority``, 1-99):
+    it then runs as soon as it wakes, ahead of every ordinary process, whatever their nice
+    values and scheduling groups. Needs privileges (root or CAP_SYS_NICE); returns False when
+    not permitted or not supported (nothing changes then). The kernel keeps 5 % of each second
+    for ordinary processes (sched_rt_runtime_us), so a runaway loop cannot take a core whole."""
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(min(priority, 99)))  # 0: the calling thread
+        return True
+    except (OSError, AttributeError):
+        return False
+
+
 class RealtimeRunner:
     """Runs a session at its control rate in real time in its own thread.
 
@@ -144,6 +159,10 @@ class RealtimeRunner:
         max_lag: a backlog larger than this is dropped rather than caught up (s).
         paused: start paused.
         stop_at: for a scripted session, pause when it has run this many steps.
+        realtime_priority: run the stepping thread under SCHED_FIFO at this priority if the OS
+            allows it (0: no; see :func:`use_realtime_scheduling`).
+        on_publish: called in the stepping thread with every new :class:`Snapshot` (the
+            physics process copies it to shared memory, :mod:`pter_lab.ui.physics_process`).
         nice_boost: lower the stepping thread's nice value by this much if the OS allows it
             (0: leave it), so a busy machine delays it less.
     """
@@ -158,9 +177,15 @@ class RealtimeRunner:
         paused: bool = False,
         stop_at: int | None = None,
         nice_boost: int = 10,
+        realtime_priority: int = 0,
+        on_publish: Callable[[Snapshot], None] | None = None,
     ) -> None:
         self.session = session
+        self._on_publish = on_publish
         self.nice_boost = nice_boost
+        self.realtime_priority = realtime_priority
+        self.realtime = False
+        """True when the stepping thread runs in the real-time class (SCHED_FIFO)."""
         self.priority: int | None = None
         """The stepping thread's nice value if it could be raised (Linux, privileges), else None."""
         self.batch = batch
@@ -390,6 +415,14 @@ class RealtimeRunner:
             recording_interrupted=self._interrupted is not None, t=s.k * s.dt,
         )  # fmt: skip
 
+    def _publish(self) -> None:
+        self.snapshot = snap = self._make_snapshot()
+        if self._on_publish is not None:
+            try:
+                self._on_publish(snap)
+            except Exception as exc:
+                self._error(exc)
+
     def _step_session(self) -> None:
         s = self.session
         s.step()
@@ -408,6 +441,7 @@ class RealtimeRunner:
 
     def _run(self) -> None:
         self.priority = raise_thread_priority(self.nice_boost)
+        self.realtime = use_realtime_scheduling(self.realtime_priority)
         self._started.set()
         self._restart_clock()
         perf = time.perf_counter
@@ -424,7 +458,7 @@ class RealtimeRunner:
                 self._rate = 0.0
                 self._lag = 0.0
                 self._win_t, self._win_steps, self._win_busy = perf(), 0, 0.0
-                self.snapshot = self._make_snapshot()
+                self._publish()
                 self._wake.wait(self.batch)
                 self._wake.clear()
                 continue
@@ -467,7 +501,7 @@ class RealtimeRunner:
                 self._rate = self._win_steps / span
                 self._busy = self._win_busy / span
                 self._win_t, self._win_steps, self._win_busy = t_end, 0, 0.0
-            self.snapshot = self._make_snapshot()
+            self._publish()
             # sleep until the next batch is due (or a command arrives)
             next_t = self._anchor + (self._n * dt) + self.batch
             wait = next_t - perf()
