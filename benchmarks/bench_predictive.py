@@ -124,7 +124,9 @@ def modes(drags: list[Path], steps: int | None) -> None:
         times: list[float] = []
         passes: list[int] = []
         rms, viol, human, most = {}, 0, {}, 0
+        starts: list[int] = []
         for file in drags:
+            starts.append(len(times))
             s = session(file, "predictive", params)
             n = steps or Scenario.from_yaml(file).steps
             for _ in range(n):
@@ -137,10 +139,12 @@ def modes(drags: list[Path], steps: int | None) -> None:
             human[file.stem] = s.ledger.human_work
             viol += s.ledger.violations
         results.append((label, params, times, passes, rms, human, viol, most))
+        worst = max(range(len(times)), key=times.__getitem__)
+        at = next(f"{f.stem}:{worst - k0}" for f, k0 in reversed(list(zip(drags, starts))) if worst >= k0)
         print(f"  {label}: mean {statistics.fmean(times):.0f} µs, p99 {percentile(times, 0.99):.0f} µs, "
-              f"max {max(times):.0f} µs", flush=True)  # fmt: skip
+              f"max {max(times):.0f} µs (step {at}, {passes[worst]} passes)", flush=True)  # fmt: skip
     print("\nCPU µs per session step (depends on the load), and the law's fixed-point passes per step (each an")
-    print("exact friction solve, ~10-15 µs on an idle core: the machine-independent measure of its work)")
+    print("exact friction solve: the load-independent measure of its work; ~15-20 µs of CPU a pass here, all included)")
     print("| mode | predictions/step max | mean µs | p99 µs | p99.9 µs | max µs | passes mean | p99 | max | viol. |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for label, _, times, passes, _, _, viol, most in results:
@@ -152,7 +156,7 @@ def modes(drags: list[Path], steps: int | None) -> None:
     print("| mode | " + " | ".join(f.stem.removeprefix("guided_") for f in drags) + " |")
     print("|---|" + "---|" * len(drags))
     for label, _, _, _, rms, human, _, _ in results:
-        cells = [f"{rms[f.stem]:.2f} ({rms[f.stem] / base[f.stem]:.2f}×) / {human[f.stem]:.2f}" for f in drags]
+        cells = [f"{rms[f.stem]:.3f} ({rms[f.stem] / base[f.stem]:.2f}×) / {human[f.stem]:.2f}" for f in drags]
         print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
 
 
