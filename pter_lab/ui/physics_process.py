@@ -45,7 +45,14 @@ from multiprocessing import shared_memory
 from pathlib import Path
 from typing import Any
 
-from pter_lab.ui.realtime import Health, RealtimeRunner, Recording, Snapshot, raise_thread_priority
+from pter_lab.ui.realtime import (
+    Health,
+    RealtimeRunner,
+    Recording,
+    Snapshot,
+    raise_thread_priority,
+    use_realtime_scheduling,
+)
 
 SHM_BYTES = 1 << 17
 """Size of the snapshot block (a snapshot pickles to ~1.3 KB)."""
@@ -193,6 +200,7 @@ class _Child:
         self.replies = replies
         self.block = SnapshotBlock(shm_name)
         self.pid = os.getpid()
+        self.options = options
         self._reply_lock = threading.Lock()
         key, spec, path_key, stop_at, paused, generation = first
         self.key = key
@@ -226,6 +234,10 @@ class _Child:
             self.replies.send(msg)
 
     def run(self) -> None:
+        if self.options.get("process"):
+            # this thread takes the GIL for every command: in the real-time class too, or another
+            # process could preempt it while it holds the GIL and the stepping thread would wait
+            use_realtime_scheduling(self.options.get("realtime_priority", 0))
         self.runner.start()
         self.reply(("ready", self.pid, self.runner.priority, self.runner.realtime))
         try:
