@@ -21,7 +21,13 @@ Part 3, the ablation: each ingredient (estimator, lag compensation, the predicti
 horizon and candidate set) on and off, on the first seconds of three drags.
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_predictive.py [--steps N] [--set-steps N]
-        [--ablation-steps N] [--only cost|set|ablation|held]
+        [--ablation-steps N] [--mode-steps N] [--drags a,b] [--only cost|modes|set|ablation|held]
+
+Part 1b, modes (``--only modes``): every real-time mode of the predictive law (``plan_every``,
+``candidates``) on whole guided drags: mean, p99, p99.9 and max CPU time of each session step,
+the law's fixed-point passes per step (each an exact friction solve: the load-independent
+measure of its work), the most predictions one step made, and the RMS path error per drag
+against the default's (~10 min for all 7 drags).
 
 Part 4, held: on the two drags that miss 1.2× of the twin, how long the predictive law holds
 the handle off the path at the start, and the error after that against the twin's.
@@ -58,6 +64,8 @@ CONFIGS = [  # (label, law, params): every option spelled out (the estimator def
     ("predictive H=10, full set, filter", "predictive", {"horizon_steps": 10, "candidates": 2, "estimator": 0}),
     ("predictive H=10, full set, twin reference", "predictive", {"horizon_steps": 10, "reference": 1, "estimator": 1}),
     ("predictive H=10 chained, full set, kalman", "predictive", {"horizon_steps": 10, "chained": 1, "estimator": 1}),
+    ("predictive default, plan_every 2", "predictive", {"plan_every": 2}),
+    ("predictive default, plan_every 4", "predictive", {"plan_every": 4}),
 ]
 
 
@@ -74,8 +82,10 @@ def session(file: Path, law: str, params: dict, *, ideal: bool = False, no_lag: 
 def cost(steps: int) -> None:
     file = REPO / "scenarios" / "guided_square.yaml"
     print(f"CPU time per step on {file.name}, first {steps} steps, realistic sensors")
-    print(f"| {'configuration':44} | law.step median µs | session step mean µs | 1 kHz budget used |")
-    print(f"|{'-' * 46}|--------------------|----------------------|-------------------|")
+    print(f"| {'configuration':44} | law.step median µs | law.step p99 µs | law.step max µs | session step mean µs "
+          "| 1 kHz budget used |")  # fmt: skip
+    print(f"|{'-' * 46}|--------------------|-----------------|-----------------|----------------------|"
+          "-------------------|")  # fmt: skip
     for label, law, params in CONFIGS:
         s = session(file, law, params)
         inner = s.law.step
@@ -93,7 +103,9 @@ def cost(steps: int) -> None:
         s.run(n)
         per = (time.process_time() - t0) / n
         med = statistics.median(times) / 1e3
-        print(f"| {label:44} | {med:18.0f} | {per * 1e6:20.0f} | {per / 1e-3 * 100:16.0f}% |", flush=True)
+        p99, top = percentile(times, 0.99) / 1e3, max(times) / 1e3
+        print(f"| {label:44} | {med:18.0f} | {p99:15.0f} | {top:15.0f} | {per * 1e6:20.0f} "
+              f"| {per / 1e-3 * 100:16.0f}% |", flush=True)  # fmt: skip
 
 
 MODES = [  # (label, params) of the predictive law: the real-time options against the default
