@@ -15,7 +15,11 @@ page, restarts the drag and measures for ``--seconds`` (20 by default):
 - CPU: the server process (``time.process_time`` in the child), the physics process (Linux
   /proc: CPU, and schedstat of its threads: running, runnable but waiting for a core), all
   chromium processes;
-- the machine's load average (this benchmark itself keeps 2 cores busy).
+- the machine's load average (this benchmark itself keeps 2 cores busy), and how often the
+  machine itself stalled: a bare 1 ms sleep loop in a process of its own (SCHED_FIFO where
+  permitted) runs alongside and counts its wake-ups later than the lab's 11 ms budget. Those
+  stalls are not the lab's: on a virtual machine whose host caps its CPU they hit every
+  process, real-time class or not.
 
 Usage::
 
@@ -77,6 +81,42 @@ window.__raf = 0; window.__batches = 0;
   };
 })();
 """
+
+
+STALL_PROBE = """
+import os, sys, time
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+except (OSError, AttributeError):
+    pass
+t_end = time.perf_counter() + float(sys.argv[1])
+last = time.perf_counter()
+n = late = 0
+worst = 0.0
+while last < t_end:
+    time.sleep(0.001)
+    now = time.perf_counter()
+    gap = now - last
+    last = now
+    n += 1
+    late += gap > 0.011
+    worst = max(worst, gap)
+print(n, late, worst, flush=True)
+"""
+
+
+def start_stall_probe(seconds: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", STALL_PROBE, str(seconds)], stdout=subprocess.PIPE, text=True)
+
+
+def stall_report(probe: subprocess.Popen) -> str:
+    try:
+        out, _ = probe.communicate(timeout=30)
+        n, late, worst = out.split()
+    except (subprocess.TimeoutExpired, ValueError):
+        probe.kill()
+        return "n/a"
+    return f"{late} of {n} wake-ups of a bare 1 ms sleep loop later than 11 ms, worst {1e3 * float(worst):.1f} ms"
 
 
 def write_scenario(folder: Path, law: str, duration: float = 30.0) -> Path:
@@ -249,7 +289,7 @@ def measure_without_browser(server: Server, seconds: float) -> dict:
     return out
 
 
-def measure_with_browser(server: Server, args, tmp: Path) -> dict:
+def measure_with_browser(server: Server, args, tmp: Path, start_probe=None) -> dict:
     from playwright.sync_api import sync_playwright
 
     frames: list[float] = []  # websocket frames seen by Playwright (--ws-events)
@@ -274,6 +314,8 @@ def measure_with_browser(server: Server, args, tmp: Path) -> dict:
         out = {"s0": dict(server.latest), "b0": chromium_cpu_seconds(), "f0": len(frames)}
         out["r0"], out["m0"] = page.evaluate("[window.__raf, window.__batches]")
         out["w0"] = time.perf_counter()
+        if start_probe is not None:
+            out["probe"] = start_probe()
         page.wait_for_timeout(1000 * args.seconds)
         out["s1"] = dict(server.latest)
         out["r1"], out["m1"] = page.evaluate("[window.__raf, window.__batches]")
@@ -325,6 +367,7 @@ def report(args, m: dict, tmp: Path, server: Server) -> None:
     if not args.no_browser:
         print(f"  browser CPU          {100 * (m['b1'] - m['b0']) / span:8.1f} % of one core (all chromium processes)")
     print(f"  load average         {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+    print(f"  machine stalls       {m.get('stalls', 'n/a')} (same window, about)")
     if not args.no_browser:
         print(f"  screenshot           {tmp / 'bench.png'}")
 
@@ -473,13 +516,18 @@ def main() -> int:
         print("bench_serve: the server did not start", file=sys.stderr)
         server.proc.kill()
         return 1
+    probe = None
     try:
         if args.no_browser:
+            probe = start_stall_probe(args.seconds + 1.6)
             m = measure_without_browser(server, args.seconds)
         else:
-            m = measure_with_browser(server, args, tmp)
+            m = measure_with_browser(server, args, tmp, lambda: start_stall_probe(args.seconds))
+            probe = m.pop("probe", None)
     finally:
         server.stop()
+    if probe is not None:
+        m["stalls"] = stall_report(probe)
     report(args, m, tmp, server)
     return 0
 
