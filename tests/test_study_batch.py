@@ -136,3 +136,30 @@ def test_chunk_files_are_not_shared_between_engines(tmp_path):
     assert store.load("d") == rows and store.load("d", "batch") is None
     store.file("e").write_text("[1, 2]", encoding="utf-8")  # not a chunk file
     assert store.load("e") is None
+
+
+def test_batch_engine_reuses_its_one_path_chunks_of_before(tmp_path):
+    """A study the batch engine began when its chunks were one path each (ids without the
+    engine) resumes from those chunk files where they cover one of today's chunks; a chunk
+    they do not cover is run whole."""
+    from pter_lab.study.runner import ChunkStore, Executor, chunk_id, run_trials
+
+    spec = StudySpec.from_yaml("studies/passive_laws.yaml").with_overrides(users=4, duration=0.01)
+    conds = [c for c in spec.conditions if c.law in ("free", "damping")]
+    trials = make_trials(spec, "main", conds, range(4))
+    store = ChunkStore(tmp_path)
+    old = chunks(trials, 2)  # the old batch chunking: one path, at most 2 users
+    for c in old:
+        store.save(chunk_id(c), [{"mark": f"{t.condition}/{t.path_index}/{t.user}"} for t in c], 0.0, "batch")
+    rows, timing = run_trials(trials, store, Executor(engine="batch"), 2, "test", show_progress=False)
+    assert timing["chunks_run"] == 0 and timing["chunks_reused"] == 2
+    assert [r["mark"] for r in rows] == [f"{t.condition}/{t.path_index}/{t.user}" for t in trials]
+    # lose one old chunk of the second condition: that condition's chunk runs again, whole
+    for f in tmp_path.joinpath("chunks").iterdir():
+        f.unlink()
+    for c in old[:-1]:
+        store.save(chunk_id(c), [{"mark": "old"} for _ in c], 0.0, "batch")
+    rows, timing = run_trials(trials, store, Executor(engine="batch"), 2, "test", show_progress=False)
+    assert timing["chunks_run"] == 1 and timing["trials_run"] == len(trials) // 2
+    assert all(r.get("mark") == "old" for r in rows[: len(trials) // 2])
+    assert all("mark" not in r and r["condition"] == conds[1].name for r in rows[len(trials) // 2 :])

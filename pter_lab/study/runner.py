@@ -11,7 +11,9 @@ Each finished chunk is written to ``OUT/chunks/<hash>.json`` (the hash is of the
 trials, and for an engine other than the scalar one of the engine's name too, so a changed
 study never reuses a stale chunk and the scalar chunk ids of existing studies stay as they
 were); the file records the engine, and a chunk written by another engine is never reused. A
-rerun skips every chunk already there, and Ctrl-C loses only the chunks still running.
+rerun skips every chunk already there (on the batch engine also the one-path chunks it wrote
+before its chunks held every path, where they cover a chunk), and Ctrl-C loses only the chunks
+still running.
 
 Executors: in this process (default); ``workers=N`` starts a ``dask.distributed.LocalCluster``
 of N single-threaded worker processes; ``scheduler=ADDRESS`` uses an existing Dask cluster.
@@ -274,6 +276,18 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
         rows = store.load(cid, engine)
         if rows is not None and len(rows) == len(work[i]):
             done[i] = rows
+    if engine == "batch" and len(done) < len(work):
+        # chunks the batch engine wrote when its chunks were the scalar engine's (one path,
+        # at most ``chunk`` users, ids without the engine): reused where they cover a chunk
+        legacy: dict[int, dict] = {}
+        for c in chunks(trials, chunk):
+            rows = store.load(chunk_id(c), "batch")
+            if rows is not None and len(rows) == len(c):
+                legacy.update(zip(map(id, c), rows))
+        for i, c in enumerate(work):
+            if i not in done and all(id(t) in legacy for t in c):
+                done[i] = [legacy[id(t)] for t in c]
+                store.save(ids[i], done[i], 0.0, engine)
     todo = [i for i in range(len(work)) if i not in done]
     prog = Progress(len(trials), label, enabled=show_progress)
     prog.skip(sum(len(work[i]) for i in done))
