@@ -73,7 +73,7 @@ class ReplayPlayer:
             self.btn_live = gui.add_button("Close replay", disabled=True, hint="back to the live session")
             self.readout = gui.add_markdown("")
         self.btn_load.on_click(self._on_load)
-        self.slider.on_update(self._on_slider)
+        self.slider.on_update(self._on_slider_in_order)
         self.btn_play.on_click(lambda e: self.toggle())
         self.speed_dd.on_update(self._on_speed)
         self.btn_back.on_click(lambda e: self.step(-1))
@@ -135,6 +135,12 @@ class ReplayPlayer:
             self.lab.runner.play()
 
     # -- controls -----------------------------------------------------------------------------------
+    async def _on_slider_in_order(self, event) -> None:
+        """Slider moves run one after the other on viser's event loop (plain callbacks run in a
+        thread pool, in any order: a refused value putting the slider back could then hide the
+        next, good one behind the ``_quiet`` flag)."""
+        self._on_slider(event)
+
     def _on_slider(self, event) -> None:
         if self._quiet or self.replay is None:
             return

@@ -443,8 +443,8 @@ class SceneView:
         hx, hy = (float(v) for v in pts["handle"])
         self.handle.position = (hx, hy, Z_LINK)
         if not self.trace or np.hypot(*(self.trace.ordered()[-1] - (hx, hy))) > 1e-5:
-            self.trace.push(hx, hy)
-        self.trace_node.points = _lift(draw.segments_from_polyline(self.trace.ordered()), Z_TRACE)
+            self.trace.push(hx, hy)  # the trace is resent only when it gained a point (~5 KB a time)
+            self.trace_node.points = _lift(draw.segments_from_polyline(self.trace.ordered()), Z_TRACE)
         self._label_tick += 1
         relabel = True  # labels move with the parts (viser sends a property only when it changed)
         # the brakes ride on their links at the base
