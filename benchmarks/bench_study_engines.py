@@ -22,7 +22,9 @@ prints the before/after CPU ratio (both on the same machine state).
 ``--profile`` prints where a batch step's time goes, by stage, at ``--profile-n`` members.
 
 Run: .venv/bin/python benchmarks/bench_study_engines.py [--users 10 200] [--duration 0.5]
-     [--chunk 10] [--no-scalar] [--baseline DIR] [--profile]
+     [--chunk 10] [--no-scalar] [--baseline DIR] [--profile [--profile-n 150 600 10000]]
+     PYTHONPATH=DIR .venv/bin/python benchmarks/bench_study_engines.py --users --profile
+         (the per-stage profile of another checkout's batch engine)
 """
 
 from __future__ import annotations
@@ -87,7 +89,7 @@ def run_work(trials: list, engine: str, chunking: str, size: int) -> tuple[list[
     from pter_lab.study.runner import chunks
     from pter_lab.study.trials import run_chunk
 
-    work = chunks(trials, size, chunking)
+    work = chunks(trials, size, chunking) if chunking != "scalar" else chunks(trials, size)
     where = {id(t): i for i, t in enumerate(trials)}
     rows: list = [None] * len(trials)
     t0 = time.process_time()
@@ -113,7 +115,9 @@ def child_cpu(tree: Path, users: int, duration: float, law: str, tr: str | None,
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child-law", law, "--child-translator", tr or "",
            "--child-users", str(users), "--child-chunking", chunking, "--duration", str(duration),
            "--chunk", str(size)]  # fmt: skip
-    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
+    if out.returncode:
+        raise SystemExit(f"--baseline run in {tree} failed:\n{out.stderr}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -131,7 +135,8 @@ def profile_study(n: int, law: str, tr: str | None, steps: int) -> dict[str, flo
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--users", type=int, nargs="+", default=[10, 200], help="users per condition (main phase)")
+    ap.add_argument("--users", type=int, nargs="*", default=[10, 200],
+                    help="users per condition (main phase); none: only the --profile")  # fmt: skip
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--chunk", type=int, default=10, help="the study's chunk (users); the bundled study's is 10")
     ap.add_argument("--no-scalar", action="store_true", help="skip the scalar engine (and the row comparison)")
@@ -146,8 +151,9 @@ def main() -> None:
     if args.child_law:
         _child(args)
         return
-    from pter_lab.study.runner import BATCH_MIN_USERS
+    from pter_lab.study import runner
 
+    min_users = getattr(runner, "BATCH_MIN_USERS", "?")  # a --profile of an older checkout has none
     print(f"load average {os.getloadavg()[0]:.1f} at start ({os.cpu_count()} cores); CPU seconds, one process")
     for n in args.users:
         for law, tr in LAWS:
@@ -155,7 +161,7 @@ def main() -> None:
             trials = trials_for(n, args.duration, law, tr)
             steps = len(trials) * round(args.duration / trials[0].dt)
             print(f"\n{name}, {n} users x 3 paths x {args.duration} s = {steps:,} session-steps "
-                  f"(chunk {args.chunk}; batch chunks of max(chunk, {BATCH_MIN_USERS}) users x 3 paths)")  # fmt: skip
+                  f"(chunk {args.chunk}; batch chunks of max(chunk, {min_users}) users x 3 paths)")  # fmt: skip
             res = {}
             if not args.no_scalar:
                 res["scalar"] = run_work(trials, "scalar", "scalar", args.chunk)

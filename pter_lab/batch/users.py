@@ -21,8 +21,10 @@ Not vectorised, and why:
   and ``arc_delta`` on (M,) arrays, bit for bit the scalar shape's (``atan2`` is Python's);
   a spline's ``point_at``/``tangent_at`` still ask the scalar spline member by member, and
   its projection agrees to 1e-12, not to the bit.
-* **Magnitudes.** ``hypot`` is Python's ``math.hypot`` per member: numpy's ``hypot`` differs
-  from it in the last bit for about 0.6 % of arguments.
+* **Magnitudes.** ``hypot`` is Python's ``math.hypot``, bit for bit: numpy's ``hypot``
+  differs from it in the last bit for about 0.6 % of arguments, so :func:`_hyp` runs
+  CPython's own algorithm on arrays (and ``math.hypot`` itself on zero, subnormal, huge and
+  non-finite arguments).
 """
 
 from __future__ import annotations
@@ -40,9 +42,49 @@ _BLOCK = 4096  # normals drawn per member and stream at a time (the scalar's blo
 _hypot = np.frompyfunc(math.hypot, 2, 1)
 
 
+def _dekker_square(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x·x as an exact sum hi + lo (Dekker's split and product, as CPython's ``dl_mul``)."""
+    t = x * 134217729.0  # Veltkamp's 2**27 + 1
+    hi = t - (t - x)
+    lo = x - hi
+    p = hi * hi
+    q = hi * lo + lo * hi
+    z = p + q
+    return z, p - z + q + lo * lo
+
+
 def _hyp(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Python's ``math.hypot`` elementwise (bit for bit the scalar's)."""
-    return _hypot(x, y).astype(float)
+    """Python's ``math.hypot`` elementwise, bit for bit: CPython's (3.11) algorithm on arrays —
+    scale by the power of two of the larger magnitude, exact squares, compensated sum, one
+    correction of the square root — and Python's own ``math.hypot`` for the rare arguments
+    outside the normal range (zero, subnormal, huge, inf, NaN). Tested against ``math.hypot``."""
+    ax, ay = np.abs(x), np.abs(y)
+    mx = np.maximum(ax, ay)
+    with np.errstate(all="ignore"):
+        scale = np.ldexp(1.0, -np.frexp(mx)[1])
+        csum = np.ones_like(mx)
+        frac1 = np.zeros_like(mx)
+        frac2 = np.zeros_like(mx)
+        for v in (ax, ay):
+            hi, lo = _dekker_square(v * scale)
+            s = csum + hi
+            frac2 = frac2 + ((csum - s) + hi)
+            frac1 = frac1 + lo
+            csum = s
+        h = np.sqrt(csum - 1.0 + (frac1 + frac2))
+        hi, lo = _dekker_square(h)
+        s = csum - hi
+        frac2 = frac2 + ((csum - s) - hi)
+        frac1 = frac1 - lo
+        csum = s
+        h = h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+        out = h / scale
+    odd = ~((mx >= 2.0**-1022) & (mx <= 1e300))
+    if odd.any():
+        i = np.flatnonzero(odd)
+        with np.errstate(all="ignore"):
+            out[i] = _hypot(x[i], y[i]).astype(float)
+    return out
 
 
 def _saturate(fx: np.ndarray, fy: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -54,7 +54,7 @@ def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], us
     return out
 
 
-BATCH_MIN_USERS = 50
+BATCH_MIN_USERS = 200
 """Fewest users per chunk on the batch engine (times the number of paths: its batch size)."""
 
 

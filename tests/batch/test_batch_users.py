@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pter_lab.batch.users import BatchFollowers
+from pter_lab.batch.users import BatchFollowers, _hyp
 from pter_lab.paths import load_path
 from pter_lab.users import FollowerParams
 from pter_lab.users.follower import Follower
@@ -27,6 +27,31 @@ def test_block_draws_equal_single_draws(seed, sizes):
     singles = np.array([one.standard_normal() for _ in range(sum(sizes))])
     assert np.array_equal(whole, parts)
     assert np.array_equal(whole, singles)
+
+
+_ANY = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@given(st.lists(st.tuples(_ANY, _ANY), min_size=1, max_size=40))
+@settings(max_examples=200, deadline=None)
+def test_hypot_is_pythons_to_the_bit(pairs):
+    """The batched users' hypot is Python's ``math.hypot`` bit for bit, for any floats (zeros,
+    subnormals, huge, inf, NaN included): a Python whose ``math.hypot`` rounds otherwise fails here."""
+    x = np.array([a for a, _ in pairs])
+    y = np.array([b for _, b in pairs])
+    want = [math.hypot(a, b) for a, b in pairs]
+    got = _hyp(x, y)
+    for g, w in zip(got.tolist(), want):
+        assert (g == w and math.copysign(1.0, g) == math.copysign(1.0, w)) or (math.isnan(g) and math.isnan(w))
+
+
+def test_hypot_matches_on_a_million_magnitudes():
+    rng = np.random.default_rng(3)
+    n = 1_000_000
+    x = rng.normal(0.0, 1.0, n) * 10.0 ** rng.uniform(-12, 6, n)
+    y = np.where(rng.uniform(size=n) < 0.3, x * rng.uniform(0.999, 1.001, n), rng.normal(0.0, 1.0, n))
+    want = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist())])
+    assert np.array_equal(_hyp(x, y), want)
 
 
 def _people():
