@@ -54,7 +54,7 @@ def test_the_physics_runs_in_another_process(physics):
 
 def test_specs_and_commands_are_plain_data_that_survive_pickling(physics):
     spec, p = _spec(law="damping", translator="geometric")
-    for s in (spec, scenario_spec(REPO / "scenarios" / os.listdir(REPO / "scenarios")[0])):
+    for s in (spec, scenario_spec(sorted((REPO / "scenarios").glob("*.yaml"))[0])):
         assert is_plain(s) and pickle.loads(pickle.dumps(s)) == s
     assert not is_plain({"x": object()}) and not is_plain((1, p))
     r = physics(spec, p)
@@ -149,3 +149,25 @@ def test_a_browser_is_told_when_the_physics_restarts(make_lab, page_on):
     page.get_by_text("killed (SIGKILL)", exact=False).first.wait_for(timeout=5_000)
     wait_until(lambda: lab.runner.pid != old and "error(s) in the physics" in lab.panel.status.content, 10.0,
                what="the status to say so")  # fmt: skip
+
+
+def test_a_scenario_session_runs_in_the_child_as_pter_lab_run_runs_it(physics):
+    """A scripted scenario, single-stepped in the child, equals the same scenario stepped here."""
+    from pter_lab.scenario import Scenario
+    from pter_lab.session import Session
+
+    file = REPO / "scenarios" / "guided_base_arc.yaml"
+    spec = scenario_spec(file)
+    r = physics(spec, paused=True)
+    wait_until(lambda: r.snapshot.seq > 0 and r.snapshot.paused, 10.0, what="a paused snapshot")
+    n = 60
+    for _ in range(n):
+        r.single_step()
+    wait_until(lambda: r.snapshot.frame.k == n, 10.0, what=f"{n} single steps")
+    local = Session.from_scenario(Scenario.from_yaml(file))
+    for _ in range(n):
+        local.step()
+    f, g = r.snapshot.frame, local.frame
+    assert f.state == g.state and f.target == g.target and f.hand_force == g.hand_force
+    assert r.snapshot.ledger.as_dict() == local.ledger.as_dict()
+    assert r.snapshot.session.script.targets  # the server's copy knows a script drives the hand
