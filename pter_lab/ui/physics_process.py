@@ -396,6 +396,7 @@ class PhysicsProcess:
         self._errors: list[BaseException] = []
         self._remote_errors = 0
         self.restarts = 0
+        self._failed = 0
         self.log: list[tuple] | None = None
         """When a list, every command sent is appended to it (tests)."""
         self.start_s = 0.0
@@ -600,10 +601,14 @@ class PhysicsProcess:
         try:
             self._launch(first)
             note = f"{why}; restarted on a fresh session (t = 0)"
+            self._failed = 0
         except Exception as exc:
             note = f"{why}; restarting failed: {exc}"
             self._errors.append(PhysicsError(note))
-            time.sleep(1.0)
+            self._failed += 1
+            time.sleep(min(30.0, 2.0 ** self._failed))  # a session that cannot start: retry ever more slowly
+            if self._failed > 1:
+                return  # told once
         if self.on_restart is not None:
             try:
                 self.on_restart(note)
