@@ -173,6 +173,24 @@ def test_law_tuning_survives_a_switch_and_defaults_restore_it(make_lab, page_on)
     wait_until(lambda: text_input(page, label).input_value() in ("3000", "3000.0"), 5.0, what="the slider")
 
 
+def test_predictive_plans_every_two_steps_in_the_lab_and_says_so(make_lab, page_on):
+    from pter_lab.ui.panels import param_label
+
+    lab = make_lab(law="impedance")
+    page, client = page_on(lab)
+    page.get_by_label("Law", exact=True).click()
+    page.get_by_role("option", name="predictive", exact=True).click()
+    wait_until(lambda: lab.runner.snapshot.session.law.name == "predictive", 10.0, what="law predictive")
+    assert lab.runner.snapshot.session.law.p["plan_every"] == 2.0
+    label = param_label("predictive", "plan_every", "steps")
+    wait_until(lambda: text_input(page, label).input_value() in ("2", "2.0"), 5.0, what="the plan-every slider")
+    assert "plans every 2 steps" in lab.panel.law_doc.content
+    set_value(lab, lab.panel.param_handles["plan_every"], 1.0, client)  # the headless law, on request
+    wait_until(lambda: lab.runner.snapshot.session.law.p["plan_every"] == 1.0, 5.0, what="plan_every 1")
+    page.get_by_role("button", name="Defaults").click()
+    wait_until(lambda: lab.runner.snapshot.session.law.p["plan_every"] == 2.0, 5.0, what="the lab's default")
+
+
 def test_manual_sliders_end_at_the_actuators_capacity_and_labels_are_words(make_lab, page_on):
     from pter_lab.ui.panels import param_label
 

@@ -47,7 +47,7 @@ from pter_lab.ui import files
 from pter_lab.ui.camera import PlanarCamera
 from pter_lab.ui.guard import UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
-from pter_lab.ui.panels import Panel, notify_error, path_yaml
+from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml
 from pter_lab.ui.physics_process import PhysicsError, PhysicsProcess, build_session, live_spec, scenario_spec
 from pter_lab.ui.realtime import Recording, raise_thread_priority
 from pter_lab.ui.replay import ReplayPlayer
@@ -251,8 +251,8 @@ class Lab:
         """The plain description of a live session and the server's copy of it (which the
         panels read: device, path, law; the physics process builds its own from the description)."""
         cfg = self.live
-        spec = live_spec(cfg.device_spec, cfg.dt, cfg.hand, cfg.sensors_ideal, cfg.seed, cfg.start, law, params,
-                         translator, path)  # fmt: skip
+        spec = live_spec(cfg.device_spec, cfg.dt, cfg.hand, cfg.sensors_ideal, cfg.seed, cfg.start, law,
+                         lab_params(law, params), translator, path)  # fmt: skip
         return spec, build_session(spec, path=path, device=cfg.device)
 
     def register_path(self, path, file: Path | None) -> None:

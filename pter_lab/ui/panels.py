@@ -55,6 +55,22 @@ CURRENT_PATH = "(current path: not a file of the folder)"
 SLIDER_LIMIT = 1e5
 """Parameters whose range reaches beyond ±this get a number box instead of a slider."""
 MAX_NAME_CHARS = 80
+
+LAB_DEFAULTS: dict[str, dict[str, float]] = {"predictive": {"plan_every": 2}}
+"""Where the lab's defaults differ from a headless run's: ``predictive`` plans every 2 steps
+(its every-step default costs ~1 ms of CPU per 1 ms step here, not real time; a spread plan
+keeps the rate at about 0.96–1.09× the RMS path error on the guided drags)."""
+
+LAB_NOTES = {"predictive": "In the lab it plans every 2 steps by default (real time at 1 kHz); a headless run "
+                           "plans every step. Set *plan every* to 1 for the headless law."}  # fmt: skip
+
+
+def lab_params(law: str, params: dict | None) -> dict | None:
+    """``params`` over the lab's own defaults for ``law`` (None stays None without any)."""
+    extra = LAB_DEFAULTS.get(law)
+    if not extra:
+        return params
+    return {**extra, **(params or {})}
 """Longest path or recording name taken from a text box (characters)."""
 
 
@@ -238,6 +254,8 @@ class Panel:
         doc = cls.doc or ""
         if not cls.params:
             doc += "\n\n*(no parameters)*"
+        if cls.name in LAB_NOTES:
+            doc += "\n\n*" + LAB_NOTES[cls.name] + "*"
         self.law_doc.content = doc
         device = self._session().device
         with self.params_folder:
@@ -275,7 +293,8 @@ class Panel:
         session = self._session()
         translator = self.translator.value
         try:
-            law = make_law(name, session.device, session.path, params, translator, session.dt, source="browser")
+            law = make_law(name, session.device, session.path, lab_params(name, params), translator, session.dt,
+                           source="browser")  # fmt: skip
         except InputError as err:
             notify_error(client, "Law not changed", str(err))
             return False
