@@ -43,10 +43,10 @@ bench-all: bench  ## every benchmark (about an hour on 2 cores)
 	$(PY) benchmarks/bench_serve.py --no-browser
 	$(PY) benchmarks/bench_serve.py
 
-study: $(STAMP)  ## the bundled study, all 240 users, on 2 local worker processes (long: see README)
-	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --workers 2 --out out/passive_laws
+study: $(STAMP)  ## the bundled study, all 240 users, on the batch engine, 2 local worker processes (~1 h: see README)
+	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --workers 2 --engine batch --out out/passive_laws
 
-study-quick: $(STAMP)  ## the bundled study with 12 users (2 training, 10 reported): the README table
+study-quick: $(STAMP)  ## the bundled study with 12 users (2 training, 10 reported), a quick look
 	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --users 12 --workers 2 --out out/passive_laws_12
 
 results: $(STAMP)  ## the README's results table
