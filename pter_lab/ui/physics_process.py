@@ -457,25 +457,19 @@ class PhysicsProcess:
 
     def _launch(self, first: tuple) -> None:
         t0 = time.perf_counter()
-        if self.mode == "process":
-            ctx = process_context()
-            cmd_r, cmd_w = ctx.Pipe(duplex=False)
-            rep_r, rep_w = ctx.Pipe(duplex=False)
-            opts = {"batch": self.batch, "nice_boost": self.nice_boost, "process": True,
-                    "realtime_priority": self.realtime_priority}  # fmt: skip
-            proc = ctx.Process(target=child_main, args=(cmd_r, rep_w, self.block.name, first, opts),
-                               name="pter-lab physics", daemon=True)  # fmt: skip
-            proc.start()
+        in_process = self.mode == "process"
+        ctx = process_context() if in_process else multiprocessing
+        cmd_r, cmd_w = ctx.Pipe(duplex=False)
+        rep_r, rep_w = ctx.Pipe(duplex=False)
+        opts = {"batch": self.batch, "nice_boost": self.nice_boost, "process": in_process,
+                "realtime_priority": self.realtime_priority}  # fmt: skip
+        runner = ctx.Process if in_process else threading.Thread
+        proc = runner(target=child_main, args=(cmd_r, rep_w, self.block.name, first, opts), name="pter-lab physics",
+                      daemon=True)  # fmt: skip
+        proc.start()
+        if in_process:  # the child holds its own ends now
             cmd_r.close()
             rep_w.close()
-        else:
-            cmd_r, cmd_w = multiprocessing.Pipe(duplex=False)
-            rep_r, rep_w = multiprocessing.Pipe(duplex=False)
-            opts = {"batch": self.batch, "nice_boost": self.nice_boost, "process": False,
-                    "realtime_priority": self.realtime_priority}  # fmt: skip
-            proc = threading.Thread(target=child_main, args=(cmd_r, rep_w, self.block.name, first, opts),
-                                    name="pter-lab physics", daemon=True)  # fmt: skip
-            proc.start()
         if not rep_r.poll(START_TIMEOUT_S):
             self._kill(proc)
             raise RuntimeError(f"the physics process did not start within {START_TIMEOUT_S:g} s")
