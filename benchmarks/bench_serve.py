@@ -123,6 +123,8 @@ def write_scenario(folder: Path, law: str, duration: float = 30.0) -> Path:
     """A scripted drag: the hand goes back and forth along the base arc, wandering off it."""
     import yaml
 
+    from pter_lab.ui.panels import lab_params
+
     keys = []
     for i in range(int(duration * 20) + 1):
         t = i / 20.0
@@ -135,7 +137,8 @@ def write_scenario(folder: Path, law: str, duration: float = 30.0) -> Path:
         "name": "benchmark drag along the base arc",
         "device": "default",
         "path": str(REPO / "paths" / "base_arc.yaml"),
-        "controller": {"law": law, "translator": "cone"},
+        # the law as the lab runs it (predictive: plan_every 2, the lab's default, not the headless 1)
+        "controller": {"law": law, "translator": "cone", "params": lab_params(law, None) or {}},
         "duration": duration,
         "dt": 0.001,
         "sensors": "realistic",
