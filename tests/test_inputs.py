@@ -29,6 +29,7 @@ from pter_lab.paths import load_path, path_from_dict
 from pter_lab.physics.device import Device
 from pter_lab.report import Progress
 from pter_lab.scenario import Scenario
+from tests.procs import sigint_as_at_a_terminal
 
 REPO = Path(__file__).resolve().parent.parent
 DEVICE_TEXT = (REPO / "pter_lab" / "data" / "pter.yaml").read_text()
@@ -467,7 +468,8 @@ def _long_run(tmp_path: Path, signum: int) -> tuple[subprocess.CompletedProcess,
     old = tmp_path / "m.json"
     old.write_text('{"old": true}\n')
     cmd = [sys.executable, "-m", "pter_lab.cli", "run", str(sc), "--json", str(old), "--trace", str(tmp_path / "t.csv")]
-    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_as_at_a_terminal)  # fmt: skip
     deadline = time.monotonic() + 60
     while not any(n.endswith(".part") for n in os.listdir(tmp_path)):  # outputs reserved: the run starts
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.procs import sigint_as_at_a_terminal
 from tests.ui_helpers import (
     CANVAS,
     VIEWPORT,
@@ -63,6 +64,7 @@ def test_serve_subprocess_renders_the_linkage(browser, tmp_path, paths_dir):
         [sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--law", "manual",
          "--paths-dir", str(paths_dir)],
         cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=sigint_as_at_a_terminal,
     )  # fmt: skip
     try:
         url = None
