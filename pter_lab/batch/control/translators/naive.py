@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pter_lab.batch.control.translators.base import BatchTranslation
+from pter_lab.batch.control.translators.base import BatchTranslation, batch_inputs
 from pter_lab.control.translators.cone import TINY
 from pter_lab.control.translators.naive import _THIRD, TOL
 from pter_lab.physics.friction import A_COLS
@@ -19,18 +19,10 @@ class BatchNaiveTranslator:
     def translate(self, tau_desired: np.ndarray, directions: np.ndarray, c_max: np.ndarray) -> BatchTranslation:
         """Capacities (N·m, (N, 4)) from A⁺·``tau_desired`` (N·m, (N, 2)) kept where the sign
         agrees with ``directions`` ((N, 4) signs), clipped to ``c_max`` (N·m, (N, 4) or (4,))."""
-        tau = np.asarray(tau_desired, dtype=float)
-        n = tau.shape[0]
-        d = np.broadcast_to(np.asarray(directions, dtype=float), (n, 4))
-        cm = np.broadcast_to(np.asarray(c_max, dtype=float), (n, 4))
-        T1, T2 = tau[:, 0], tau[:, 1]
-        finite = np.isfinite(T1) & np.isfinite(T2)
-        a1, a2 = np.abs(T1), np.abs(T2)
+        n, d, cm, T1, T2, finite = batch_inputs(tau_desired, directions, c_max)
+        a1, a2 = np.abs(T1), np.abs(T2)  # a non-finite member reads 0 here; its reach is False below
         zero = (a1 < TINY) & (a2 < TINY)
         live = finite & ~zero
-        if not finite.all():
-            T1 = np.where(finite, T1, 0.0)
-            T2 = np.where(finite, T2, 0.0)
         pinv = (T1 * _THIRD, T2 * _THIRD, (T1 - T2) * _THIRD, (T1 + T2) * _THIRD)
         caps = np.zeros((n, 4))
         x = np.zeros(n)
