@@ -255,14 +255,14 @@ class _Plan:
         near = law.frame.at(law.path, x)
         self.tangent, self.normal, self.offset = near.tangent, near.normal, near.signed_offset
         self.tau = tau if law.p["reference"] >= 0.5 else None
-        self.seen: dict[tuple[float, ...], int] = {}
+        seen: dict[tuple[float, ...], int] = {}  # a command given twice is predicted once
         self.slot: list[int] = []  # for each candidate, the index of its prediction
         jobs: list[int] = []
         for k, u in enumerate(cands):
-            if u not in self.seen:
-                self.seen[u] = len(jobs)
+            if u not in seen:
+                seen[u] = len(jobs)
                 jobs.append(k)
-            self.slot.append(self.seen[u])
+            self.slot.append(seen[u])
         self.jobs = jobs
         self.preds: list[tuple[float, State | None, tuple[float, float], float]] = []
         self.twin: tuple[float, float] | None = None
