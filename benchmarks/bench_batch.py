@@ -3,11 +3,16 @@
 Prints, in one run: session-steps/s of ``BatchSession`` for N = 1 … 100,000 members under
 ``manual``, ``damping`` and ``impedance`` + ``cone`` with realistic sensors (one process, and
 two processes with half the batch each, the machine's two cores); the scalar ``Session`` on
-the same work; the bytes per member of the batch state; and where the time goes, by stage.
+the same work; the bytes per member of the batch state; where the time goes, by stage; the
+vectorised ``predictive`` law against N scalar ``predictive`` laws in a loop (CPU time); and
+the study throughput: ``benchmarks/studies/throughput.yaml`` (200 users × 10 conditions × 8 s
+at 1 ms = 16 M session-steps; ``--quick``: 0.5 s) run by ``pter-lab study --engine batch
+--workers 2`` (wall time, a ``LocalCluster`` of 2 worker processes).
 
     .venv/bin/python benchmarks/bench_batch.py            # the full table (a few minutes)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
+    .venv/bin/python benchmarks/bench_batch.py --only predictive|study   # one section
 
 ``--equivalence`` is not about speed: it runs the seven bundled guided drags whole (their own
 law, realistic sensors) as one batch beside the scalar sessions and prints the first step at
@@ -149,6 +154,52 @@ def profile_session(b: BatchSession, steps: int) -> dict[str, float]:
     return {k: v / steps for k, v in acc.items()}
 
 
+def predictive_rates(sizes: tuple[int, ...]) -> None:
+    """CPU time of ``predictive`` + ``cone`` (defaults: 10 candidates, H = 10, planning every
+    step) vectorised against the loop of N scalar laws, on the same members, after 200 steps."""
+    from pter_lab.batch import control as bcontrol
+    from pter_lab.batch.control.loop import BatchScalarLoop
+    from pter_lab.control import LAWS
+
+    loop = type("BatchLoopPredictive", (BatchScalarLoop,), {"scalar": LAWS["predictive"]})
+    print("\npredictive+cone, realistic sensors, CPU time — vectorised against N scalar laws in a loop")
+    print(f"{'N':>8} {'vectorised':>14} {'loop':>14}   session-steps per CPU s")
+    for n in sizes:
+        rates = []
+        for cls in (bcontrol.VECTORISED["predictive"], loop):
+            bcontrol.BATCH_LAWS["predictive"] = cls
+            try:
+                b = build(n, "predictive", "cone")
+                b.run(200)
+                steps = 100 if cls is not loop else max(10, min(100, 3_000 // n))
+                t0 = time.process_time()
+                b.run(steps)
+                rates.append(n * steps / (time.process_time() - t0))
+            finally:
+                bcontrol.BATCH_LAWS["predictive"] = bcontrol.VECTORISED["predictive"]
+        print(f"{n:>8,} {rates[0]:>14,.0f} {rates[1]:>14,.0f}   ({rates[0] / rates[1]:.1f}×)")
+
+
+def study_throughput(quick: bool) -> None:
+    """Wall time of ``benchmarks/studies/throughput.yaml`` on the batch engine, 2 workers."""
+    import tempfile
+
+    from pter_lab.study.run import run_study
+    from pter_lab.study.spec import StudySpec
+
+    spec = StudySpec.from_yaml(ROOT / "benchmarks" / "studies" / "throughput.yaml")
+    if quick:
+        spec = spec.with_overrides(duration=0.5)
+    steps = spec.users * len(spec.conditions) * len(spec.paths) * round(spec.duration / spec.dt)
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        run_study(spec, out, workers=2, progress=False, engine="batch")
+        wall = time.perf_counter() - t0
+    print(f"\nstudy throughput ({spec.users} users × {len(spec.conditions)} conditions × {len(spec.paths)} path × "
+          f"{spec.duration:g} s at {spec.dt * 1e3:g} ms = {steps / 1e6:.1f} M session-steps, --engine batch "
+          f"--workers 2): {wall:,.1f} s wall, {steps / wall:,.0f} session-steps/s")  # fmt: skip
+
+
 def equivalence() -> None:
     from pter_lab.control import make_law
 
@@ -192,9 +243,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 and fewer steps")
     ap.add_argument("--equivalence", action="store_true", help="the 7 guided drags against the scalar, full length")
+    ap.add_argument("--only", choices=("predictive", "study"), help="run one section")
     args = ap.parse_args()
     if args.equivalence:
         equivalence()
+        return
+    if args.only == "predictive":
+        predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
+        return
+    if args.only == "study":
+        study_throughput(args.quick)
         return
     sizes = (1, 100, 1_000, 10_000) if args.quick else (1, 100, 1_000, 10_000, 100_000)
     work = 2_000_000 if args.quick else 6_000_000  # session-steps per measurement (at least 20 steps)
@@ -223,6 +281,8 @@ def main() -> None:
         label = law + (f"+{tr}" if tr else "")
         parts = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in prof.items() if v > 0.0)
         print(f"profile {label}, N = {n:,}: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
+    predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
+    study_throughput(args.quick)
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
 
 

@@ -9,7 +9,7 @@ what a device is. The kinematics are the scalar formulas written on arrays.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -75,6 +75,18 @@ class BatchDevice:
     @property
     def n(self) -> int:
         return len(self.devices)
+
+    def take(self, idx: np.ndarray) -> BatchDevice:
+        """The members ``idx`` (int array, repeats allowed) as a batch of their own."""
+        vals = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "devices":
+                v = tuple(v[i] for i in idx.tolist())
+            elif isinstance(v, np.ndarray):
+                v = v[idx]
+            vals[f.name] = v
+        return BatchDevice(**vals)
 
     def handle(self, theta1: np.ndarray, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Handle positions x, y (N,) (m) of joint angles θ1, θ2 (N,) (rad)."""

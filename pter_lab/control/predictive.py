@@ -87,6 +87,10 @@ CANDIDATES: tuple[str, ...] = (
 )  # fmt: skip
 # how many of CANDIDATES each value of the ``candidates`` parameter evaluates
 SET_SIZE = (1, 5, len(CANDIDATES))
+SAME_COMMAND = 1e-12
+"""Two candidates whose capacities differ by at most this fraction of c_max on every actuator
+are one command, predicted once: round-off (~1e-15 N·m, e.g. a translator's 0 computed as
+3e-15) must not make them two, nor make the count of predictions depend on the engine."""
 
 
 class Predictive(Law):
@@ -240,10 +244,10 @@ class Predictive(Law):
 class _Plan:
     """One evaluation of the candidate set from one state, run over one or more steps.
 
-    The jobs are the distinct candidate commands in order (a command given twice is predicted
-    once), then the active twin's prediction with ``reference = 1``; :meth:`run` does at most
-    ``quota`` = ⌈jobs / plan_every⌉ of them per call. With ``plan_every = 1`` a plan is made,
-    run and chosen within one step."""
+    The jobs are the distinct candidate commands in order (a command given twice, to
+    :data:`SAME_COMMAND`, is predicted once), then the active twin's prediction with
+    ``reference = 1``; :meth:`run` does at most ``quota`` = ⌈jobs / plan_every⌉ of them per call.
+    With ``plan_every = 1`` a plan is made, run and chosen within one step."""
 
     def __init__(self, law: Predictive, obs: Observation, cands, tau) -> None:
         dev = law.device
@@ -255,14 +259,18 @@ class _Plan:
         near = law.frame.at(law.path, x)
         self.tangent, self.normal, self.offset = near.tangent, near.normal, near.signed_offset
         self.tau = tau if law.p["reference"] >= 0.5 else None
-        seen: dict[tuple[float, ...], int] = {}  # a command given twice is predicted once
+        # a command given twice (to SAME_COMMAND) is predicted once, as the first of them
+        tol = [SAME_COMMAND * m for m in law.c_max]
         self.slot: list[int] = []  # for each candidate, the index of its prediction
         jobs: list[int] = []
-        for k, u in enumerate(cands):
-            if u not in seen:
-                seen[u] = len(jobs)
-                jobs.append(k)
-            self.slot.append(seen[u])
+        for u in cands:
+            for j, k in enumerate(jobs):
+                if all(abs(a - b) <= t for a, b, t in zip(u, cands[k], tol)):
+                    self.slot.append(j)
+                    break
+            else:
+                self.slot.append(len(jobs))
+                jobs.append(len(self.slot) - 1)
         self.jobs = jobs
         self.preds: list[tuple[float, State | None, tuple[float, float], float]] = []
         self.twin: tuple[float, float] | None = None

@@ -19,8 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pter_lab.batch.control import VECTORISED
 from pter_lab.batch.session import BatchSession
-from pter_lab.control import make_law
+from pter_lab.control import LAWS, make_law
+from pter_lab.control.translators import TRANSLATORS
 from pter_lab.physics.device import Device
 from pter_lab.scenario import Scenario
 from pter_lab.session import Session
@@ -142,3 +144,42 @@ def test_different_laws_or_dt_in_one_batch_are_refused():
         BatchSession.from_scenarios([a, b])
     with pytest.raises(ValueError, match="one dt"):
         BatchSession.from_scenarios([a, replace(a, dt=0.002)])
+
+
+EVERY_LAW = [(n, t) for n, c in LAWS.items() for t in (sorted(TRANSLATORS) if c.uses_translator else [None])]
+
+
+@pytest.mark.parametrize("law, translator", EVERY_LAW, ids=[f"{n}-{t}" if t else n for n, t in EVERY_LAW])
+def test_ideal_sensors_every_law_and_translator_same_trajectory(law, translator):
+    """Every registered law under each of its translators, vectorised or not, steers every
+    bundled drag as the scalar session does (the first 0.4 s; the laws' own outputs are
+    compared over random observations in test_batch_laws.py)."""
+    params = MANUAL if law == "manual" else None
+    _run_both(_scenarios(ideal=True), law, translator, params, steps_cap=400)
+
+
+def test_realistic_sensors_predictive_vectorised_first_half_second():
+    """The vectorised predictive law (every member planning every step) in a realistic-sensor
+    batch: the first 0.5 s of every bundled drag are the scalar sessions'."""
+    assert "predictive" in VECTORISED
+    _run_both(_scenarios(ideal=False), "predictive", "cone", None, steps_cap=500)
+
+
+def test_predictive_planning_over_several_steps_runs_in_the_same_batch():
+    """Members with plan_every > 1 (the scalar law on a masked subset) beside members planning
+    every step: each member is its scalar session."""
+    scs = _scenarios(ideal=False)[:6]
+    scs = [
+        replace(sc, controller=replace(sc.controller, law="predictive", translator="cone",
+                                       params={"plan_every": 1.0 + i % 3}))  # fmt: skip
+        for i, sc in enumerate(scs)
+    ]
+    batch = BatchSession.from_scenarios(scs, law="predictive", translator="cone")
+    assert batch.law.looped.tolist() == [i % 3 != 0 for i in range(6)]
+    refs = [Session.from_scenario(sc, law="predictive", translator="cone") for sc in scs]
+    for k in range(300):
+        batch.step()
+        for i, ref in enumerate(refs):
+            ref.step()
+            d = max(abs(ref.state.theta[0] - batch.theta1[i]), abs(ref.state.theta[1] - batch.theta2[i]))
+            assert d <= _TOLERANCE, f"{scs[i].name}: {d:.3g} rad apart at step {k + 1}"

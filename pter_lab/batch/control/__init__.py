@@ -35,6 +35,7 @@ from pter_lab.batch.control.direct import BatchDirect
 from pter_lab.batch.control.force import BatchForceControl
 from pter_lab.batch.control.impedance import BatchActive, BatchImpedance
 from pter_lab.batch.control.loop import BatchScalarLoop
+from pter_lab.batch.control.predictive import BatchPredictive
 from pter_lab.batch.control.translators import BATCH_TRANSLATORS, get_batch_translator
 from pter_lab.batch.control.velocity_field import BatchVelocityField
 from pter_lab.control import LAWS, law_class
@@ -51,6 +52,7 @@ VECTORISED: dict[str, type[BatchLaw]] = {
         BatchVelocityField,
         BatchActive,
         BatchDirect,
+        BatchPredictive,
     )
 }
 """The laws written on arrays."""
@@ -60,7 +62,7 @@ BATCH_LAWS: dict[str, type[BatchLaw]] = {
     for name, cls in LAWS.items()
 }
 """Every law of ``pter_lab.control.LAWS``: the vectorised ones, and for the others (today
-``predictive``) N scalar laws stepped in a loop (:mod:`pter_lab.batch.control.loop`)."""
+none) N scalar laws stepped in a loop (:mod:`pter_lab.batch.control.loop`)."""
 
 
 def make_batch_law(

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import fields
 
 import numpy as np
 
@@ -36,19 +35,6 @@ from pter_lab.control.estimators import kalman
 from pter_lab.physics import dynamics
 from pter_lab.physics.device import Device
 from pter_lab.physics.dynamics import State
-
-
-def _subset(dev: BatchDevice, idx: np.ndarray) -> BatchDevice:
-    """The members ``idx`` of ``dev`` as a batch of their own."""
-    vals = {}
-    for f in fields(dev):
-        v = getattr(dev, f.name)
-        if f.name == "devices":
-            v = tuple(v[i] for i in idx.tolist())
-        elif isinstance(v, np.ndarray):
-            v = v[idx]
-        vals[f.name] = v
-    return BatchDevice(**vals)
 
 
 class BatchKalman:
@@ -162,7 +148,7 @@ class BatchKalman:
             dev = self.batch_device
         else:  # the same members step after step (a mixed batch): build their device once
             if self._sub is None or not np.array_equal(self._sub[0], idx):
-                self._sub = (idx, _subset(self.batch_device, idx))
+                self._sub = (idx, self.batch_device.take(idx))
             dev = self._sub[1]
         try:
             with np.errstate(invalid="ignore", over="ignore"):  # a non-finite member raises StepError below

@@ -1,7 +1,7 @@
 """A batched law that is N scalar laws stepped one after the other (not vectorised).
 
-For a law of ``pter_lab.control.LAWS`` that has no vectorised twin yet (today: ``predictive``,
-which predicts every candidate command with the scalar physics step), the batch holds one
+For a law of ``pter_lab.control.LAWS`` that has no vectorised twin (none today; a law added
+later runs here until it gets one), the batch holds one
 scalar law per member and calls it in a Python loop over the members. The outputs are exactly
 the scalar ones; the cost is the scalar law's times N. It keeps every registered law usable in
 a batch, and is the loop-of-scalar-laws reference the vectorised laws are tested against.

@@ -1,0 +1,301 @@
+"""The predictive passive law, batched: :mod:`pter_lab.control.predictive` for N members.
+
+Every member's candidate commands (up to ten, :data:`pter_lab.control.predictive.CANDIDATES`)
+are predicted together: the distinct candidates of all members become the rows of one batched
+physics step (:func:`pter_lab.batch.dynamics.step`, the simulator's own step on arrays, which
+hands its rare members, a joint stop, a split step, to the scalar step), one call per
+prediction horizon H among the members (H·dt, or H chained steps of dt with ``chained``), and
+the cost of each prediction, the choice and the diagnostics are the scalar law's arithmetic on
+(N, 10) arrays. A command a member gives twice (to ``SAME_COMMAND``) is predicted once, as in
+the scalar law, so ``predictions`` and ``prediction_passes`` agree too.
+
+Members planning over several steps (``plan_every`` > 1) keep a plan across steps at a phase
+of their own; they run as the scalar law, one per member, on that masked subset (their coil
+model is the batch's, set before each call), so every parameter value works in a batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pter_lab.batch import dynamics as bdyn
+from pter_lab.batch.control.base import BatchControlOutput
+from pter_lab.batch.control.common import BatchPathLaw
+from pter_lab.batch.control.impedance import BatchImpedance
+from pter_lab.batch.device import BatchDevice
+from pter_lab.control.base import Observation
+from pter_lab.control.predictive import CANDIDATES, SAME_COMMAND, SET_SIZE, Predictive
+from pter_lab.control.translators import TRANSLATORS
+from pter_lab.physics import dynamics
+from pter_lab.physics.dynamics import State
+
+_K = len(CANDIDATES)
+_HELD = CANDIDATES.index("held")
+_OFF = CANDIDATES.index("off")
+_SIZE = np.array(SET_SIZE)
+
+
+class BatchPredictive(BatchPathLaw):
+    scalar = Predictive
+
+    def __init__(self, device, path, params, translator, dt, n, **kwargs) -> None:
+        super().__init__(device, path, params, translator, dt, n, **kwargs)
+        p = self.p
+        imp = {"stiffness": p["stiffness"], "damping": p["damping"], "slip_deadband": p["slip_deadband"]}
+        self.impedance = BatchImpedance(device, path, imp, translator, dt, n, **kwargs)
+        self.horizon = np.rint(p["horizon_steps"]).astype(np.int64)
+        self.chained = (p["chained"] >= 0.5) & (self.horizon > 1)
+        self.size = _SIZE[np.rint(p["candidates"]).astype(np.int64)]
+        self.looped = np.rint(p["plan_every"]) != 1.0
+        """(N,) members run as the scalar law (they plan over several steps)."""
+        paths = list(path) if isinstance(path, (list, tuple)) else [path] * self.n
+        tr = TRANSLATORS[translator.name] if translator is not None else None
+        self.members = {
+            i: Predictive(self._devices[i], paths[i], {k: float(v[i]) for k, v in p.items()}, tr, dt)
+            for i in np.flatnonzero(self.looped).tolist()
+        }
+        # lag compensation goes to each candidate before it is predicted, not to the choice
+        self.compensate_candidates = p["lag_compensation"] >= 0.5
+        p["lag_compensation"] = np.zeros(self.n)
+        self._steppers: dict[float, BatchDevice] = {}
+        self.command = np.zeros((self.n, 4))
+        """(N, 4) the previous command (the ``held`` candidate)."""
+        self.index = np.zeros(self.n, dtype=np.int64)
+        self.cost = np.full(self.n, np.nan)
+
+    def _restart(self, mask: np.ndarray) -> None:
+        super()._restart(mask)
+        self.index[mask] = 0
+        self.cost[mask] = np.nan
+        for i in np.flatnonzero(mask).tolist():
+            if i in self.members:
+                self.members[i]._restart()
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        super().reset(mask)
+        m = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        self.impedance.reset(m)
+        self.command[m] = 0.0
+        for i in np.flatnonzero(m).tolist():
+            if i in self.members:
+                self.members[i].reset()
+
+    def _device(self, h: float) -> BatchDevice:
+        """Every member's device stepping h seconds (its coil table for h), built once."""
+        if h not in self._steppers:
+            self._steppers[h] = BatchDevice.from_devices(self._devices, h)
+        return self._steppers[h]
+
+    def candidates(self, cone: np.ndarray) -> np.ndarray:
+        """(N, 10, 4) every candidate in :data:`CANDIDATES` order (the scalar ``candidates``;
+        members use the first ``size`` of them)."""
+        c = self.c_max
+        out = np.zeros((self.n, _K, 4))
+        out[:, 0] = cone
+        out[:, _HELD] = self.command
+        out[:, 3] = 0.5 * cone
+        out[:, 4] = np.minimum(2.0 * cone, c)
+        for i in range(4):
+            out[:, 5 + i, i] = c[:, i]
+        out[:, 9] = c
+        comp = self.compensate_candidates
+        if comp.any():
+            for k in range(_K):
+                if k != _HELD:
+                    out[comp, k] = self.compensate(out[:, k])[comp]
+        return out
+
+    def control(self, t, theta, omega, force) -> BatchControlOutput:
+        n = self.n
+        imp = self.impedance.control(t, theta, omega, force)
+        cands = self.candidates(imp.capacities)
+        hint = self.frame.state.s.copy()
+        planned = ~self.looped & self.frame.has & (self.size > 1)
+        index = np.zeros(n, dtype=np.int64)
+        cost = np.full(n, np.nan)
+        done = np.zeros(n)
+        passes = np.zeros(n)
+        if planned.any():
+            dev = self.device
+            x = (dev.l1 * np.cos(theta[:, 0]) + dev.l2 * np.cos(theta[:, 1]),
+                 dev.l1 * np.sin(theta[:, 0]) + dev.l2 * np.sin(theta[:, 1]))  # fmt: skip
+            near = self.frame.at(x)
+            # the scalar law queries its frame only when it plans: the others keep their hint
+            self.frame.state.s[~planned] = hint[~planned]
+            index, cost, done, passes = self._plan(planned, cands, theta, omega, force, x, near, imp.tau_desired)
+        chosen = cands[np.arange(n), index]
+        extra = {"candidate": index.astype(float), "predicted_cost": cost, "predictions": done,
+                 "prediction_passes": passes}  # fmt: skip
+        for i, law in self.members.items():  # the multi-step planners, as the scalar law
+            law.coil_model = tuple(self.coil_model[i].tolist())
+            obs = Observation(float(np.broadcast_to(t, (n,))[i]), tuple(theta[i].tolist()), tuple(omega[i].tolist()),
+                              tuple(force[i].tolist()))  # fmt: skip
+            out = law.control(obs)
+            chosen[i] = out.capacities
+            for key, v in out.extra.items():
+                extra[key][i] = v
+            self.frame.state.s[i] = np.nan if law.frame.s is None else law.frame.s
+        self.command = chosen
+        self.index, self.cost = index, cost
+        return BatchControlOutput(chosen.copy(), extra=extra)
+
+    def _plan(self, planned, cands, theta, omega, force, x, near, tau):
+        """Predict the distinct candidates of the ``planned`` members and choose (the scalar
+        ``_Plan`` made, run and chosen within one step); returns (index, cost, predictions,
+        passes), each (N,)."""
+        n, p = self.n, self.p
+        dev = self.device
+        ks = np.arange(_K)
+        used = planned[:, None] & (ks[None, :] < self.size[:, None])
+        # a command given twice (to SAME_COMMAND) is predicted once, as the first of them: each
+        # candidate is compared with the earlier predicted ones, in order (the scalar's loop)
+        tol = (SAME_COMMAND * self.c_max)[:, None, :]
+        same = (np.abs(cands[:, :, None, :] - cands[:, None, :, :]) <= tol[:, :, None, :]).all(axis=3)  # [m, k, j]
+        first = np.zeros((n, _K), dtype=bool)
+        slot = np.zeros((n, _K), dtype=np.int64)  # the candidate whose prediction each one takes
+        for k in range(_K):
+            match = same[:, k, :k] & first[:, :k]
+            dup = match.any(axis=1)
+            first[:, k] = used[:, k] & ~dup
+            slot[:, k] = np.where(dup, np.argmax(match, axis=1) if k else 0, k)
+        rows_m, rows_k = np.nonzero(first)
+        th, w, f = theta[rows_m], omega[rows_m], force[rows_m]
+        new_th, new_w, ok, rpasses = self._predict(rows_m, th, w, self.coil_model[rows_m],
+                                                   cands[rows_m, rows_k], f)  # fmt: skip
+        # cost terms of each prediction (the scalar ``_Plan.run``)
+        l1, l2 = dev.l1[rows_m], dev.l2[rows_m]
+        s1, c1, s2, c2 = np.sin(new_th[:, 0]), np.cos(new_th[:, 0]), np.sin(new_th[:, 1]), np.cos(new_th[:, 1])
+        hx, hy = l1 * c1 + l2 * c2, l1 * s1 + l2 * s2
+        w1, w2 = new_w[:, 0], new_w[:, 1]
+        vx, vy = -l1 * s1 * w1 + -l2 * s2 * w2, l1 * c1 * w1 + l2 * c2 * w2
+        nx, ny = near.normal[rows_m, 0], near.normal[rows_m, 1]
+        ep = near.signed_offset[rows_m] + nx * (hx - x[0][rows_m]) + ny * (hy - x[1][rows_m])
+        big_t = p["lookahead"][rows_m]
+        g = ep + big_t * (nx * vx + ny * vy)
+        r = (cands[rows_m, rows_k] / self.c_max[rows_m]) ** 2
+        effort = ((r[:, 0] + r[:, 1]) + r[:, 2]) + r[:, 3]
+        vx, vy = np.where(ok, vx, 0.0), np.where(ok, vy, 0.0)
+        grid = np.zeros((5, n, _K))  # g, vx, vy, effort, ok of each candidate's prediction
+        for q, v in enumerate((g, vx, vy, effort, ok)):
+            grid[q][rows_m, rows_k] = v
+        grid = np.take_along_axis(grid, np.broadcast_to(slot, grid.shape), axis=2)
+        g, vx, vy, effort, ok = grid[0], grid[1], grid[2], grid[3], grid[4] > 0.5
+        predictions = np.bincount(rows_m, minlength=n).astype(float)
+        passes = np.bincount(rows_m, weights=rpasses, minlength=n)
+        # the speed reference: the active twin's predicted motion, or along the path vs all off
+        twin = planned & (p["reference"] >= 0.5)
+        tx, ty = near.tangent[:, 0], near.tangent[:, 1]
+        vt_off = tx * vx[:, _OFF] + ty * vy[:, _OFF]
+        sign = np.where(vt_off >= 0.0, 1.0, -1.0)
+        ux, uy, ref = sign * tx, sign * ty, np.abs(vt_off)
+        if twin.any():
+            tw, tw_passes = self._twin(np.flatnonzero(twin), theta, omega, force, tau)
+            speed = np.hypot(tw[:, 0], tw[:, 1])
+            pos = speed > 0.0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ux[twin] = np.where(pos, tw[:, 0] / speed, 0.0)
+                uy[twin] = np.where(pos, tw[:, 1] / speed, 0.0)
+            ref[twin] = speed
+            predictions[twin] += 1.0
+            passes[twin] += tw_passes
+        slow = np.maximum(ref[:, None] - (ux[:, None] * vx + uy[:, None] * vy), 0.0)
+        wt, rho = p["tangent_weight"][:, None], (p["effort"] * 1e-6)[:, None]
+        j = g * g + wt * (p["lookahead"][:, None] * slow) ** 2 + rho * effort
+        j = np.where(used & ok & (j == j), j, np.inf)  # a failed prediction, or NaN, is never chosen
+        index = np.argmin(j, axis=1)
+        cost = np.where(planned, j[np.arange(n), index], np.nan)
+        return np.where(planned, index, 0), cost, predictions, passes
+
+    def _predict(self, m, th, w, coil, command, force):
+        """The state at each row's horizon for its command held (the scalar ``predict``):
+        rows of members ``m``; returns (θ (R, 2), ω (R, 2), ok (R,), passes (R,))."""
+        new_th, new_w = np.zeros_like(th), np.zeros_like(w)
+        ok = np.ones(len(m), dtype=bool)
+        passes = np.zeros(len(m))
+        horizon, chained = self.horizon[m], self.chained[m]
+        key = np.where(chained, -horizon, horizon)
+        for kv in np.unique(key).tolist():
+            sel = np.flatnonzero(key == kv)
+            steps, h = (-kv, self.dt) if kv < 0 else (1, kv * self.dt)
+            stepper = self._device(h).take(m[sel])
+            state = (th[sel, 0], th[sel, 1], w[sel, 0], w[sel, 1], coil[sel])
+            total = np.zeros(len(sel))
+            try:
+                with np.errstate(invalid="ignore", over="ignore"):  # a non-finite row raises StepError
+                    for _ in range(steps):
+                        *state, info = _step(stepper, state, command[sel], force[sel], h)
+                        total += info.passes
+            except dynamics.StepError:  # some row left what the batch steps: each row as the scalar
+                self._predict_rows(m, sel, th, w, coil, command, force, steps, h, new_th, new_w, ok, passes)
+                continue
+            new_th[sel] = np.stack(state[:2], axis=1)
+            new_w[sel] = np.stack(state[2:4], axis=1)
+            passes[sel] = total
+        return new_th, new_w, ok, passes
+
+    def _predict_rows(self, m, sel, th, w, coil, command, force, steps, h, new_th, new_w, ok, passes) -> None:
+        """Rows ``sel`` predicted one by one by the scalar step (a failed step: not ok; the
+        passes of the sub-steps before it still count, as in the scalar law)."""
+        for r in sel.tolist():
+            st = State(tuple(th[r].tolist()), tuple(w[r].tolist()), tuple(coil[r].tolist()))
+            try:
+                for _ in range(steps):
+                    st, info = dynamics.step(self._devices[m[r]], st, tuple(command[r].tolist()),
+                                             tuple(force[r].tolist()), h)  # fmt: skip
+                    passes[r] += info.passes
+            except dynamics.StepError:
+                ok[r] = False
+                continue
+            new_th[r], new_w[r] = st.theta, st.omega
+
+    def _twin(self, idx, theta, omega, force, tau_all):
+        """ẋ at the horizon of the active twin of members ``idx`` (the scalar ``twin_velocity``):
+        (ẋ (M, 2), passes (M,)); (0, 0) and no passes where the step fails."""
+        tau = (tau_all[idx, 0], tau_all[idx, 1])
+        limit = self.c_max[idx].min(axis=1)
+        peak = np.maximum(np.abs(tau[0]), np.abs(tau[1]))
+        ok = peak <= limit
+        with np.errstate(divide="ignore", invalid="ignore"):
+            motor = np.stack((np.where(ok, tau[0], tau[0] * limit / peak),
+                              np.where(ok, tau[1], tau[1] * limit / peak)), axis=1)  # fmt: skip
+        out = np.zeros((len(idx), 2))
+        passes = np.zeros(len(idx))
+        dev = self.device
+        for kv in np.unique(self.horizon[idx]).tolist():
+            sel = np.flatnonzero(self.horizon[idx] == kv)
+            m = idx[sel]
+            h = kv * self.dt
+            stepper = self._device(h).take(m)
+            zeros = np.zeros((len(m), 4))
+            try:
+                with np.errstate(invalid="ignore", over="ignore"):
+                    (n1, n2, w1, w2, _), info = bdyn.step(
+                        stepper, theta[m, 0], theta[m, 1], omega[m, 0], omega[m, 1], zeros, zeros,
+                        force[m, 0], force[m, 1], h, motor_torque=motor[sel])  # fmt: skip
+                good = np.ones(len(m), dtype=bool)
+                p_sel = info.passes.astype(float)
+            except dynamics.StepError:
+                n1, n2, w1, w2 = (np.zeros(len(m)) for _ in range(4))
+                good, p_sel = np.zeros(len(m), dtype=bool), np.zeros(len(m))
+                for r, i in enumerate(m.tolist()):
+                    try:
+                        s, info1 = dynamics.step(self._devices[i], State(tuple(theta[i].tolist()),
+                                                 tuple(omega[i].tolist())), (0.0, 0.0, 0.0, 0.0),
+                                                 tuple(force[i].tolist()), h,
+                                                 motor_torque=tuple(motor[sel[r]].tolist()))  # fmt: skip
+                    except dynamics.StepError:
+                        continue
+                    (n1[r], n2[r]), (w1[r], w2[r]) = s.theta, s.omega
+                    good[r], p_sel[r] = True, info1.passes
+            l1, l2 = dev.l1[m], dev.l2[m]
+            vx = -l1 * np.sin(n1) * w1 + -l2 * np.sin(n2) * w2
+            vy = l1 * np.cos(n1) * w1 + l2 * np.cos(n2) * w2
+            out[sel, 0], out[sel, 1] = np.where(good, vx, 0.0), np.where(good, vy, 0.0)
+            passes[sel] = np.where(good, p_sel, 0.0)
+        return out, passes
+
+
+def _step(dev: BatchDevice, state, command: np.ndarray, force: np.ndarray, h: float):
+    """One batched physics step of ``state`` = (θ1, θ2, ω1, ω2, coil): (θ1, θ2, ω1, ω2, coil, info)."""
+    out, info = bdyn.step(dev, *state, command, force[:, 0], force[:, 1], h)
+    return (*out, info)
