@@ -13,7 +13,8 @@ and runs it in real time with :class:`~pter_lab.ui.realtime.RealtimeRunner`, the
   :func:`build_session` turns into a Session, in the child and, for the panels' static
   information (device, path, law and its parameters, script), in the server;
 - **replies** (child → server, a second pipe): ``("ready", pid)``, ``("reply", id, ok, value)``
-  for the few requests that need an answer (stop recording, ping);
+  for the few requests that need an answer (stop recording, ping), and ``("rec", ...)``: the
+  samples of a recording in progress, copied every :data:`RECORDING_STREAM_S`;
 - **the snapshot** (child → server, shared memory): after every batch the child pickles the
   plain part of its :class:`~pter_lab.ui.realtime.Snapshot` (frame, ledger, health, flags)
   into a shared-memory block guarded by a sequence lock; readers never block the child.
@@ -22,8 +23,12 @@ On the server side :class:`PhysicsProcess` looks like the runner (``snapshot``, 
 ``pause``, ``single_step``, ``reset``, ``swap``, ``start_recording``, ...): a snapshot read
 from shared memory comes back with ``session`` set to the server's own copy of the session
 (built from the same spec, never stepped: only its static parts are read). If the child
-dies (killed, or stuck for :data:`WATCHDOG_S`) it is restarted on a fresh session of the same
-description and ``on_restart`` is told why; every request has a timeout.
+dies (killed, or stuck for :data:`WATCHDOG_S`) it is restarted on a fresh session (t = 0) of
+the same description and ``on_restart`` is told why; every request has a timeout. The
+description follows what the user changed (law, translator, parameters, path: also in a
+scenario's session), the new process starts paused or running as last asked, commands issued
+while it starts are delivered to it in order (see ``_send_loop`` for those issued before), and
+a recording in progress is kept, cut short, for :meth:`PhysicsProcess.stop_recording`.
 
 ``mode="thread"`` runs the same child code in a thread of the server process (for comparison:
 ``pter-lab serve --physics thread``).
@@ -31,6 +36,7 @@ description and ``on_restart`` is told why; every request has a timeout.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import multiprocessing
 import os
@@ -63,6 +69,8 @@ REQUEST_TIMEOUT_S = 5.0
 """How long a request (stop recording, ping) waits for its reply."""
 WATCHDOG_S = 5.0
 """A child whose snapshot has not changed for this long is stuck: it is killed and restarted."""
+RECORDING_STREAM_S = 0.2
+"""How often the child copies a recording in progress to the server (a restart keeps it)."""
 PLAIN = (str, int, float, bool, type(None))
 
 
@@ -91,7 +99,10 @@ def live_spec(device_spec: str, dt: float, hand, sensors_ideal: bool, seed: int,
 
 
 def scenario_spec(file: str | Path, law: str | None = None, translator: str | None = None) -> dict:
-    """The plain description of a session read from a scenario file."""
+    """The plain description of a session read from a scenario file. What the user changes in
+    the browser afterwards is added to it (:meth:`PhysicsProcess.set_law` and ``set_path``):
+    ``"params"`` (the law's parameters, with ``"law"`` and ``"translator"``) and ``"path"``
+    (the path as data, or None), so a restarted physics process runs what the user set up."""
     return {"kind": "scenario", "file": str(Path(file).resolve()), "law": law, "translator": translator}
 
 
@@ -109,7 +120,19 @@ def build_session(spec: dict, *, path: Any = None, scenario: Any = None, device:
 
     if spec["kind"] == "scenario":
         sc = scenario if scenario is not None else Scenario.from_yaml(spec["file"])
-        return Session.from_scenario(sc, law=spec["law"], translator=spec["translator"])
+        s = Session.from_scenario(sc, law=spec["law"], translator=spec["translator"])
+        if "path" not in spec and spec.get("params") is None:
+            return s
+        # changed in the browser: the same changes, then a reset (the user's session at t = 0)
+        if "path" in spec:
+            if path is None and spec["path"] is not None:
+                path = path_from_dict(spec["path"], "browser")
+            s.set_path(path)
+        if spec.get("params") is not None:
+            s.set_law(make_law(spec["law"], s.device, s.path, spec["params"], spec["translator"], s.dt,
+                               source="browser"))  # fmt: skip
+        s.reset()
+        return s
     if device is None:
         device = Device.load(spec["device"])
     if path is None and spec["path"] is not None:
@@ -182,12 +205,14 @@ def plain_snapshot(snap: Snapshot, key: int, errors: list[BaseException], pid: i
             snap.finished, snap.recording, snap.recording_interrupted, snap.t, len(errors), last, pid)  # fmt: skip
 
 
-def plain_recording(rec: Recording, key_of_session: int, path_key: int | None) -> dict:
+def plain_recording(rec: Recording, key_of_session: int, path_key: int | None, first: int = 0) -> dict:
+    """A recording as plain data; ``first``: only its samples from this index on (the stream)."""
+    samples = rec.samples[first:]  # one slice: the stepping thread may be appending meanwhile
     return {
         "session_key": key_of_session, "start_k": rec.start_k, "start_theta": list(rec.start_theta),
         "start_omega": list(rec.start_omega), "every": rec.every, "law": rec.law, "translator": rec.translator,
-        "params": dict(rec.params), "path_key": path_key, "samples": [[t, list(xy)] for t, xy in rec.samples],
-        "end_t": rec.end_t,
+        "params": dict(rec.params), "path_key": path_key, "samples": [[t, list(xy)] for t, xy in samples],
+        "end_t": samples[-1][0] if samples else rec.end_t, "first": first,
     }  # fmt: skip
 
 
@@ -207,6 +232,11 @@ class _Child:
         self.session_keys: dict[int, int] = {}
         self.path_keys: dict[int, int] = {}
         self._keep: list = []  # objects whose ids are keys above stay alive
+        self._rec_lock = threading.Lock()
+        self._rec: Recording | None = None  # the recording being streamed to the server
+        self._rec_serial = 0
+        self._rec_sent = 0
+        self._streamed: list[tuple[Recording, int]] = []  # the last ones streamed, with their numbers
         session = self._build(key, spec, path_key)
         self.runner = RealtimeRunner(session, batch=options["batch"], stop_at=stop_at, paused=paused,
                                      nice_boost=options["nice_boost"], on_publish=self._publish,
@@ -240,6 +270,9 @@ class _Child:
             use_realtime_scheduling(self.options.get("realtime_priority", 0))
         self.runner.start()
         self.reply(("ready", self.pid, self.runner.priority, self.runner.realtime))
+        done = threading.Event()
+        streamer = threading.Thread(target=self._stream_loop, args=(done,), name="pter-lab recording", daemon=True)
+        streamer.start()
         try:
             while True:
                 try:
@@ -253,8 +286,42 @@ class _Child:
                 except Exception as exc:  # a bad command must not stop the physics
                     self.runner._error(exc)
         finally:
+            done.set()
             self.runner.stop()
             self.block.close()
+
+    def _stream_loop(self, done: threading.Event) -> None:
+        """Copies the samples of a recording in progress to the server every
+        :data:`RECORDING_STREAM_S`, so a drag being recorded outlives this process."""
+        while not done.wait(RECORDING_STREAM_S):
+            try:
+                self.stream_recording()
+            except (OSError, ValueError):
+                return  # the server is gone
+
+    def stream_recording(self) -> None:
+        r = self.runner
+        rec = r._recording or r._interrupted  # attribute reads: the stepping thread swaps them
+        with self._rec_lock:
+            if rec is not self._rec:
+                self._rec = rec
+                self._rec_sent = 0
+                if rec is not None:
+                    self._rec_serial += 1
+                    self._streamed = [*self._streamed[-3:], (rec, self._rec_serial)]
+            if rec is None or len(rec.samples) <= self._rec_sent:
+                return
+            d = plain_recording(rec, self.session_keys.get(id(rec.session), -1),
+                                self.path_keys.get(id(rec.path)) if rec.path is not None else None,
+                                self._rec_sent)  # fmt: skip
+            d["serial"] = self._rec_serial
+            self._rec_sent += len(d["samples"])
+            self.reply(("rec", self.options.get("child", 0), d))
+
+    def recording_serial(self, rec: Recording) -> int | None:
+        """The stream's number of ``rec`` (None: not streamed yet)."""
+        with self._rec_lock:
+            return next((n for r, n in self._streamed if r is rec), None)
 
     def handle(self, msg: tuple) -> None:
         r = self.runner
@@ -301,6 +368,7 @@ class _Child:
                 if rec is not None:
                     pk = self.path_keys.get(id(rec.path)) if rec.path is not None else None
                     out = plain_recording(rec, self.session_keys.get(id(rec.session), -1), pk)
+                    out["serial"] = self.recording_serial(rec)
                 self.reply(("reply", req, True, out))
             except Exception as exc:
                 self.reply(("reply", req, False, f"{type(exc).__name__}: {exc}"))
@@ -408,6 +476,17 @@ class PhysicsProcess:
         self._stop_at = stop_at
         self._paused0 = paused
         self._generation = 0
+        self._want_paused = paused
+        """Paused or running, as the user last asked (a restarted process starts so)."""
+        self._was_finished = False
+        self._issued = 0  # commands numbered in the order they are issued
+        self._covered = 0  # commands up to this number are folded into the last restart (see _send_loop)
+        self._epoch = 0  # restarts begun
+        self._ready = threading.Event()  # set while a physics process is ready to take commands
+        self._rec_copy: dict | None = None  # the recording in progress, as the child streams it
+        self._child = 0  # the number of the current physics process (its restarts begun before it)
+        self._rec_done: set[tuple[int, int]] = set()  # (process number, recording number) of those returned
+        self._salvaged: list[Recording] = []  # recordings a restart cut short, for stop_recording
         self.block = SnapshotBlock()
         self._last_seq = 0
         self._snapshot: Snapshot | None = None
@@ -422,7 +501,7 @@ class PhysicsProcess:
             self._key += 1
             key = self._key
             self._sessions[key] = session
-            self._specs[key] = spec
+            self._specs[key] = copy.deepcopy(spec)  # kept up to date with the user's changes (set_law, set_path)
             for k in sorted(self._sessions)[:-32]:
                 self._sessions.pop(k, None)
                 self._specs.pop(k, None)
@@ -462,7 +541,7 @@ class PhysicsProcess:
         cmd_r, cmd_w = ctx.Pipe(duplex=False)
         rep_r, rep_w = ctx.Pipe(duplex=False)
         opts = {"batch": self.batch, "nice_boost": self.nice_boost, "process": in_process,
-                "realtime_priority": self.realtime_priority}  # fmt: skip
+                "realtime_priority": self.realtime_priority, "child": self._epoch}  # fmt: skip
         runner = ctx.Process if in_process else threading.Thread
         proc = runner(target=child_main, args=(cmd_r, rep_w, self.block.name, first, opts), name="pter-lab physics",
                       daemon=True)  # fmt: skip
@@ -481,8 +560,10 @@ class PhysicsProcess:
         self.start_s = time.perf_counter() - t0
         with self._lock:
             self._proc, self._cmd, self._rep = proc, cmd_w, rep_r
+            self._child = opts["child"]
             self._remote_errors = 0
         self._seen_t = time.monotonic()
+        self._ready.set()  # the commands held meanwhile go now (see _send_loop)
 
     @staticmethod
     def _kill(proc) -> None:
@@ -496,7 +577,8 @@ class PhysicsProcess:
 
     def stop(self, timeout: float = 2.0) -> None:
         self._stop.set()
-        self._outbox.put(("stop",))
+        self._outbox.put((0, ("stop",)))
+        self._ready.set()  # a sender holding commands for a restart lets them go
         proc = self._proc
         if proc is not None:
             proc.join(timeout)
@@ -511,22 +593,55 @@ class PhysicsProcess:
         return w is not None and w.is_alive() and not self._stop.is_set()
 
     def _send_loop(self) -> None:
-        """Commands leave in order from this thread: a GUI callback never blocks on the pipe."""
+        """Commands leave in order from this thread: a GUI callback never blocks on the pipe.
+
+        Around a restart no command is dropped unseen. While a new process is starting, the
+        commands wait here and then go to it in the order they were issued. The commands
+        issued before the restart began (numbers up to ``_covered``; those the old process
+        may never have read, in the pipe of a dead or stuck process) are not sent again,
+        because the restart already carries them or the notification says why they do not apply:
+
+        - law, path, swap: the new process is built from the session's description, which
+          :meth:`set_law`, :meth:`set_path` and :meth:`swap` updated when they were called;
+        - play, pause, step: the new process starts paused or running as last asked;
+        - reset, step, hand target: made for the old session's state; the new session starts
+          at t = 0 with the hand released (the notification says so). A stale hand position
+          would pull the handle, at the start pose, toward where the pointer was seconds ago;
+        - start recording: a recording of the old session is kept in the server (see
+          :meth:`_restart`); one started in a process that died never existed;
+        - requests (stop recording, ping): their callers got an error at once (:meth:`_restart`).
+        """
         while True:
-            msg = self._outbox.get()
-            with self._lock:
-                conn = self._cmd
-            try:
-                conn.send(msg)
-            except (OSError, ValueError, BrokenPipeError):
-                pass  # the child is gone: the watcher restarts it
+            n, msg = self._outbox.get()
             if msg[0] == "stop":
+                with self._lock:
+                    conn = self._cmd
+                try:
+                    conn.send(msg)
+                except (OSError, ValueError):
+                    pass
                 return
+            while not self._stop.is_set():
+                self._ready.wait()
+                with self._lock:
+                    conn, epoch = self._cmd, self._epoch
+                    if n <= self._covered:
+                        break  # folded into the restart (above)
+                    if msg[0] in ("ping", "rec_stop") and msg[1] not in self._pending:
+                        break  # its caller was answered (a restart, or its timeout)
+                try:
+                    conn.send(msg)
+                    break
+                except (OSError, ValueError):  # the process is gone: the watcher restarts it
+                    while not self._stop.is_set() and self._epoch == epoch:
+                        self._stop.wait(0.02)
 
     def _send(self, *msg) -> None:
-        if self.log is not None:
-            self.log.append(msg)
-        self._outbox.put(msg)
+        with self._lock:
+            if self.log is not None:
+                self.log.append(msg)
+            self._issued += 1
+            self._outbox.put((self._issued, msg))
 
     def _watch_loop(self) -> None:
         """Reads replies; notices a dead or stuck child and restarts it."""
@@ -541,6 +656,8 @@ class PhysicsProcess:
                         if box is not None:
                             box[1].append(msg)
                             box[0].set()
+                    elif msg[0] == "rec":
+                        self._copy_recording(msg[1], msg[2])
                     continue
             except (EOFError, OSError):
                 if self._stop.is_set():
@@ -559,6 +676,43 @@ class PhysicsProcess:
             elif now - self._seen_t > WATCHDOG_S:
                 self._kill(proc)
                 self._restart(f"the physics process stopped answering for {WATCHDOG_S:g} s and was killed")
+
+    def _copy_recording(self, child: int, d: dict) -> None:
+        """Add streamed samples to the server's copy of the recording in progress."""
+        with self._lock:
+            ident = (child, d["serial"])
+            if ident in self._rec_done:
+                return  # returned by stop_recording meanwhile
+            c = self._rec_copy
+            if c is None or c["ident"] != ident:
+                if d["first"] != 0:
+                    return  # (the stream starts with sample 0)
+                self._rec_copy = dict(d, ident=ident)
+            elif d["first"] == len(c["samples"]):
+                c["samples"].extend(d["samples"])
+                c["end_t"] = d["end_t"]
+
+    def _recording(self, d: dict) -> Recording:
+        """A :class:`Recording` from its plain data, on the server's copies of session and path."""
+        with self._lock:
+            session = self._sessions.get(d["session_key"]) or self.session
+            path = self._paths.get(d["path_key"]) if d["path_key"] is not None else None
+        return Recording(session=session, start_k=d["start_k"], start_theta=tuple(d["start_theta"]),
+                         start_omega=tuple(d["start_omega"]), every=d["every"], law=d["law"],
+                         translator=d["translator"], params=d["params"], path=path,
+                         samples=[(t, tuple(xy)) for t, xy in d["samples"]], end_t=d["end_t"])  # fmt: skip
+
+    def _salvage_recording(self, was_recording: bool) -> str:
+        """Keep the server's copy of a recording the dead process held (lock held); the words
+        for the notification."""
+        c, self._rec_copy = self._rec_copy, None
+        if c is not None and c["ident"][0] == self._child and len(c["samples"]) >= 2:
+            self._salvaged.append(self._recording(c))
+            return (f"; the recording in progress is kept up to t = {c['end_t']:.2f} s (cut short): "
+                    "stop recording to save it")  # fmt: skip
+        if was_recording:
+            return f"; a recording started less than {RECORDING_STREAM_S:g} s before was lost"
+        return ""
 
     @staticmethod
     def _why_dead(proc) -> str:
@@ -580,9 +734,13 @@ class PhysicsProcess:
         """A fresh session of the current description, in a new physics process."""
         if self._stop.is_set():
             return
+        self.snapshot  # noqa: B018 (the dead process's last snapshot: generation, recording, errors)
         with self._lock:
+            self._ready.clear()  # commands issued from now on wait for the new process
+            self._epoch += 1
+            self._covered = self._issued
             key = self._current
-            spec, session = self._specs[key], self._sessions[key]
+            spec, session = copy.deepcopy(self._specs[key]), self._sessions[key]
             self._errors.append(PhysicsError(why))
             del self._errors[:-100]
             for box in self._pending.values():
@@ -590,11 +748,17 @@ class PhysicsProcess:
                 box[0].set()
             self._pending.clear()
             self._generation = self._snapshot.generation + 1 if self._snapshot is not None else 1
-            first = (key, spec, self._path_key_of(session.path), self._stop_at, False, self._generation)
+            paused = self._want_paused
+            first = (key, spec, self._path_key_of(session.path), self._stop_at, paused, self._generation)
+            snap = self._snapshot
+            salvage = self._salvage_recording(snap is not None and (snap.recording or snap.recording_interrupted))
         self.restarts += 1
         try:
             self._launch(first)
-            note = f"{why}; restarted on a fresh session (t = 0)"
+            kept = ("scenario, law, parameters and path" if spec["kind"] == "scenario" else
+                    "law, parameters and path, the hand released")  # fmt: skip
+            state = "paused" if paused else "running"
+            note = f"{why}; restarted on a fresh session (t = 0) with the same {kept}, {state}{salvage}"
             self._failed = 0
         except Exception as exc:
             note = f"{why}; restarting failed: {exc}"
@@ -617,7 +781,7 @@ class PhysicsProcess:
             req = self._req
             box: tuple[threading.Event, list] = (threading.Event(), [])
             self._pending[req] = box
-        self._send(op, req)
+            self._send(op, req)
         if not box[0].wait(timeout):
             self._pending.pop(req, None)
             raise TimeoutError(f"the physics process did not answer {op!r} within {timeout:g} s")
@@ -659,6 +823,10 @@ class PhysicsProcess:
                 self._errors.extend(PhysicsError(last) for _ in range(min(100, n_err - self._remote_errors)))
                 del self._errors[:-100]
                 self._remote_errors = n_err
+            if finished and not self._was_finished:
+                self._want_paused = True  # the script ended and the runner paused: a restart waits for Play too
+            self._was_finished = finished
+            interrupted = interrupted or bool(self._salvaged)  # a recording a restart cut short waits too
         return Snapshot(seq=seq, session=session, generation=generation, frame=frame, ledger=ledger,
                         health=Health(*health), paused=paused, finished=finished, recording=recording,
                         recording_interrupted=interrupted, t=t)  # fmt: skip
@@ -682,13 +850,19 @@ class PhysicsProcess:
 
     # -- commands (plain data) ----------------------------------------------------------------------------
     def play(self) -> None:
-        self._send("play")
+        with self._lock:
+            self._want_paused = False
+            self._send("play")
 
     def pause(self) -> None:
-        self._send("pause")
+        with self._lock:
+            self._want_paused = True
+            self._send("pause")
 
     def single_step(self) -> None:
-        self._send("step")
+        with self._lock:
+            self._want_paused = True  # a step pauses
+            self._send("step")
 
     def reset(self) -> None:
         self._send("reset")
@@ -707,19 +881,17 @@ class PhysicsProcess:
             s = self.session
             law.path = s.path
             s.set_law(law)
-            spec = self._specs[self._current]
-            if spec["kind"] == "live":
-                spec.update(law=law.name, params={k: float(v) for k, v in law.p.items()}, translator=translator)
-        self._send("law", law.name, {k: float(v) for k, v in law.p.items()}, translator)
+            params = {k: float(v) for k, v in law.p.items()}
+            self._specs[self._current].update(law=law.name, params=params, translator=translator)  # for a restart
+            self._send("law", law.name, params, translator)
 
     def set_path(self, path) -> None:
         with self._lock:
             self.session.set_path(path)
             key = self._path_key_of(path)
-            spec = self._specs[self._current]
-            if spec["kind"] == "live":
-                spec["path"] = None if path is None else path.to_dict()
-        self._send("path", key, None if path is None else path.to_dict())
+            data = None if path is None else path.to_dict()
+            self._specs[self._current]["path"] = data  # for a restart (a scenario's file keeps its own path)
+            self._send("path", key, data)
 
     def swap(self, spec: dict, session, *, stop_at: int | None = None, paused: bool | None = None) -> None:
         """Run a new session described by ``spec`` (``session``: the server's copy of it)."""
@@ -727,23 +899,29 @@ class PhysicsProcess:
             key = self._register(spec, session)
             self._current = key
             self._stop_at = stop_at
-        self._send("swap", key, spec, self._path_key_of(session.path), stop_at, paused)
+            if paused is not None:
+                self._want_paused = paused
+            self._send("swap", key, spec, self._path_key_of(session.path), stop_at, paused)
 
     def start_recording(self) -> None:
         self._send("rec_start")
 
     def stop_recording(self) -> Recording | None:
         """Stop recording; what was recorded (also a recording cut short), or None."""
+        with self._lock:
+            if self._salvaged:  # cut short by a restart: first
+                return self._salvaged.pop(0)
+            child = self._child
         d = self.request("rec_stop")
         if d is None:
             return None
         with self._lock:
-            session = self._sessions.get(d["session_key"]) or self.session
-            path = self._paths.get(d["path_key"]) if d["path_key"] is not None else None
-        return Recording(session=session, start_k=d["start_k"], start_theta=tuple(d["start_theta"]),
-                         start_omega=tuple(d["start_omega"]), every=d["every"], law=d["law"],
-                         translator=d["translator"], params=d["params"], path=path,
-                         samples=[(t, tuple(xy)) for t, xy in d["samples"]], end_t=d["end_t"])  # fmt: skip
+            if d["serial"] is not None:
+                ident = (child, d["serial"])
+                self._rec_done.add(ident)
+                if self._rec_copy is not None and self._rec_copy["ident"] == ident:
+                    self._rec_copy = None
+        return self._recording(d)
 
     def reset_max_lag(self) -> None:
         """Forget the largest lag so far (benchmarks measure it over a window)."""
