@@ -252,3 +252,19 @@ def test_a_recording_in_progress_survives_a_restart(physics):
     assert (rec.law, rec.translator, rec.every) == ("impedance", "cone", 20)
     assert r.stop_recording() is None  # returned once
     wait_until(lambda: not r.snapshot.recording_interrupted, 10.0, what="the flag to clear")
+
+
+def test_a_scenario_that_had_ended_restarts_paused_at_its_start(physics):
+    """A script that ran to its end paused the physics; the restarted one waits for Play too
+    (it does not play the script again by itself), then plays it from t = 0."""
+    notes = []
+    r = physics(scenario_spec(SCENARIO), stop_at=300, on_restart=notes.append)
+    wait_until(lambda: r.snapshot.finished and r.snapshot.frame.k == 300, 30.0, what="the script's end")
+    _kill(r)
+    wait_until(lambda: r.snapshot.frame.k == 0 and r.snapshot.paused, 10.0, what="a paused new process")
+    assert "paused" in notes[0] and not r.snapshot.finished
+    _steps(r, 1)  # still paused: one step is one step
+    r.play()
+    wait_until(lambda: r.snapshot.finished and r.snapshot.frame.k == 300, 30.0, what="the script played again")
+    local = _local(Session.from_scenario(Scenario.from_yaml(SCENARIO)), 300)
+    assert _look(r.snapshot.frame, r.snapshot.ledger) == _look(local.frame, local.ledger)
