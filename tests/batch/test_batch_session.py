@@ -167,11 +167,12 @@ def test_realistic_sensors_predictive_vectorised_first_half_second():
 
 def test_predictive_planning_over_several_steps_runs_in_the_same_batch():
     """Members with plan_every > 1 (the scalar law on a masked subset) beside members planning
-    every step: each member is its scalar session."""
+    every step, with and without lag compensation (which the law applies to its candidates,
+    not to its choice): each member is its scalar session."""
     scs = _scenarios(ideal=False)[:6]
     scs = [
         replace(sc, controller=replace(sc.controller, law="predictive", translator="cone",
-                                       params={"plan_every": 1.0 + i % 3}))  # fmt: skip
+                                       params={"plan_every": 1.0 + i % 3, "lag_compensation": float(i // 3)}))  # fmt: skip
         for i, sc in enumerate(scs)
     ]
     batch = BatchSession.from_scenarios(scs, law="predictive", translator="cone")

@@ -235,7 +235,7 @@ class BatchLaw:
         seen = self._estimated(ts, theta, omega, force)
         out = self.control(t, *seen)
         sent = out.capacities
-        lc = self.p.get("lag_compensation")
+        lc = self.compensated()
         if lc is not None and (lc >= 0.5).any():
             sent = np.where((lc >= 0.5)[:, None], self.compensate(sent), sent)
             out = out._replace(capacities=sent)
@@ -250,6 +250,11 @@ class BatchLaw:
                 m = (0.0, 0.0) if motor is None else tuple(motor[i].tolist())
                 e.commanded(tuple(sent[i].tolist()), tuple(force[i].tolist()), m)
         return out
+
+    def compensated(self) -> np.ndarray | None:
+        """(N,) the ``lag_compensation`` switch :meth:`step` applies to the law's output (None:
+        the law takes no such option, or applies it itself)."""
+        return self.p.get("lag_compensation")
 
     def compensate(self, wanted: np.ndarray) -> np.ndarray:
         """The scalar ``Law.compensate`` per member: the commands (N, 4) that bring the coils

@@ -54,9 +54,7 @@ class BatchPredictive(BatchPathLaw):
             i: Predictive(self._devices[i], paths[i], {k: float(v[i]) for k, v in p.items()}, tr, dt)
             for i in np.flatnonzero(self.looped).tolist()
         }
-        # lag compensation goes to each candidate before it is predicted, not to the choice
         self.compensate_candidates = p["lag_compensation"] >= 0.5
-        p["lag_compensation"] = np.zeros(self.n)
         self._steppers: dict[float, BatchDevice] = {}
         self.command = np.zeros((self.n, 4))
         """(N, 4) the previous command (the ``held`` candidate)."""
@@ -79,6 +77,10 @@ class BatchPredictive(BatchPathLaw):
         for i in np.flatnonzero(m).tolist():
             if i in self.members:
                 self.members[i].reset()
+
+    def compensated(self) -> None:
+        """Lag compensation goes to each candidate before it is predicted, not to the choice."""
+        return None
 
     def _device(self, h: float) -> BatchDevice:
         """Every member's device stepping h seconds (its coil table for h), built once."""
