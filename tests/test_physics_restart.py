@@ -268,3 +268,21 @@ def test_a_scenario_that_had_ended_restarts_paused_at_its_start(physics):
     wait_until(lambda: r.snapshot.finished and r.snapshot.frame.k == 300, 30.0, what="the script played again")
     local = _local(Session.from_scenario(Scenario.from_yaml(SCENARIO)), 300)
     assert _look(r.snapshot.frame, r.snapshot.ledger) == _look(local.frame, local.ledger)
+
+
+def test_the_lab_panels_changes_to_a_scenario_survive_a_restart(make_lab):
+    """The same through the lab's own panel code (``pter-lab serve --scenario``): a law and
+    translator picked and a drawn path used in the panels, then the physics process killed."""
+    lab = make_lab(scenario=SCENARIO, law=None)
+    r, panel = lab.runner, lab.panel
+    wait_until(lambda: r.snapshot.frame.k > 0, 10.0, what="steps")
+    panel._set_quietly(panel.translator, "naive")
+    assert panel._apply_law(None, "impedance", {"stiffness": 12000.0, "mass": 0.2})
+    drawn = spline_through([(0.30, 0.20), (0.34, 0.14), (0.38, 0.10)], name="drawn path")
+    panel.set_path(drawn, None)
+    r.pause()
+    before, after = _changed_then_restarted(r, N)
+    assert after == before
+    plain = _local(Session.from_scenario(Scenario.from_yaml(SCENARIO)), N)
+    assert _look(plain.frame, plain.ledger) != after
+    assert r.session.path is drawn and r.session.law.p["stiffness"] == 12000.0  # what the panels show

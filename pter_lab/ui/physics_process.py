@@ -564,6 +564,11 @@ class PhysicsProcess:
             self._remote_errors = 0
         self._seen_t = time.monotonic()
         self._ready.set()  # the commands held meanwhile go now (see _send_loop)
+        if self._stop.is_set():  # stopped while this process started (a restart): it stops too
+            try:
+                cmd_w.send(("stop",))
+            except (OSError, ValueError):
+                pass
 
     @staticmethod
     def _kill(proc) -> None:
