@@ -286,3 +286,24 @@ def test_the_lab_panels_changes_to_a_scenario_survive_a_restart(make_lab):
     plain = _local(Session.from_scenario(Scenario.from_yaml(SCENARIO)), N)
     assert _look(plain.frame, plain.ledger) != after
     assert r.session.path is drawn and r.session.law.p["stiffness"] == 12000.0  # what the panels show
+
+
+def test_a_recording_stopped_after_its_request_timed_out_is_kept(physics):
+    """A process too slow to answer *Stop recording* in time stops the recording anyway when it
+    gets to it: its late answer is kept for the next stop (not dropped as an unknown reply)."""
+    r = physics(_live_spec(), paused=True)
+    wait_until(lambda: r.snapshot.seq > 0, 10.0, what="a first snapshot")
+    r.set_target((0.12, 0.36))
+    r.start_recording()
+    _steps(r, 100)
+    os.kill(r.pid, signal.SIGSTOP)  # slow, not dead: continued long before the watchdog's 5 s
+    try:
+        with pytest.raises(TimeoutError):
+            r.request("rec_stop", timeout=0.3)
+    finally:
+        os.kill(r.pid, signal.SIGCONT)
+    wait_until(lambda: r.snapshot.recording_interrupted and not r.snapshot.recording, 10.0,
+               what="the late answer, waiting to be saved")  # fmt: skip
+    rec = r.stop_recording()
+    assert rec is not None and len(rec.samples) == 6 and rec.end_t == pytest.approx(0.1, abs=1e-12)
+    assert r.stop_recording() is None and r.restarts == 0

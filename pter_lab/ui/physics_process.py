@@ -486,7 +486,8 @@ class PhysicsProcess:
         self._rec_copy: dict | None = None  # the recording in progress, as the child streams it
         self._child = 0  # the number of the current physics process (its restarts begun before it)
         self._rec_done: set[tuple[int, int]] = set()  # (process number, recording number) of those returned
-        self._salvaged: list[Recording] = []  # recordings a restart cut short, for stop_recording
+        self._salvaged: list[Recording] = []  # cut short by a restart, or stopped late: for stop_recording
+        self._late: set[int] = set()  # stop-recording requests that timed out (their reply may still come)
         self.block = SnapshotBlock()
         self._last_seq = 0
         self._snapshot: Snapshot | None = None
@@ -633,6 +634,7 @@ class PhysicsProcess:
                     if n <= self._covered:
                         break  # folded into the restart (above)
                     if msg[0] in ("ping", "rec_stop") and msg[1] not in self._pending:
+                        self._late.discard(msg[1])
                         break  # its caller was answered (a restart, or its timeout)
                 try:
                     conn.send(msg)
@@ -657,10 +659,7 @@ class PhysicsProcess:
                 if conn.poll(0.2):
                     msg = conn.recv()
                     if msg[0] == "reply":
-                        box = self._pending.pop(msg[1], None)
-                        if box is not None:
-                            box[1].append(msg)
-                            box[0].set()
+                        self._answer(msg)
                     elif msg[0] == "rec":
                         self._copy_recording(msg[1], msg[2])
                     continue
@@ -681,6 +680,29 @@ class PhysicsProcess:
             elif now - self._seen_t > WATCHDOG_S:
                 self._kill(proc)
                 self._restart(f"the physics process stopped answering for {WATCHDOG_S:g} s and was killed")
+
+    def _answer(self, msg: tuple) -> None:
+        """A reply: to its waiting request; a recording stopped after its request timed out is
+        kept for the next :meth:`stop_recording` (the status shows it waiting)."""
+        with self._lock:
+            box = self._pending.pop(msg[1], None)
+            if box is not None:
+                box[1].append(msg)
+                box[0].set()
+            elif msg[1] in self._late:
+                self._late.discard(msg[1])
+                if msg[2] and msg[3] is not None:
+                    self._salvaged.append(self._returned(msg[3], self._child))
+
+    def _returned(self, d: dict, child: int) -> Recording:
+        """The recording process ``child`` returned (it holds it no more, nor does the server's copy)."""
+        with self._lock:
+            if d["serial"] is not None:
+                ident = (child, d["serial"])
+                self._rec_done.add(ident)
+                if self._rec_copy is not None and self._rec_copy["ident"] == ident:
+                    self._rec_copy = None
+        return self._recording(d)
 
     def _copy_recording(self, child: int, d: dict) -> None:
         """Add streamed samples to the server's copy of the recording in progress."""
@@ -752,6 +774,7 @@ class PhysicsProcess:
                 box[1].append(("reply", None, False, why))
                 box[0].set()
             self._pending.clear()
+            self._late.clear()  # (their process is gone: its copy of a recording is salvaged below)
             self._generation = self._snapshot.generation + 1 if self._snapshot is not None else 1
             paused = self._want_paused
             first = (key, spec, self._path_key_of(session.path), self._stop_at, paused, self._generation)
@@ -788,8 +811,11 @@ class PhysicsProcess:
             self._pending[req] = box
             self._send(op, req)
         if not box[0].wait(timeout):
-            self._pending.pop(req, None)
-            raise TimeoutError(f"the physics process did not answer {op!r} within {timeout:g} s")
+            with self._lock:
+                if self._pending.pop(req, None) is not None:  # (else answered just now: box[1] has it)
+                    if op == "rec_stop":
+                        self._late.add(req)  # a reply coming later holds a recording: kept then
+                    raise TimeoutError(f"the physics process did not answer {op!r} within {timeout:g} s")
         _, _, ok, value = box[1][0]
         if not ok:
             raise PhysicsError(value)
@@ -914,19 +940,11 @@ class PhysicsProcess:
     def stop_recording(self) -> Recording | None:
         """Stop recording; what was recorded (also a recording cut short), or None."""
         with self._lock:
-            if self._salvaged:  # cut short by a restart: first
+            if self._salvaged:  # cut short by a restart, or stopped after its request timed out: first
                 return self._salvaged.pop(0)
             child = self._child
         d = self.request("rec_stop")
-        if d is None:
-            return None
-        with self._lock:
-            if d["serial"] is not None:
-                ident = (child, d["serial"])
-                self._rec_done.add(ident)
-                if self._rec_copy is not None and self._rec_copy["ident"] == ident:
-                    self._rec_copy = None
-        return self._recording(d)
+        return None if d is None else self._returned(d, child)
 
     def reset_max_lag(self) -> None:
         """Forget the largest lag so far (benchmarks measure it over a window)."""
