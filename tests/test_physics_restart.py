@@ -196,7 +196,8 @@ def test_commands_issued_while_the_new_process_starts_reach_it_in_order(physics)
 def test_commands_sent_to_a_stuck_process_are_kept_or_refused(physics):
     """A stuck process (SIGSTOP) is killed by the watchdog. What was sent to it meanwhile and
     never read: a pause is kept (the new process starts paused), a law change is kept (in the
-    session's description), a request is refused with an error saying why."""
+    session's description), a request is refused with an error saying why, a recording that
+    never started is said lost."""
     notes = []
     r = physics(scenario_spec(SCENARIO), on_restart=notes.append)
     wait_until(lambda: r.snapshot.frame.k > 20, 10.0, what="steps")
@@ -204,12 +205,14 @@ def test_commands_sent_to_a_stuck_process_are_kept_or_refused(physics):
     r.pause()
     s = r.session
     r.set_law(make_law("damping", s.device, s.path, {"normal_damping": 300.0}, None, s.dt), None)
+    r.start_recording()
     with pytest.raises(PhysicsError, match="stopped answering"):
         r.ping(timeout=60.0)
     wait_until(lambda: r.restarts == 1, 30.0, what="the restart")
     wait_until(lambda: r.ping()["k"] == 0, 10.0, what="the new process")
     wait_until(lambda: r.snapshot.paused and r.snapshot.frame.k == 0, 10.0, what="a paused new process")
-    assert "paused" in notes[0]
+    assert "paused" in notes[0] and "recording started just before" in notes[0] and "lost" in notes[0]
+    assert not r.snapshot.recording and not r.snapshot.recording_interrupted and r.stop_recording() is None
     snap = _steps(r, N)
     local = Session.from_scenario(Scenario.from_yaml(SCENARIO), law="damping")
     local.set_law(make_law("damping", local.device, local.path, {"normal_damping": 300.0}, None, local.dt))

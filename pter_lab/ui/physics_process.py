@@ -488,6 +488,7 @@ class PhysicsProcess:
         self._rec_done: set[tuple[int, int]] = set()  # (process number, recording number) of those returned
         self._salvaged: list[Recording] = []  # cut short by a restart, or stopped late: for stop_recording
         self._late: set[int] = set()  # stop-recording requests that timed out (their reply may still come)
+        self._rec_asked = False  # a recording was started and not stopped since (as far as the server knows)
         self.block = SnapshotBlock()
         self._last_seq = 0
         self._snapshot: Snapshot | None = None
@@ -613,8 +614,8 @@ class PhysicsProcess:
         - reset, step, hand target: made for the old session's state; the new session starts
           at t = 0 with the hand released (the notification says so). A stale hand position
           would pull the handle, at the start pose, toward where the pointer was seconds ago;
-        - start recording: a recording of the old session is kept in the server (see
-          :meth:`_restart`); one started in a process that died never existed;
+        - start recording: what the old process recorded up to its last copy to the server is
+          kept (see :meth:`_restart`); a recording with nothing copied yet is said lost;
         - requests (stop recording, ping): their callers got an error at once (:meth:`_restart`).
         """
         while True:
@@ -738,7 +739,7 @@ class PhysicsProcess:
             return (f"; the recording in progress is kept up to t = {c['end_t']:.2f} s (cut short): "
                     "stop recording to save it")  # fmt: skip
         if was_recording:
-            return f"; a recording started less than {RECORDING_STREAM_S:g} s before was lost"
+            return "; a recording started just before (not yet copied to the server) was lost: start it again"
         return ""
 
     @staticmethod
@@ -779,7 +780,9 @@ class PhysicsProcess:
             paused = self._want_paused
             first = (key, spec, self._path_key_of(session.path), self._stop_at, paused, self._generation)
             snap = self._snapshot
-            salvage = self._salvage_recording(snap is not None and (snap.recording or snap.recording_interrupted))
+            recording = self._rec_asked or (snap is not None and (snap.recording or snap.recording_interrupted))
+            salvage = self._salvage_recording(recording)
+            self._rec_asked = False  # (the new process records only if asked again)
         self.restarts += 1
         try:
             self._launch(first)
@@ -935,11 +938,14 @@ class PhysicsProcess:
             self._send("swap", key, spec, self._path_key_of(session.path), stop_at, paused)
 
     def start_recording(self) -> None:
-        self._send("rec_start")
+        with self._lock:
+            self._rec_asked = True
+            self._send("rec_start")
 
     def stop_recording(self) -> Recording | None:
         """Stop recording; what was recorded (also a recording cut short), or None."""
         with self._lock:
+            self._rec_asked = False
             if self._salvaged:  # cut short by a restart, or stopped after its request timed out: first
                 return self._salvaged.pop(0)
             child = self._child
