@@ -310,3 +310,29 @@ def test_a_recording_stopped_after_its_request_timed_out_is_kept(physics):
     rec = r.stop_recording()
     assert rec is not None and len(rec.samples) == 6 and rec.end_t == pytest.approx(0.1, abs=1e-12)
     assert r.stop_recording() is None and r.restarts == 0
+
+
+def test_shutdown_saves_a_kept_recording_and_the_one_started_after_the_restart(make_lab, paths_dir):
+    """A drag cut short by a restart, and a second drag recorded in the new process and never
+    stopped: closing the lab saves both (neither is lost silently)."""
+    lab = make_lab(law="impedance")
+    r = lab.runner
+    r.pause()
+    wait_until(lambda: r.snapshot.paused, 10.0, what="a paused physics")
+    r.set_target((0.12, 0.36))
+    r.start_recording()
+    k0 = r.snapshot.frame.k
+    _steps(r, 200, k0)
+    wait_until(lambda: r._rec_copy is not None and len(r._rec_copy["samples"]) >= 10, 10.0,
+               what="the samples streamed to the server")  # fmt: skip
+    _kill(r)
+    wait_until(lambda: r.snapshot.recording_interrupted, 10.0, what="the recording shown as cut short")
+    r.set_target((0.12, 0.36))
+    r.start_recording()
+    _steps(r, 300, r.snapshot.frame.k)
+    lines = lab.save_unsaved_recordings()
+    files = sorted((paths_dir.parent / "recordings").glob("*.yaml"))
+    assert len(files) == 2 and len(lines) == 2, lines
+    durations = sorted(Scenario.from_yaml(f).duration for f in files)
+    assert durations[0] == pytest.approx(0.2, abs=0.021) and durations[1] == pytest.approx(0.3, abs=0.021)
+    assert lab.save_unsaved_recordings() == []

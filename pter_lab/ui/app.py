@@ -418,11 +418,14 @@ class Lab:
         dropped.
         """
         recs = []
-        try:
-            rec = self.runner.stop_recording() if self.runner.alive else None
-        except (TimeoutError, PhysicsError):
-            rec = None
-        if rec is not None:
+        # a recording kept over a physics restart comes first, then one started after it
+        for _ in range(3):
+            try:
+                rec = self.runner.stop_recording() if self.runner.alive else None
+            except (TimeoutError, PhysicsError):
+                rec = None
+            if rec is None:
+                break
             recs.append(rec)
         if self.panel.pending_recording is not None and self.panel.pending_recording not in recs:
             recs.append(self.panel.pending_recording)
