@@ -59,3 +59,37 @@ def test_no_gap_table_without_an_active_twin():
     summary = {"conditions": [{"name": "free", "law": "free"}],
                "metrics": {"rms_error_mm": {"per_path": {"p": {"free": {"mean": 1.0}}}}}}  # fmt: skip
     assert passivity_gap(summary, "p") is None
+
+
+def _compare_tool():
+    import importlib.util
+
+    file = Path(__file__).parents[1] / "tools" / "compare_results.py"
+    spec = importlib.util.spec_from_file_location("compare_results", file)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_compare_results_finds_the_one_changed_cell_and_the_missing_row(ran, tmp_path, capsys):
+    summary, rows, _ = ran
+    tool = _compare_tool()
+    a = tmp_path / "a.csv"
+    b = tmp_path / "b.csv"
+    cols = list(rows[0])
+    changed = [dict(r) for r in rows]
+    target = next(i for i, r in enumerate(changed) if r["condition"] == "damping")
+    x = float(changed[target]["path_error_m.rms"])
+    changed[target]["path_error_m.rms"] = repr(x * (1 + 3e-6))
+    for file, data in ((a, rows), (b, changed[:-1])):
+        with open(file, "w", newline="") as fh:
+            w = csv.DictWriter(fh, cols, lineterminator="\n")
+            w.writeheader()
+            w.writerows(data)
+    assert tool.main([str(a), str(a)]) == 0
+    out = tool.compare(tool._rows(a), tool._rows(b))
+    assert out["damping"]["differ"] == 1 and out["free"]["differ"] == 0
+    assert out["damping"]["worst"]["path_error_m.rms"] == pytest.approx(3e-6 / (1 + 3e-6), rel=1e-9)
+    assert tool.main([str(a), str(b)]) == 1  # the last row is missing from b
+    assert "1 only in the first" in capsys.readouterr().out
+    assert tool.main([str(a), str(tmp_path / "none.csv")]) == 2

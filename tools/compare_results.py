@@ -1,0 +1,97 @@
+"""How far two runs of a study agree, row by row: two ``results.csv`` files compared.
+
+    .venv/bin/python tools/compare_results.py A/results.csv B/results.csv
+
+Rows are matched by (phase, condition, user, path); per condition it prints how many rows
+are in both, how many differ in any cell, and the largest relative difference of the
+headline metrics (RMS and max path error, human work, progress) and of any numeric column.
+Use it to check that a rerun (another engine, another chunking, another machine) reproduced
+a published study. Exit code 0 when every row is in both files, 1 when some are missing, 2 on
+an unreadable file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from pter_lab.errors import InputError  # noqa: E402
+from pter_lab.study.outputs import read_csv  # noqa: E402
+
+KEY = ("phase", "condition", "user", "path")
+HEADLINE = ("path_error_m.rms", "path_error_m.max", "energy_J.human_work", "progress_m")
+
+
+def _rows(file: Path) -> dict[tuple, dict[str, str]]:
+    rows = read_csv(file)
+    if rows and not set(KEY) <= set(rows[0]):
+        missing = ", ".join(k for k in KEY if k not in rows[0])
+        raise InputError(str(file), "header", f"no column {missing}", "a results.csv written by pter-lab study")
+    return {tuple(r[k] for k in KEY): r for r in rows}
+
+
+def _rel(x: str, y: str) -> float | None:
+    """|x − y| / max(|x|, |y|) of two cells (0 for equal ones), None if not both numbers."""
+    if x == y:
+        return 0.0
+    try:
+        a, b = float(x), float(y)
+    except ValueError:
+        return None
+    if math.isnan(a) and math.isnan(b):
+        return 0.0
+    scale = max(abs(a), abs(b))
+    return abs(a - b) / scale if scale > 0.0 else 0.0
+
+
+def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> dict[str, dict]:
+    """Per condition: rows in both, rows differing, the worst relative difference per column."""
+    out: dict[str, dict] = defaultdict(lambda: {"rows": 0, "differ": 0, "worst": defaultdict(float), "text": set()})
+    for key in sorted(set(a) & set(b)):
+        ra, rb = a[key], b[key]
+        c = out[key[1]]
+        c["rows"] += 1
+        cols = [k for k in ra if k in rb]
+        if any(ra[k] != rb[k] for k in cols):
+            c["differ"] += 1
+        for k in cols:
+            d = _rel(ra[k], rb[k])
+            if d is None:
+                c["text"].add(k)
+            elif d > c["worst"][k]:
+                c["worst"][k] = d
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("a", type=Path)
+    ap.add_argument("b", type=Path)
+    args = ap.parse_args(argv)
+    try:
+        a, b = _rows(args.a), _rows(args.b)
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    only_a, only_b = len(set(a) - set(b)), len(set(b) - set(a))
+    print(f"{len(a)} rows in {args.a}, {len(b)} in {args.b}; {len(set(a) & set(b))} in both, "
+          f"{only_a} only in the first, {only_b} only in the second")  # fmt: skip
+    heads = " ".join(f"{h:>20}" for h in HEADLINE)
+    print(f"\n{'condition':<48} {'rows':>5} {'differ':>6} {heads} {'worst column':>36}")
+    for cond, c in compare(a, b).items():
+        w = c["worst"]
+        cells = " ".join(f"{w.get(h, 0.0):>20.2e}" for h in HEADLINE)
+        col, val = max(w.items(), key=lambda kv: kv[1], default=("-", 0.0))
+        col = col if val > 0.0 else "-"
+        text = f"  text differs: {', '.join(sorted(c['text']))}" if c["text"] else ""
+        print(f"{cond:<48} {c['rows']:>5} {c['differ']:>6} {cells} {col:>26} {val:9.2e}{text}")
+    return 1 if only_a or only_b else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
