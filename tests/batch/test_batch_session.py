@@ -170,10 +170,10 @@ def test_predictive_planning_over_several_steps_runs_in_the_same_batch():
     every step, with and without lag compensation (which the law applies to its candidates,
     not to its choice): each member is its scalar session."""
     scs = _scenarios(ideal=False)[:6]
+    params = [{"plan_every": 1.0 + i % 3, "lag_compensation": float(i // 3)} for i in range(len(scs))]
     scs = [
-        replace(sc, controller=replace(sc.controller, law="predictive", translator="cone",
-                                       params={"plan_every": 1.0 + i % 3, "lag_compensation": float(i // 3)}))  # fmt: skip
-        for i, sc in enumerate(scs)
+        replace(sc, controller=replace(sc.controller, law="predictive", translator="cone", params=p))
+        for sc, p in zip(scs, params)
     ]
     batch = BatchSession.from_scenarios(scs, law="predictive", translator="cone")
     assert batch.law.looped.tolist() == [i % 3 != 0 for i in range(6)]
