@@ -283,3 +283,37 @@ def test_a_non_finite_slider_time_is_refused(make_lab, page_on, tmp_path):
     set_value(lab, lab.replay.slider, 1e308, client)  # clamped to the end
     wait_until(lambda: lab.replay.t == lab.replay.replay.duration, 5.0, what="clamped to the end")
     assert lab.runner.alive and not lab.runner.errors
+
+
+def test_a_value_the_server_sets_quietly_does_not_rebuild_the_law(make_lab):
+    """The panel shows the session's law and translator by setting its own dropdowns quietly;
+    their callbacks run later on viser's event loop, and must still know the set was quiet (a
+    stale rebuild from the sliders undid a law the panel had just applied). A plain set from
+    the server still acts, as a page's change would."""
+    import asyncio
+
+    lab = make_lab(law="impedance")
+    panel, r = lab.panel, lab.runner
+
+    def drained() -> None:  # every callback scheduled so far has run (the loop is FIFO)
+        async def noop() -> None:
+            return None
+
+        asyncio.run_coroutine_threadsafe(noop(), lab.server.gui._event_loop).result(timeout=5.0)
+
+    assert panel._apply_law(None, "impedance", {"stiffness": 12000.0})  # sliders not rebuilt
+    panel._set_quietly(panel.translator, "naive")
+    panel._set_quietly(panel.law, "damping")
+    drained()
+    law = r.snapshot.session.law if r.snapshot is not None else r.session.law
+    assert (r.session.law.name, r.session.law.p["stiffness"]) == ("impedance", 12000.0)
+    assert law.name == "impedance"
+    assert (panel._quiet_sets[id(panel.translator)], panel._quiet_sets[id(panel.law)]) == (0, 0)
+    panel._set_quietly(panel.translator, "naive")  # unchanged: no callback, nothing left counted
+    assert panel._quiet_sets[id(panel.translator)] == 0
+    panel._set_quietly(panel.law, "impedance")
+    panel.translator.value = "geometric"  # not quiet: the law is rebuilt with it
+    drained()
+    wait_until(lambda: getattr(r.session.law.translator, "name", None) == "geometric", 5.0,
+               what="the translator to change")  # fmt: skip
+    assert r.session.law.name == "impedance"

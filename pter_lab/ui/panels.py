@@ -121,6 +121,9 @@ class Panel:
         self.gui = gui = lab.server.gui
         self._lock = threading.RLock()
         self._quiet = threading.local()
+        self._quiet_lock = threading.Lock()
+        self._quiet_sets: dict[int, int] = {}
+        """id of each handle with an ``_in_order`` callback → its quiet sets whose callback is to come."""
         self.draft: list[tuple[float, float]] = []
         self.param_handles: dict[str, Any] = {}
         self.pending_recording = None
@@ -162,8 +165,8 @@ class Panel:
             self.law_doc = gui.add_markdown("")
             self.params_folder = gui.add_folder("Parameters")
         # law changes run in order on viser's event loop (async), so the last slider value wins
-        self.law.on_update(_in_order(self._on_law))
-        self.translator.on_update(_in_order(self._on_translator))
+        self._on_update_in_order(self.law, self._on_law)
+        self._on_update_in_order(self.translator, self._on_translator)
         self.btn_defaults.on_click(_in_order(self._on_defaults))
 
         with gui.add_folder("Path"):
@@ -215,15 +218,41 @@ class Panel:
         self.sync_from_session(session)
 
     # -- helpers --------------------------------------------------------------------------------------
-    def _is_quiet(self) -> bool:
-        return getattr(self._quiet, "on", False)
+    def _is_quiet(self, event=None) -> bool:
+        """Whether a callback comes from a value the server set quietly: a plain callback runs
+        within the setter (this thread's flag); an ``_in_order`` one runs later on viser's event
+        loop, so each quiet set of its handle is counted and its event (no client) takes one."""
+        if getattr(self._quiet, "on", False):
+            return True
+        if event is None or event.client is not None:
+            return False
+        key = id(event.target)
+        with self._quiet_lock:
+            n = self._quiet_sets.get(key, 0)
+            if n:
+                self._quiet_sets[key] = n - 1
+            return n > 0
 
     def _set_quietly(self, handle, value) -> None:
+        """Set ``handle``'s value without its callback reacting (as a page's change would)."""
+        key, stamp = id(handle), handle.update_timestamp
+        later = key in self._quiet_sets  # its callback runs on the event loop, after this set
+        if later:
+            with self._quiet_lock:  # before the set: the loop may run the callback at once
+                self._quiet_sets[key] += 1
         self._quiet.on = True
         try:
             handle.value = value
         finally:
             self._quiet.on = False
+            if later and handle.update_timestamp == stamp:  # the value did not change: no callback
+                with self._quiet_lock:
+                    self._quiet_sets[key] -= 1
+
+    def _on_update_in_order(self, handle, callback) -> None:
+        """``handle.on_update(_in_order(callback))``, its quiet sets counted (:meth:`_is_quiet`)."""
+        self._quiet_sets[id(handle)] = 0
+        handle.on_update(_in_order(callback))
 
     def _session(self):
         return self.lab.runner.snapshot.session
@@ -268,7 +297,7 @@ class Panel:
                     h = self.gui.add_number(label, v, min=lo, max=hi, step=q.step, hint=hint)
                 else:
                     h = self.gui.add_slider(label, lo, hi, float(q.step), min(max(v, lo), hi), hint=hint)
-                h.on_update(_in_order(self._on_param))
+                self._on_update_in_order(h, self._on_param)
                 self.param_handles[q.name] = h
 
     def _current_params(self) -> dict[str, Any]:
@@ -309,7 +338,7 @@ class Panel:
         return True
 
     def _on_law(self, event) -> None:
-        if self._is_quiet():
+        if self._is_quiet(event):
             return
         name = self.law.value
         with self._lock:
@@ -329,13 +358,13 @@ class Panel:
             self._apply_law(event.client, name, None, lambda law: self._build_params(LAWS[name], law.p))
 
     def _on_translator(self, event) -> None:
-        if self._is_quiet():
+        if self._is_quiet(event):
             return
         with self._lock:
             self._apply_law(event.client, self.law.value, self._current_params())
 
     def _on_param(self, event) -> None:
-        if self._is_quiet():
+        if self._is_quiet(event):
             return
         with self._lock:
             outside = self._outside_slider()
