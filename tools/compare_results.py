@@ -5,6 +5,9 @@
 Rows are matched by (phase, condition, user, path); per condition it prints how many rows
 are in both, how many differ in any cell, and the largest relative difference of the
 headline metrics (RMS and max path error, human work, progress) and of any numeric column.
+A relative difference is |a − b| / max(|a|, |b|, 1e-9·S), S the column's largest magnitude
+in the first file: a value that is itself round-off (a path error of 1e-16 m on a path the
+device holds exactly) is measured against its column's scale, not against itself.
 Use it to check that a rerun (another engine, another chunking, another machine) reproduced
 a published study. Exit code 0 when every row is in both files, 1 when some are missing, 2 on
 an unreadable file.
@@ -35,23 +38,46 @@ def _rows(file: Path) -> dict[tuple, dict[str, str]]:
     return {tuple(r[k] for k in KEY): r for r in rows}
 
 
-def _rel(x: str, y: str) -> float | None:
-    """|x − y| / max(|x|, |y|) of two cells (0 for equal ones), None if not both numbers."""
+FLOOR = 1e-9
+"""Fraction of a column's largest magnitude below which values count as that small."""
+
+
+def _num(x: str) -> float | None:
+    try:
+        return float(x)
+    except ValueError:
+        return None
+
+
+def scales(rows: dict[tuple, dict[str, str]]) -> dict[str, float]:
+    """The largest finite magnitude of each numeric column."""
+    out: dict[str, float] = defaultdict(float)
+    for r in rows.values():
+        for k, v in r.items():
+            f = _num(v)
+            if f is not None and math.isfinite(f):
+                out[k] = max(out[k], abs(f))
+    return out
+
+
+def _rel(x: str, y: str, scale: float = 0.0) -> float | None:
+    """|x − y| / max(|x|, |y|, FLOOR·scale) of two cells (0 for equal ones), None if not both
+    numbers."""
     if x == y:
         return 0.0
-    try:
-        a, b = float(x), float(y)
-    except ValueError:
+    a, b = _num(x), _num(y)
+    if a is None or b is None:
         return None
     if math.isnan(a) and math.isnan(b):
         return 0.0
-    scale = max(abs(a), abs(b))
-    return abs(a - b) / scale if scale > 0.0 else 0.0
+    den = max(abs(a), abs(b), FLOOR * scale)
+    return abs(a - b) / den if den > 0.0 else 0.0
 
 
 def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> dict[str, dict]:
     """Per condition: rows in both, rows differing, the worst relative difference per column."""
     out: dict[str, dict] = defaultdict(lambda: {"rows": 0, "differ": 0, "worst": defaultdict(float), "text": set()})
+    scale = scales(a)
     for key in sorted(set(a) & set(b)):
         ra, rb = a[key], b[key]
         c = out[key[1]]
@@ -60,7 +86,7 @@ def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> d
         if any(ra[k] != rb[k] for k in cols):
             c["differ"] += 1
         for k in cols:
-            d = _rel(ra[k], rb[k])
+            d = _rel(ra[k], rb[k], scale.get(k, 0.0))
             if d is None:
                 c["text"].add(k)
             elif d > c["worst"][k]:
