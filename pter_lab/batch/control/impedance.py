@@ -50,15 +50,21 @@ class BatchImpedance(BatchPathLaw):
         return translate(self, omega, kin, self.desired_torque(force, kin))
 
 
+def motor_torque(t0: np.ndarray, t1: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ideal motor torques (N, 2) (N·m) for the wanted joint torques t0, t1, scaled together so
+    that the larger stays within ``limit`` (N,); and (N,) whether they were within it already."""
+    peak = np.maximum(np.abs(t0), np.abs(t1))
+    ok = peak <= limit
+    with np.errstate(divide="ignore", invalid="ignore"):
+        motor = np.stack((np.where(ok, t0, t0 * limit / peak), np.where(ok, t1, t1 * limit / peak)), axis=1)
+    return motor, ok
+
+
 class BatchActive(BatchImpedance):
     scalar = Active
 
     def control(self, t, theta, omega, force) -> BatchControlOutput:
         kin = kinematics(self.device, theta, omega, force)
         t0, t1 = self.desired_torque(force, kin)
-        peak = np.maximum(np.abs(t0), np.abs(t1))
-        limit = self.p["motor_limit"]
-        ok = peak <= limit
-        with np.errstate(divide="ignore", invalid="ignore"):
-            motor = np.stack((np.where(ok, t0, t0 * limit / peak), np.where(ok, t1, t1 * limit / peak)), axis=1)
+        motor, ok = motor_torque(t0, t1, self.p["motor_limit"])
         return BatchControlOutput(np.zeros((self.n, 4)), np.stack((t0, t1), axis=1), motor, ok, motor_torque=motor)

@@ -21,7 +21,7 @@ import numpy as np
 from pter_lab.batch import dynamics as bdyn
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw
-from pter_lab.batch.control.impedance import BatchImpedance
+from pter_lab.batch.control.impedance import BatchImpedance, motor_torque
 from pter_lab.batch.device import BatchDevice
 from pter_lab.control.base import Observation
 from pter_lab.control.predictive import CANDIDATES, SAME_COMMAND, SET_SIZE, Predictive
@@ -58,13 +58,9 @@ class BatchPredictive(BatchPathLaw):
         self._steppers: dict[float, BatchDevice] = {}
         self.command = np.zeros((self.n, 4))
         """(N, 4) the previous command (the ``held`` candidate)."""
-        self.index = np.zeros(self.n, dtype=np.int64)
-        self.cost = np.full(self.n, np.nan)
 
     def _restart(self, mask: np.ndarray) -> None:
         super()._restart(mask)
-        self.index[mask] = 0
-        self.cost[mask] = np.nan
         for i in np.flatnonzero(mask).tolist():
             if i in self.members:
                 self.members[i]._restart()
@@ -118,9 +114,7 @@ class BatchPredictive(BatchPathLaw):
         done = np.zeros(n)
         passes = np.zeros(n)
         if planned.any():
-            dev = self.device
-            x = (dev.l1 * np.cos(theta[:, 0]) + dev.l2 * np.cos(theta[:, 1]),
-                 dev.l1 * np.sin(theta[:, 0]) + dev.l2 * np.sin(theta[:, 1]))  # fmt: skip
+            x, _ = _handle(self.device.l1, self.device.l2, theta)
             near = self.frame.at(x)
             # the scalar law queries its frame only when it plans: the others keep their hint
             self.frame.state.s[~planned] = hint[~planned]
@@ -128,9 +122,10 @@ class BatchPredictive(BatchPathLaw):
         chosen = cands[np.arange(n), index]
         extra = {"candidate": index.astype(float), "predicted_cost": cost, "predictions": done,
                  "prediction_passes": passes}  # fmt: skip
+        ts = np.broadcast_to(np.asarray(t, dtype=float), (n,))
         for i, law in self.members.items():  # the multi-step planners, as the scalar law
             law.coil_model = tuple(self.coil_model[i].tolist())
-            obs = Observation(float(np.broadcast_to(t, (n,))[i]), tuple(theta[i].tolist()), tuple(omega[i].tolist()),
+            obs = Observation(float(ts[i]), tuple(theta[i].tolist()), tuple(omega[i].tolist()),
                               tuple(force[i].tolist()))  # fmt: skip
             out = law.control(obs)
             chosen[i] = out.capacities
@@ -138,7 +133,6 @@ class BatchPredictive(BatchPathLaw):
                 extra[key][i] = v
             self.frame.state.s[i] = np.nan if law.frame.s is None else law.frame.s
         self.command = chosen
-        self.index, self.cost = index, cost
         return BatchControlOutput(chosen.copy(), extra=extra)
 
     def _plan(self, planned, cands, theta, omega, force, x, near, tau):
@@ -161,15 +155,11 @@ class BatchPredictive(BatchPathLaw):
             first[:, k] = used[:, k] & ~dup
             slot[:, k] = np.where(dup, np.argmax(match, axis=1) if k else 0, k)
         rows_m, rows_k = np.nonzero(first)
-        th, w, f = theta[rows_m], omega[rows_m], force[rows_m]
-        new_th, new_w, ok, rpasses = self._predict(rows_m, th, w, self.coil_model[rows_m],
-                                                   cands[rows_m, rows_k], f)  # fmt: skip
+        key = np.where(self.chained[rows_m], -self.horizon[rows_m], self.horizon[rows_m])
+        new_th, new_w, ok, rpasses = self._predict(rows_m, key, theta[rows_m], omega[rows_m], self.coil_model[rows_m],
+                                                   cands[rows_m, rows_k], force[rows_m])  # fmt: skip
         # cost terms of each prediction (the scalar ``_Plan.run``)
-        l1, l2 = dev.l1[rows_m], dev.l2[rows_m]
-        s1, c1, s2, c2 = np.sin(new_th[:, 0]), np.cos(new_th[:, 0]), np.sin(new_th[:, 1]), np.cos(new_th[:, 1])
-        hx, hy = l1 * c1 + l2 * c2, l1 * s1 + l2 * s2
-        w1, w2 = new_w[:, 0], new_w[:, 1]
-        vx, vy = -l1 * s1 * w1 + -l2 * s2 * w2, l1 * c1 * w1 + l2 * c2 * w2
+        (hx, hy), (vx, vy) = _handle(dev.l1[rows_m], dev.l2[rows_m], new_th, new_w)
         nx, ny = near.normal[rows_m, 0], near.normal[rows_m, 1]
         ep = near.signed_offset[rows_m] + nx * (hx - x[0][rows_m]) + ny * (hy - x[1][rows_m])
         big_t = p["lookahead"][rows_m]
@@ -208,42 +198,46 @@ class BatchPredictive(BatchPathLaw):
         cost = np.where(planned, j[np.arange(n), index], np.nan)
         return np.where(planned, index, 0), cost, predictions, passes
 
-    def _predict(self, m, th, w, coil, command, force):
+    def _predict(self, m, key, th, w, coil, command, force, motor=None):
         """The state at each row's horizon for its command held (the scalar ``predict``):
-        rows of members ``m``; returns (θ (R, 2), ω (R, 2), ok (R,), passes (R,))."""
+        rows of members ``m`` (R,), ``key`` (R,) the horizon H in steps (−H: H chained steps
+        of dt, else one step of H·dt); ``motor`` (R, 2) ideal motor torques or None. Returns
+        (θ (R, 2), ω (R, 2), ok (R,), passes (R,)); a row whose step fails is not ok."""
         new_th, new_w = np.zeros_like(th), np.zeros_like(w)
         ok = np.ones(len(m), dtype=bool)
         passes = np.zeros(len(m))
-        horizon, chained = self.horizon[m], self.chained[m]
-        key = np.where(chained, -horizon, horizon)
         for kv in np.unique(key).tolist():
             sel = np.flatnonzero(key == kv)
             steps, h = (-kv, self.dt) if kv < 0 else (1, kv * self.dt)
             stepper = self._device(h).take(m[sel])
             state = (th[sel, 0], th[sel, 1], w[sel, 0], w[sel, 1], coil[sel])
+            tm = None if motor is None else motor[sel]
             total = np.zeros(len(sel))
             try:
                 with np.errstate(invalid="ignore", over="ignore"):  # a non-finite row raises StepError
                     for _ in range(steps):
-                        *state, info = _step(stepper, state, command[sel], force[sel], h)
+                        out, info = bdyn.step(stepper, *state, command[sel], force[sel, 0], force[sel, 1], h,
+                                              motor_torque=tm)  # fmt: skip
+                        state = out
                         total += info.passes
             except dynamics.StepError:  # some row left what the batch steps: each row as the scalar
-                self._predict_rows(m, sel, th, w, coil, command, force, steps, h, new_th, new_w, ok, passes)
+                self._predict_rows(m, sel, th, w, coil, command, force, motor, steps, h, new_th, new_w, ok, passes)
                 continue
             new_th[sel] = np.stack(state[:2], axis=1)
             new_w[sel] = np.stack(state[2:4], axis=1)
             passes[sel] = total
         return new_th, new_w, ok, passes
 
-    def _predict_rows(self, m, sel, th, w, coil, command, force, steps, h, new_th, new_w, ok, passes) -> None:
+    def _predict_rows(self, m, sel, th, w, coil, command, force, motor, steps, h, new_th, new_w, ok, passes) -> None:
         """Rows ``sel`` predicted one by one by the scalar step (a failed step: not ok; the
         passes of the sub-steps before it still count, as in the scalar law)."""
         for r in sel.tolist():
             st = State(tuple(th[r].tolist()), tuple(w[r].tolist()), tuple(coil[r].tolist()))
+            tm = (0.0, 0.0) if motor is None else tuple(motor[r].tolist())
             try:
                 for _ in range(steps):
                     st, info = dynamics.step(self._devices[m[r]], st, tuple(command[r].tolist()),
-                                             tuple(force[r].tolist()), h)  # fmt: skip
+                                             tuple(force[r].tolist()), h, motor_torque=tm)  # fmt: skip
                     passes[r] += info.passes
             except dynamics.StepError:
                 ok[r] = False
@@ -251,53 +245,24 @@ class BatchPredictive(BatchPathLaw):
             new_th[r], new_w[r] = st.theta, st.omega
 
     def _twin(self, idx, theta, omega, force, tau_all):
-        """ẋ at the horizon of the active twin of members ``idx`` (the scalar ``twin_velocity``):
-        (ẋ (M, 2), passes (M,)); (0, 0) and no passes where the step fails."""
-        tau = (tau_all[idx, 0], tau_all[idx, 1])
-        limit = self.c_max[idx].min(axis=1)
-        peak = np.maximum(np.abs(tau[0]), np.abs(tau[1]))
-        ok = peak <= limit
-        with np.errstate(divide="ignore", invalid="ignore"):
-            motor = np.stack((np.where(ok, tau[0], tau[0] * limit / peak),
-                              np.where(ok, tau[1], tau[1] * limit / peak)), axis=1)  # fmt: skip
-        out = np.zeros((len(idx), 2))
-        passes = np.zeros(len(idx))
-        dev = self.device
-        for kv in np.unique(self.horizon[idx]).tolist():
-            sel = np.flatnonzero(self.horizon[idx] == kv)
-            m = idx[sel]
-            h = kv * self.dt
-            stepper = self._device(h).take(m)
-            zeros = np.zeros((len(m), 4))
-            try:
-                with np.errstate(invalid="ignore", over="ignore"):
-                    (n1, n2, w1, w2, _), info = bdyn.step(
-                        stepper, theta[m, 0], theta[m, 1], omega[m, 0], omega[m, 1], zeros, zeros,
-                        force[m, 0], force[m, 1], h, motor_torque=motor[sel])  # fmt: skip
-                good = np.ones(len(m), dtype=bool)
-                p_sel = info.passes.astype(float)
-            except dynamics.StepError:
-                n1, n2, w1, w2 = (np.zeros(len(m)) for _ in range(4))
-                good, p_sel = np.zeros(len(m), dtype=bool), np.zeros(len(m))
-                for r, i in enumerate(m.tolist()):
-                    try:
-                        s, info1 = dynamics.step(self._devices[i], State(tuple(theta[i].tolist()),
-                                                 tuple(omega[i].tolist())), (0.0, 0.0, 0.0, 0.0),
-                                                 tuple(force[i].tolist()), h,
-                                                 motor_torque=tuple(motor[sel[r]].tolist()))  # fmt: skip
-                    except dynamics.StepError:
-                        continue
-                    (n1[r], n2[r]), (w1[r], w2[r]) = s.theta, s.omega
-                    good[r], p_sel[r] = True, info1.passes
-            l1, l2 = dev.l1[m], dev.l2[m]
-            vx = -l1 * np.sin(n1) * w1 + -l2 * np.sin(n2) * w2
-            vy = l1 * np.cos(n1) * w1 + l2 * np.cos(n2) * w2
-            out[sel, 0], out[sel, 1] = np.where(good, vx, 0.0), np.where(good, vy, 0.0)
-            passes[sel] = np.where(good, p_sel, 0.0)
-        return out, passes
+        """ẋ at the horizon of the active twin of members ``idx`` (the scalar ``twin_velocity``:
+        the wanted torque on ideal motors scaled to min c_max, the actuators off, one step of
+        H·dt): (ẋ (M, 2), passes (M,)); (0, 0) and no passes where the step fails."""
+        motor, _ = motor_torque(tau_all[idx, 0], tau_all[idx, 1], self.c_max[idx].min(axis=1))
+        zeros = np.zeros((len(idx), 4))
+        new_th, new_w, ok, passes = self._predict(idx, self.horizon[idx], theta[idx], omega[idx], zeros, zeros,
+                                                  force[idx], motor)  # fmt: skip
+        _, (vx, vy) = _handle(self.device.l1[idx], self.device.l2[idx], new_th, new_w)
+        return np.stack((np.where(ok, vx, 0.0), np.where(ok, vy, 0.0)), axis=1), passes
 
 
-def _step(dev: BatchDevice, state, command: np.ndarray, force: np.ndarray, h: float):
-    """One batched physics step of ``state`` = (θ1, θ2, ω1, ω2, coil): (θ1, θ2, ω1, ω2, coil, info)."""
-    out, info = bdyn.step(dev, *state, command, force[:, 0], force[:, 1], h)
-    return (*out, info)
+def _handle(l1: np.ndarray, l2: np.ndarray, theta: np.ndarray, omega: np.ndarray | None = None):
+    """Handle positions (x, y) and velocities J·ω (vx, vy) (m, m/s; each (R,)) of angles
+    ``theta`` and node velocities ``omega`` (R, 2) (the scalar ``Device.handle`` and
+    ``jacobian``); velocities None without ``omega``."""
+    s1, c1, s2, c2 = np.sin(theta[:, 0]), np.cos(theta[:, 0]), np.sin(theta[:, 1]), np.cos(theta[:, 1])
+    x = (l1 * c1 + l2 * c2, l1 * s1 + l2 * s2)
+    if omega is None:
+        return x, None
+    w1, w2 = omega[:, 0], omega[:, 1]
+    return x, (-l1 * s1 * w1 + -l2 * s2 * w2, l1 * c1 * w1 + l2 * c2 * w2)
