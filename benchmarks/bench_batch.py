@@ -9,6 +9,10 @@ the study throughput: ``benchmarks/studies/throughput.yaml`` (200 users × 10 co
 at 1 ms = 16 M session-steps; ``--quick``: 0.5 s) run by ``pter-lab study --engine batch
 --workers 2`` (wall time, a ``LocalCluster`` of 2 worker processes).
 
+The physics step runs on the compiled kernel when numba is installed (the ``fast`` extra);
+``--engine numpy`` measures the numpy step instead (``PTER_LAB_COMPILED=0``, also in the
+study's worker processes).
+
     .venv/bin/python benchmarks/bench_batch.py            # the full table (a few minutes)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
@@ -34,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch import dynamics as bdyn
 from pter_lab.batch import friction as bfriction
 from pter_lab.batch.session import BatchSession
@@ -151,6 +156,8 @@ def profile_session(b: BatchSession, steps: int) -> dict[str, float]:
         bsession.dynamics.step = bdyn.step
     total = clock() - t0
     acc["loop"] = total - sum(acc.values())
+    if compiled_step.enabled():  # the kernel solves friction inside the step: one figure for both
+        acc = {("physics kernel" if k == "integrator" else k): v for k, v in acc.items() if k != "friction"}
     return {k: v / steps for k, v in acc.items()}
 
 
@@ -244,7 +251,14 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 and fewer steps")
     ap.add_argument("--equivalence", action="store_true", help="the 7 guided drags against the scalar, full length")
     ap.add_argument("--only", choices=("predictive", "study"), help="run one section")
+    default = "compiled" if compiled_step.AVAILABLE else "numpy"
+    ap.add_argument("--engine", choices=("compiled", "numpy"), default=default,
+                    help="the batched physics step: the numba kernel (default when numba is installed) or numpy")
     args = ap.parse_args()
+    compiled_step.set_enabled(args.engine == "compiled")
+    os.environ["PTER_LAB_COMPILED"] = "1" if args.engine == "compiled" else "0"  # the study's workers
+    print(f"batched physics step: {args.engine}"
+          + (f" (numba {compiled_step.numba.__version__})" if args.engine == "compiled" else ""))
     if args.equivalence:
         equivalence()
         return

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch import friction as bfriction
 from pter_lab.batch.device import BatchDevice
 from pter_lab.physics import dynamics
@@ -125,6 +126,8 @@ def step(
     Raises:
         StepError: as the scalar step, for the first member whose step cannot be computed.
     """
+    if compiled_step.enabled():
+        return _compiled(dev, theta1, theta2, omega1, omega2, coil, command, fx, fy, h, motor_torque, stops)
     th1, th2, w1, w2 = theta1, theta2, omega1, omega2
     n = len(th1)
     coil_in = coil
@@ -282,6 +285,38 @@ def step(
     if scalar_members.any():
         _scalar_rows(dev, np.flatnonzero(scalar_members), th1, th2, w1, w2, coil_in, command, fx, fy, h,
                      tm1, tm2, stops, out, info)  # fmt: skip
+    return tuple(out), info
+
+
+def _compiled(dev, th1, th2, w1, w2, coil, command, fx, fy, h, motor_torque, stops):
+    """:func:`step` by the compiled kernel (:mod:`pter_lab.batch.compiled_step`), the members it
+    flags stepped by the scalar core."""
+    n = len(th1)
+    f8 = np.float64
+    th1, th2, w1, w2, fx, fy = (np.ascontiguousarray(a, dtype=f8) for a in (th1, th2, w1, w2, fx, fy))
+    coil = np.ascontiguousarray(coil, dtype=f8)
+    command = np.ascontiguousarray(command, dtype=f8)
+    tm = np.zeros((n, 2)) if motor_torque is None else np.ascontiguousarray(motor_torque, dtype=f8)
+    out = [np.empty(n) for _ in range(4)] + [np.empty((n, 4))]
+    info = BatchStepInfo(
+        capacity=np.empty((n, 4)), torque=np.empty((n, 4)), slip=np.empty((n, 4)),
+        stuck=np.empty((n, 4), dtype=bool), power=np.empty((n, 4)), stop_torque=np.zeros((n, 2)),
+        human_work=np.empty(n), motor_work=np.empty(n), slip_work=np.empty((n, 4)), stopping=np.empty(n),
+        joint_stops=np.zeros(n), transfer=np.empty((n, 2)), kinetic_before=np.empty(n),
+        kinetic_after=np.empty(n), hand_torque=np.empty((n, 2)), velocity=np.empty((n, 2)),
+        substeps=np.ones(n, dtype=np.int64), passes=np.empty(n, dtype=np.int64), impact_fix=np.zeros(n),
+    )  # fmt: skip
+    to_scalar = np.empty(n, dtype=bool)
+    compiled_step.step_members(
+        dev.m11, dev.m22, dev.m12, dev.l1, dev.l2, dev.c_max, dev.decay, dev.residual, dev.stop_rows,
+        dev.has_stops & stops, th1, th2, w1, w2, coil, command, fx, fy, tm, float(h), *out,
+        info.capacity, info.torque, info.slip, info.stuck, info.power, info.human_work, info.motor_work,
+        info.slip_work, info.stopping, info.transfer, info.kinetic_before, info.kinetic_after,
+        info.hand_torque, info.velocity, info.passes, to_scalar,
+    )  # fmt: skip
+    if to_scalar.any():
+        _scalar_rows(dev, np.flatnonzero(to_scalar), th1, th2, w1, w2, coil, command, fx, fy, h,
+                     tm[:, 0], tm[:, 1], stops, out, info)  # fmt: skip
     return tuple(out), info
 
 

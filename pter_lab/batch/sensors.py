@@ -11,6 +11,11 @@ eight words of every member into its four Gaussians with Python's formulas. The 
 the scalar ones: the words bit for bit, the Gaussians to the last bit of numpy's log, sin
 and cos against the C library's (a few in 10⁴ differ by one unit in the last place).
 
+With the compiled kernel on (:mod:`pter_lab.batch.compiled_step`, numba), the twist, the
+tempering and the Box–Muller run member by member in compiled code with the C library's log,
+sin and cos, as Python's ``random.gauss`` itself: the Gaussians are then the scalar's bit for
+bit.
+
 The state of the generator is 2,496 bytes per member (624 words): most of a realistic
 member's memory.
 """
@@ -23,6 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
 from pter_lab.physics.device import SensorSpec
 
 _N, _M = 624, 397
@@ -81,6 +87,45 @@ def gauss4(words: np.ndarray) -> np.ndarray:
     return out
 
 
+@compiled_step._jit
+def _tempered(y):
+    y ^= y >> np.uint32(11)
+    y ^= (y << np.uint32(7)) & np.uint32(0x9D2C5680)
+    y ^= (y << np.uint32(15)) & np.uint32(0xEFC60000)
+    return y ^ (y >> np.uint32(18))
+
+
+@compiled_step._jit
+def _double(row, j):
+    """Python's ``random()`` from the words j, j + 1 of a twisted state row."""
+    a = float(_tempered(row[j]) >> np.uint32(5))
+    b = float(_tempered(row[j + 1]) >> np.uint32(6))
+    return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0)
+
+
+@compiled_step._jit
+def _next4_compiled(mt, k, twist_first, out):
+    """The compiled :meth:`BatchNoise.next4`: per member, the twist (when ``twist_first``), then
+    Python's ``gauss`` twice from the 8 words of reading k, into out (N, 4)."""
+    upper, lower, matrix = np.uint32(0x80000000), np.uint32(0x7FFFFFFF), np.uint32(0x9908B0DF)
+    one = np.uint32(1)
+    for i in range(mt.shape[0]):
+        row = mt[i]
+        if twist_first:  # the reference's refill, in place (later words read the new early ones)
+            for j in range(_N - 1):
+                y = (row[j] & upper) | (row[j + 1] & lower)
+                src = j + _M if j < _N - _M else j + _M - _N
+                row[j] = row[src] ^ (y >> one) ^ (matrix if (y & one) else np.uint32(0))
+            y = (row[_N - 1] & upper) | (row[0] & lower)
+            row[_N - 1] = row[_M - 1] ^ (y >> one) ^ (matrix if (y & one) else np.uint32(0))
+        for p in range(2):
+            j = k * _WORDS_PER_READ + 4 * p
+            x2pi = _double(row, j) * _TWOPI
+            g2rad = math.sqrt(-2.0 * math.log(1.0 - _double(row, j + 2)))
+            out[i, 2 * p] = math.cos(x2pi) * g2rad
+            out[i, 2 * p + 1] = math.sin(x2pi) * g2rad
+
+
 class BatchNoise:
     """N independent ``random.Random(seed)`` Gaussian streams, four values per reading."""
 
@@ -90,11 +135,17 @@ class BatchNoise:
 
     def next4(self) -> np.ndarray:
         """(N, 4) the next four Gaussians of every stream (θ1, θ2, fx, fy noise order)."""
-        if self._k == _READS_PER_TWIST:
-            twist(self.mt)
+        fresh = self._k == _READS_PER_TWIST
+        if fresh:
             self._k = 0
         k = self._k
         self._k += 1
+        if compiled_step.enabled():
+            out = np.empty((len(self.mt), 4))
+            _next4_compiled(self.mt, k, fresh, out)
+            return out
+        if fresh:
+            twist(self.mt)
         return gauss4(temper(self.mt[:, k * _WORDS_PER_READ : (k + 1) * _WORDS_PER_READ]))
 
     def nbytes(self) -> int:

@@ -3,6 +3,9 @@ kick scalar states into non-trivial places (moving, slipping, stuck, at a stop, 
 decoupled devices side by side), copy them in, run one step in both, compare every field of
 ``StepInfo`` by name.
 
+Every test runs on both implementations of the batched step (``engine``: numpy, and the
+numba kernel).
+
 _TOLERANCE: the batch runs the scalar's formulas in the scalar's order, and members the
 scalar steps otherwise (a stop imposed) are stepped by the scalar itself, so agreement is to
 round-off: 1e-12 relative to each field's scale.
@@ -69,7 +72,7 @@ def _compare(name: str, got: np.ndarray, want, i: int) -> None:
 
 
 @pytest.mark.parametrize("stops", [True, False])
-def test_one_step_every_field_equals_the_scalar(stops):
+def test_one_step_every_field_equals_the_scalar(stops, engine):
     rng = np.random.default_rng(42 + stops)
     n = 400
     members, theta, omega, coil, command, force, motor = _kicked(rng, n)
@@ -93,7 +96,7 @@ def test_one_step_every_field_equals_the_scalar(stops):
         assert hit_stop >= 10, "the kicked states should include stop impacts"
 
 
-def test_decoupled_books_close_to_round_off():
+def test_decoupled_books_close_to_round_off(engine):
     """With m12 = 0 every booked work adds up to ΔKE (the scalar's own claim), member by member."""
     rng = np.random.default_rng(5)
     n = 300
@@ -109,7 +112,7 @@ def test_decoupled_books_close_to_round_off():
     assert np.all(info.power <= 1e-12)  # passive: no actuator gives energy
 
 
-def test_a_locked_brake_pair_holds_exactly():
+def test_a_locked_brake_pair_holds_exactly(engine):
     """Both brakes at full capacity against a moderate force: every member stays put, slip 0.0."""
     n = 50
     d = Device.default()

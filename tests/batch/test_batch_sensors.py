@@ -36,13 +36,18 @@ def test_twist_and_temper_give_pythons_words_and_doubles():
         assert np.array_equal(u, ref)
 
 
-def test_gaussian_streams_are_pythons_gauss_per_member():
+def test_gaussian_streams_are_pythons_gauss_per_member(engine):
+    """numpy's log/sin/cos may differ from the C library's by an ulp; the compiled kernel calls
+    the C library, as ``random.gauss`` does, so its streams are Python's bit for bit."""
     noise = BatchNoise(SEEDS)
     refs = [random.Random(s) for s in SEEDS]
     for _ in range(200):  # across two twists
         g = noise.next4()
         ref = np.array([[r.gauss(0.0, 1.0) for _ in range(4)] for r in refs])
-        assert np.all(np.abs(g - ref) <= _TOLERANCE * np.maximum(1.0, np.abs(ref)))
+        if engine == "compiled":
+            assert np.array_equal(g, ref)
+        else:
+            assert np.all(np.abs(g - ref) <= _TOLERANCE * np.maximum(1.0, np.abs(ref)))
 
 
 def test_gauss4_is_box_muller_with_the_cached_second_value():
@@ -59,7 +64,7 @@ def test_gauss4_is_box_muller_with_the_cached_second_value():
 
 
 @pytest.mark.parametrize("ideal", [False, True])
-def test_readings_equal_the_scalar_sensors_member_by_member(ideal):
+def test_readings_equal_the_scalar_sensors_member_by_member(ideal, engine):
     specs = [SensorSpec(), SensorSpec(angle_bits=10, angle_noise_deg=0.05, force_noise_N=0.3, velocity_cutoff_hz=20.0)]
     specs = [specs[i % 2] for i in range(len(SEEDS))]
     dt = 0.001
