@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pter_lab.batch.control.estimators import BatchKalman
@@ -84,7 +84,7 @@ def _assert_same(batch: BatchKalman, ref: list[ModelKalman], got_theta, got_omeg
 
 
 @pytest.mark.parametrize("seed", [1, 2])
-def test_matches_scalar_kalman_member_by_member(seed):
+def test_matches_scalar_kalman_member_by_member(seed, engine):
     """600 steps of 12 members (both bundled devices), commands, forces, motor torques,
     unseen impacts (restarts) and mid-run resets: estimate, coil, covariance and restart
     count equal the scalar estimators' at every step; the restarts do happen."""
@@ -116,7 +116,7 @@ def test_matches_scalar_kalman_member_by_member(seed):
     assert not batch.started[~on].any()
 
 
-def test_a_member_that_cannot_be_stepped_coasts_as_the_scalar_and_the_others_stay_exact():
+def test_a_member_that_cannot_be_stepped_coasts_as_the_scalar_and_the_others_stay_exact(engine):
     """A non-finite estimate makes the physics step raise StepError: that member coasts (the
     scalar estimator's fallback), the others are stepped exactly as before."""
     n = 5
@@ -140,7 +140,7 @@ def test_a_member_that_cannot_be_stepped_coasts_as_the_scalar_and_the_others_sta
 _finite = st.floats(-1.0, 1.0)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     members=st.lists(
         st.tuples(
@@ -151,7 +151,7 @@ _finite = st.floats(-1.0, 1.0)
         min_size=1, max_size=8,
     )
 )  # fmt: skip
-def test_one_predict_and_correct_is_the_scalars(members):
+def test_one_predict_and_correct_is_the_scalars(members, engine):
     """Any start (angles, elbow, velocities) at t = 0 or later, any commands, hand force and
     motor torque, and an innovation of up to ±80 quanta (restarts beyond 40): after one start
     and one predict-correct, each member is the scalar estimator's, estimate and covariance."""

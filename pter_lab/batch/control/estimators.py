@@ -17,6 +17,9 @@ arrays, with the scalar's operations in the scalar's order:
    member from the measurement (and the sensors' velocity) when its innovation exceeds
    ``RESET_INNOVATION`` quanta on a joint.
 
+With the compiled kernel on (:mod:`pter_lab.batch.compiled_step`), steps 2 and 3 run member
+by member in compiled code, the same arithmetic in the same order.
+
 The constants (σ_a, the restart threshold and velocity σs) are the scalar module's own,
 imported, never re-declared; each member's q, R and σ_F are read from its device's sensor
 specification exactly as the scalar constructor does.
@@ -29,6 +32,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch import dynamics as bdynamics
 from pter_lab.batch.device import BatchDevice
 from pter_lab.control.estimators import kalman
@@ -171,6 +175,9 @@ class BatchKalman:
                 self.theta[i], self.omega[i], self.coil[i] = nst.theta, nst.omega, nst.coil
         # process noise at the previous estimate: G = h·M⁻¹Jᵀ, Q = σ_F² G Gᵀ + floor·I
         bd = self.batch_device
+        if compiled_step.enabled():
+            _propagate(self.cov, idx, th1, th2, bd.l1, bd.l2, bd.m11, bd.m22, bd.m12, h, self.force_var, self.model_var)
+            return
         l1, l2, m11, m22, m12 = bd.l1[idx], bd.l2[idx], bd.m11[idx], bd.m22[idx], bd.m12[idx]
         j11, j12 = -l1 * np.sin(th1), -l2 * np.sin(th2)
         j21, j22 = l1 * np.cos(th1), l2 * np.cos(th2)
@@ -205,6 +212,9 @@ class BatchKalman:
             idx, y1, y2 = idx[keep], y1[keep], y2[keep]
             if not len(idx):
                 return
+        if compiled_step.enabled():
+            _gain_update(self.theta, self.omega, self.cov, idx, y1, y2, self.r)
+            return
         a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = self.cov[idx].T
         r = self.r[idx]
         s11, s22 = a11 + r, a22 + r
@@ -225,3 +235,60 @@ class BatchKalman:
             b21 - (ka21 * b11 + ka22 * b21), b22 - (ka21 * b12 + ka22 * b22),
             c11 - (kb11 * b11 + kb12 * b21), c12 - (kb11 * b12 + kb12 * b22), c22 - (kb21 * b12 + kb22 * b22),
         ), axis=1)  # fmt: skip
+
+
+@compiled_step._jit
+def _propagate(cov, idx, th1, th2, l1, l2, m11, m22, m12, h, fv, mv):
+    """Step 2 of the members ``idx`` in place: cov (N, 10) with the process noise at the previous
+    estimate th1, th2 (len(idx),) (rad); device arrays (N,); fv (N,) σ_F² (N²), mv σ_a²·h."""
+    hh = h * h
+    for r in range(len(idx)):
+        i = idx[r]
+        j11, j12 = -l1[i] * math.sin(th1[r]), -l2[i] * math.sin(th2[r])
+        j21, j22 = l1[i] * math.cos(th1[r]), l2[i] * math.cos(th2[r])
+        mc = m12[i] * math.cos(th1[r] - th2[r])
+        det = m11[i] * m22[i] - mc * mc
+        i11, i12, i22 = h * m22[i] / det, -h * mc / det, h * m11[i] / det
+        g11, g12 = i11 * j11 + i12 * j12, i11 * j21 + i12 * j22
+        g21, g22 = i12 * j11 + i22 * j12, i12 * j21 + i22 * j22
+        q11 = fv[i] * (g11 * g11 + g12 * g12) + mv
+        q12 = fv[i] * (g11 * g21 + g12 * g22)
+        q22 = fv[i] * (g21 * g21 + g22 * g22) + mv
+        c = cov[i]
+        a11, a12, a22, b11, b12, b21, b22 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+        c11, c12, c22 = c[7] + q11, c[8] + q12, c[9] + q22
+        c[0] = a11 + 2.0 * h * b11 + hh * (c11 - q11) + hh * q11
+        c[1] = a12 + h * (b12 + b21) + hh * c12
+        c[2] = a22 + 2.0 * h * b22 + hh * c22
+        c[3], c[4], c[5], c[6] = b11 + h * c11, b12 + h * c12, b21 + h * c12, b22 + h * c22
+        c[7], c[8], c[9] = c11, c12, c22
+
+
+@compiled_step._jit
+def _gain_update(theta, omega, cov, idx, y1, y2, rvar):
+    """Step 3 (no restart) of the members ``idx`` in place: theta, omega (N, 2), cov (N, 10)
+    from the innovations y1, y2 (len(idx),) (rad); rvar (N,) the angle noise variance R (rad²)."""
+    for q in range(len(idx)):
+        i = idx[q]
+        c = cov[i]
+        a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
+        s11, s22 = a11 + rvar[i], a22 + rvar[i]
+        det = s11 * s22 - a12 * a12
+        n11, n12, n22 = s22 / det, -a12 / det, s11 / det  # S⁻¹, S = A + R
+        ka11, ka12 = a11 * n11 + a12 * n12, a11 * n12 + a12 * n22
+        ka21, ka22 = a12 * n11 + a22 * n12, a12 * n12 + a22 * n22
+        kb11, kb12 = b11 * n11 + b21 * n12, b11 * n12 + b21 * n22
+        kb21, kb22 = b12 * n11 + b22 * n12, b12 * n12 + b22 * n22
+        e1, e2 = y1[q], y2[q]
+        theta[i, 0], theta[i, 1] = theta[i, 0] + ka11 * e1 + ka12 * e2, theta[i, 1] + ka21 * e1 + ka22 * e2
+        omega[i, 0], omega[i, 1] = omega[i, 0] + kb11 * e1 + kb12 * e2, omega[i, 1] + kb21 * e1 + kb22 * e2
+        c[0] = a11 - (ka11 * a11 + ka12 * a12)
+        c[1] = a12 - (ka11 * a12 + ka12 * a22)
+        c[2] = a22 - (ka21 * a12 + ka22 * a22)
+        c[3] = b11 - (ka11 * b11 + ka12 * b21)
+        c[4] = b12 - (ka11 * b12 + ka12 * b22)
+        c[5] = b21 - (ka21 * b11 + ka22 * b21)
+        c[6] = b22 - (ka21 * b12 + ka22 * b22)
+        c[7] = c11 - (kb11 * b11 + kb12 * b21)
+        c[8] = c12 - (kb11 * b12 + kb12 * b22)
+        c[9] = c22 - (kb21 * b12 + kb22 * b22)
