@@ -20,6 +20,10 @@ arrays with the scalar's arithmetic in the scalar's order and its tolerances (``
 
 Sums the scalar code accumulates over a subset of actuators are written as the same sums in
 the same order with the absent terms exactly 0 (x + 0 = x), so nothing is reassociated.
+
+When :func:`pter_lab.batch.compiled_step.enabled` (numba), ``translate`` runs the compiled
+member loop of :mod:`pter_lab.batch.control.translators.cone_compiled` instead; this numpy code
+is the fallback without numba.
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ import itertools
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
+from pter_lab.batch.control.translators import cone_compiled
 from pter_lab.batch.control.translators.base import BatchTranslation, batch_inputs
 from pter_lab.control.translators.cone import _PATTERNS, HUGE, TIE, TINY, TOL
 from pter_lab.physics.friction import A_COLS
@@ -129,6 +135,8 @@ class BatchConeTranslator:
     def translate(self, tau_desired: np.ndarray, directions: np.ndarray, c_max: np.ndarray) -> BatchTranslation:
         """Capacities (N·m, (N, 4)) realising ``tau_desired`` (N·m, (N, 2)) on the rays fixed by
         ``directions`` ((N, 4) signs) within ``c_max`` (N·m, (N, 4) or (4,))."""
+        if compiled_step.enabled():
+            return cone_compiled.translate(tau_desired, directions, c_max)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # as Python floats do
             return self._translate(tau_desired, directions, c_max)
 
