@@ -99,9 +99,17 @@ def scalar_rate(law: str, translator: str | None, steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+PROFILE_FROM = 300
+"""Steps run before a profile: the guided drag's handle is moving by then (at its start the
+members are at rest, where the translators' and the friction step's cheap cases dominate)."""
+
+
 def profile(n: int, law: str, translator: str | None, steps: int) -> dict[str, float]:
-    """CPU seconds per step of each stage for N guided-square members (see profile_session)."""
-    return profile_session(build(n, law, translator), steps)
+    """CPU seconds per step of each stage for N guided-square members, from step PROFILE_FROM
+    (see profile_session)."""
+    b = build(n, law, translator)
+    b.run(PROFILE_FROM)
+    return profile_session(b, steps)
 
 
 def profile_session(b: BatchSession, steps: int) -> dict[str, float]:
@@ -294,7 +302,7 @@ def main() -> None:
         tot = sum(prof.values())
         label = law + (f"+{tr}" if tr else "")
         parts = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in prof.items() if v > 0.0)
-        print(f"profile {label}, N = {n:,}: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
+        print(f"profile {label}, N = {n:,}, steps {PROFILE_FROM}+: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
     predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
     study_throughput(args.quick)
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
