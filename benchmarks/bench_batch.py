@@ -23,7 +23,9 @@ law, realistic sensors) as one batch beside the scalar sessions and prints the f
 which any member's angles differ by more than 1e-9 rad and the largest relative difference
 of the headline metrics (the test suite checks the first 0.5 s; this is the full length).
 
-Members are the bundled guided square drag with a seed each (their own noise streams).
+Members are the bundled guided square drag with a seed each (their own noise streams); every
+rate and profile is measured from step 300 on, when the handle moves (it rests for the drag's
+first ~0.25 s, where the cheap cases dominate).
 Wall-clock figures depend on the machine's load; the script says how loaded it was.
 """
 
@@ -48,6 +50,10 @@ from pter_lab.session import Session
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "guided_square.yaml"
 CASES = (("manual", None), ("damping", "cone"), ("impedance", "cone"))
+MOVING_FROM = 300
+"""Steps run before any measurement: the guided square's handle rests for its first ~0.25 s
+(all four actuators stuck, the cheap cases of the translators and the friction step), and
+moves by step 300, as in most of a study's trial."""
 MANUAL = {"brake1": 0.3, "brake2": 0.0, "clutch_direct": 0.8, "clutch_inverting": 0.2}
 
 
@@ -63,7 +69,7 @@ def build(n: int, law: str, translator: str | None) -> BatchSession:
 
 def batch_rate(n: int, law: str, translator: str | None, steps: int) -> float:
     b = build(n, law, translator)
-    b.run(min(20, steps))  # warm-up (first twist of the noise, caches)
+    b.run(MOVING_FROM)  # past the drag's start, where the handle rests (and the first twist, caches)
     t0 = time.perf_counter()
     b.run(steps)
     return n * steps / (time.perf_counter() - t0)
@@ -72,7 +78,7 @@ def batch_rate(n: int, law: str, translator: str | None, steps: int) -> float:
 def _worker(args) -> float:
     n, law, translator, steps, barrier = args
     b = build(n, law, translator)
-    b.run(min(20, steps))
+    b.run(MOVING_FROM)
     barrier.wait()
     t0 = time.perf_counter()
     b.run(steps)
@@ -94,21 +100,17 @@ def scalar_rate(law: str, translator: str | None, steps: int) -> float:
     if law == "manual":
         sc = replace(sc, controller=replace(sc.controller, params=MANUAL))
     s = Session.from_scenario(sc)
+    s.run(MOVING_FROM)
     t0 = time.perf_counter()
     s.run(steps)
     return steps / (time.perf_counter() - t0)
 
 
-PROFILE_FROM = 300
-"""Steps run before a profile: the guided drag's handle is moving by then (at its start the
-members are at rest, where the translators' and the friction step's cheap cases dominate)."""
-
-
 def profile(n: int, law: str, translator: str | None, steps: int) -> dict[str, float]:
-    """CPU seconds per step of each stage for N guided-square members, from step PROFILE_FROM
+    """CPU seconds per step of each stage for N guided-square members, from step MOVING_FROM
     (see profile_session)."""
     b = build(n, law, translator)
-    b.run(PROFILE_FROM)
+    b.run(MOVING_FROM)
     return profile_session(b, steps)
 
 
@@ -289,7 +291,7 @@ def main() -> None:
             steps = max(20, min(500, work // n))
             r1 = batch_rate(n, law, tr, steps)
             r2 = two_process_rate(n, law, tr, steps) if n >= 1000 else float("nan")
-            print(f"{n:>8,} {r1:>14,.0f} {r2:>14,.0f}   ({steps} steps)")
+            print(f"{n:>8,} {r1:>14,.0f} {r2:>14,.0f}   (steps {MOVING_FROM}–{MOVING_FROM + steps})")
     n = 10_000
     b = build(n, "impedance", "cone")
     b.run(100)
@@ -302,7 +304,7 @@ def main() -> None:
         tot = sum(prof.values())
         label = law + (f"+{tr}" if tr else "")
         parts = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in prof.items() if v > 0.0)
-        print(f"profile {label}, N = {n:,}, steps {PROFILE_FROM}+: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
+        print(f"profile {label}, N = {n:,}, steps {MOVING_FROM}+: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
     predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
     study_throughput(args.quick)
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")

@@ -155,6 +155,18 @@ def _project(T1, T2, c, p, use, caps):
 
 
 @_jit
+def _pair_times(R1, R2, m, ca, cb, tol):
+    """The two times (N·m) of a pair of rays that build R = (R1, R2) through its inverse m (4,)
+    (row-major 2×2), clipped to [0, ca] and [0, cb]; ok False when either is off its range by
+    more than tol."""
+    ta = R1 * m[0] + R2 * m[1]
+    tb = R1 * m[2] + R2 * m[3]
+    if not (-tol <= ta and ta <= ca + tol and -tol <= tb and tb <= cb + tol):
+        return False, 0.0, 0.0
+    return True, _clip0(ta, ca), _clip0(tb, cb)
+
+
+@_jit
 def _enumerate(T1, T2, c, p, caps):
     """The scalar ``_enumerate``: the fewest-actuator, then cheapest, basic solution of
     Σ t_i r_i = τ, 0 ≤ t ≤ c for pattern p, written into caps (4,); False when none is feasible."""
@@ -175,22 +187,16 @@ def _enumerate(T1, T2, c, p, caps):
             R2 -= cj * _COMB_FR[p, q, s, 1]
             cost += cj
         tol = TOL * (abs(T1) + abs(T2) + cost)
-        ta = R1 * _COMB_M[p, q, 0] + R2 * _COMB_M[p, q, 1]
-        ca = c[_COMB_I[p, q, 0]]
-        if -tol <= ta and ta <= ca + tol:
-            tb = R1 * _COMB_M[p, q, 2] + R2 * _COMB_M[p, q, 3]
-            cb = c[_COMB_I[p, q, 1]]
-            if -tol <= tb and tb <= cb + tol:
-                ta = _clip0(ta, ca)
-                tb = _clip0(tb, cb)
-                n = nf + (1 if ta > 0.0 else 0) + (1 if tb > 0.0 else 0)
-                cost += ta + tb
-                if n < bestn or (n == bestn and cost < bestcost - tie):
-                    bestn = n
-                    bestcost = cost
-                    best = q
-                    bta = ta
-                    btb = tb
+        ok, ta, tb = _pair_times(R1, R2, _COMB_M[p, q], c[_COMB_I[p, q, 0]], c[_COMB_I[p, q, 1]], tol)
+        if ok:
+            n = nf + (1 if ta > 0.0 else 0) + (1 if tb > 0.0 else 0)
+            cost += ta + tb
+            if n < bestn or (n == bestn and cost < bestcost - tie):
+                bestn = n
+                bestcost = cost
+                best = q
+                bta = ta
+                btb = tb
     if best < 0:
         return False
     _fill(caps, 0.0)
@@ -247,19 +253,12 @@ def _pair(T1, T2, c, p, tol, scale, caps):
     bestcost = np.inf
     tie = TIE * scale
     for q in range(_PAIR_N[p]):
-        ta = T1 * _PAIR_M[p, q, 0] + T2 * _PAIR_M[p, q, 1]
-        ca = c[_PAIR_I[p, q, 0]]
-        if -tol <= ta and ta <= ca + tol:
-            tb = T1 * _PAIR_M[p, q, 2] + T2 * _PAIR_M[p, q, 3]
-            cb = c[_PAIR_I[p, q, 1]]
-            if -tol <= tb and tb <= cb + tol:
-                ta = _clip0(ta, ca)
-                tb = _clip0(tb, cb)
-                if ta + tb < bestcost - tie:
-                    bestcost = ta + tb
-                    best = q
-                    bta = ta
-                    btb = tb
+        ok, ta, tb = _pair_times(T1, T2, _PAIR_M[p, q], c[_PAIR_I[p, q, 0]], c[_PAIR_I[p, q, 1]], tol)
+        if ok and ta + tb < bestcost - tie:
+            bestcost = ta + tb
+            best = q
+            bta = ta
+            btb = tb
     if best < 0:
         return False
     caps[_PAIR_I[p, best, 0]] = bta
