@@ -10,6 +10,7 @@ the scalar core; the tests accept a flag, never a wrong number.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -24,6 +25,8 @@ from tests.batch.test_batch_dynamics import DT, _kicked
 from tests.batch.test_batch_friction import _random_problems
 
 _TOLERANCE = 1e-12
+
+pytestmark = pytest.mark.skipif(not cs.AVAILABLE, reason="numba is not installed (the `fast` and `test` extras)")
 
 
 def _solve(m11, m12, m22, vs1, vs2, w):
