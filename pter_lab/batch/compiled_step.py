@@ -76,12 +76,14 @@ _EIGHTHS = scalar._EIGHTHS
 _TINY_DET = 1e-12
 
 
-def _jit(fn):
+def kernel(fn):
+    """Compile ``fn`` for the batch engine's kernels (numba, cached next to its module); without
+    numba, ``fn`` itself (plain Python, for the tests' sake: the engine then runs numpy)."""
     # error_model="numpy": a division by zero gives inf/NaN as in numpy (then flagged), not an exception
     return numba.njit(cache=True, error_model="numpy", nogil=True)(fn) if numba is not None else fn
 
 
-@_jit
+@kernel
 def _sector(k, i11, i12, i22, vs1, vs2, w):
     s0, s1, s2, s3 = _SS[k, 0], _SS[k, 1], _SS[k, 2], _SS[k, 3]
     g1 = w[0] * s0 + w[2] * s2 + w[3] * s3
@@ -92,7 +94,7 @@ def _sector(k, i11, i12, i22, vs1, vs2, w):
     return sv1, sv2, ok
 
 
-@_jit
+@kernel
 def _ray(k, m11, m12, m22, mv1, mv2, w):
     d1, d2 = _RD[k, 0], _RD[k, 1]
     lin = w[0] * _RAY_LIN[0, k] + w[1] * _RAY_LIN[1, k] + w[2] * _RAY_LIN[2, k] + w[3] * _RAY_LIN[3, k]
@@ -105,7 +107,7 @@ def _ray(k, m11, m12, m22, mv1, mv2, w):
     return rv1, rv2, ok
 
 
-@_jit
+@kernel
 def velocity(m11, m12, m22, vs1, vs2, w):
     """v⁺ of one member without stops (the batch ``friction.velocity``): (v1, v2, ok); ok is
     False where no face's conditions hold (a near tie, left to the scalar enumeration).
@@ -147,7 +149,7 @@ def velocity(m11, m12, m22, vs1, vs2, w):
     return 0.0, 0.0, False
 
 
-@_jit
+@kernel
 def _solve_pattern(r1, r2, lo, hi, use, free, clip_lo, clip_hi, z, s):
     """One free/clipped pattern of the least-norm split: fills z (4,) and s = Aᵀy (4,); returns
     whether its conditions hold (free columns within bounds, clipped beyond, rank 2)."""
@@ -183,7 +185,7 @@ def _solve_pattern(r1, r2, lo, hi, use, free, clip_lo, clip_hi, z, s):
     return fits
 
 
-@_jit
+@kernel
 def split4(r1, r2, w, use, z, scratch):
     """Least-norm z (4,) with Σ z_i a_i = r over the actuators in ``use``, |z_i| ≤ w_i (the
     batch ``friction.split4``: the unconstrained split, then up to 4 steps of the walk on clip
@@ -231,7 +233,7 @@ def split4(r1, r2, w, use, z, scratch):
     return False
 
 
-@_jit
+@kernel
 def impulses(m11, m12, m22, vs1, vs2, w, v1, v2, lam, stuck, scratch):
     """Actuator impulses λ (4,) and stuck flags (4,) of the solved velocity (filled in place,
     the batch ``friction.impulses``); returns False where the least-norm split is not settled.
@@ -273,12 +275,12 @@ def impulses(m11, m12, m22, vs1, vs2, w, v1, v2, lam, stuck, scratch):
     return True
 
 
-@_jit
+@kernel
 def _sinc(x):
     return 1.0 - x * x / 6.0 if abs(x) < 1e-4 else math.sin(x) / x
 
 
-@_jit
+@kernel
 def _violates(rows, th1, th2, h, v1, v2):
     """The velocity breaks a joint stop n·v ≥ b beyond the scalar solver's allowance (rows (6, 3))."""
     e1, e2 = th1 + h * v1, th2 + h * v2
@@ -300,12 +302,12 @@ def _violates(rows, th1, th2, h, v1, v2):
     return False
 
 
-@_jit
+@kernel
 def _finite(x):
     return not (math.isinf(x) or math.isnan(x))
 
 
-@_jit
+@kernel
 def step_members(
     m11a, m22a, m12a, l1a, l2a, c_max, decay, residual, rows, has_stops,
     theta1, theta2, omega1, omega2, coil, command, fx_a, fy_a, tm, h,
@@ -432,7 +434,7 @@ def step_members(
         o_passes[i] = passes
 
 
-@_jit
+@kernel
 def _quantities(th1, th2, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
                 coupled, hand, i11_d, i22_d, vt1_d, vt2_d):  # fmt: skip
     """The pass quantities at the velocity guess v (the scalar pass's arithmetic)."""

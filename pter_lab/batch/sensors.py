@@ -87,7 +87,7 @@ def gauss4(words: np.ndarray) -> np.ndarray:
     return out
 
 
-@compiled_step._jit
+@compiled_step.kernel
 def _tempered(y):
     y ^= y >> np.uint32(11)
     y ^= (y << np.uint32(7)) & np.uint32(0x9D2C5680)
@@ -95,7 +95,7 @@ def _tempered(y):
     return y ^ (y >> np.uint32(18))
 
 
-@compiled_step._jit
+@compiled_step.kernel
 def _double(row, j):
     """Python's ``random()`` from the words j, j + 1 of a twisted state row."""
     a = float(_tempered(row[j]) >> np.uint32(5))
@@ -103,7 +103,7 @@ def _double(row, j):
     return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0)
 
 
-@compiled_step._jit
+@compiled_step.kernel
 def _next4_compiled(mt, k, twist_first, out):
     """The compiled :meth:`BatchNoise.next4`: per member, the twist (when ``twist_first``), then
     Python's ``gauss`` twice from the 8 words of reading k, into out (N, 4)."""

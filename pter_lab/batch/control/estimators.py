@@ -237,7 +237,7 @@ class BatchKalman:
         ), axis=1)  # fmt: skip
 
 
-@compiled_step._jit
+@compiled_step.kernel
 def _propagate(cov, idx, th1, th2, l1, l2, m11, m22, m12, h, fv, mv):
     """Step 2 of the members ``idx`` in place: cov (N, 10) with the process noise at the previous
     estimate th1, th2 (len(idx),) (rad); device arrays (N,); fv (N,) σ_F² (N²), mv σ_a²·h."""
@@ -264,7 +264,7 @@ def _propagate(cov, idx, th1, th2, l1, l2, m11, m22, m12, h, fv, mv):
         c[7], c[8], c[9] = c11, c12, c22
 
 
-@compiled_step._jit
+@compiled_step.kernel
 def _gain_update(theta, omega, cov, idx, y1, y2, rvar):
     """Step 3 (no restart) of the members ``idx`` in place: theta, omega (N, 2), cov (N, 10)
     from the innovations y1, y2 (len(idx),) (rad); rvar (N,) the angle noise variance R (rad²)."""
