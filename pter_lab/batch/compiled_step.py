@@ -25,12 +25,12 @@ to compare both engines; compiled functions are cached next to this file.
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
 
 import numpy as np
 
+from pter_lab.batch import friction as bfriction
 from pter_lab.physics import friction as scalar
 from pter_lab.physics.dynamics import MAX_ELBOW_TURN, MAX_PASSES, PASS_TOL
 
@@ -59,19 +59,14 @@ def set_enabled(on: bool) -> bool:
     return was
 
 
-# The scalar solver's tables, as arrays (numba freezes global arrays into the kernel).
-_A = np.array(scalar.A_COLS)  # (4, 2) slip directions a_i
-_SS = np.array(scalar._SECTOR_SIGNS)  # (8, 4) sign pattern of each open sector
-_RD = np.array(scalar._RAYS)  # (8, 2) ray directions
-_RS = np.array(scalar._RAY_SIGNS)  # (8, 4) sign pattern of each ray
-_RL = np.array(scalar._RAY_LINE, dtype=np.int64)  # (8,) the actuator whose slip line holds each ray
-_RAY_LIN = np.array([_RS[:, i] * (_RD @ _A[i]) for i in range(4)])  # (4, 8) exact small integers
-_RAY_A = _A[_RL]  # (8, 2)
-_RAY_AA = (_RAY_A * _RAY_A).sum(axis=1)  # (8,)
-_NORMALS = np.array(scalar._NORMALS)  # (4, 2)
-_OFFSETS = np.array([0, 1, -1, 2, -2, 3, -3, 4], dtype=np.int64)  # the scalar's face order from v*'s sector
-# free (0) / low (−1) / high (+1) patterns of 4 columns with at least 2 free
-_PATTERNS = np.array([p for p in itertools.product((0, -1, 1), repeat=4) if p.count(0) >= 2], dtype=np.int64)
+# The numpy batch solver's tables (themselves the scalar's), laid out for the kernel: numba
+# freezes global arrays into the compiled code.
+_A, _SS, _RD, _RS, _RL = bfriction._A, bfriction._SS, bfriction._RD, bfriction._RS, bfriction._RL
+_RAY_LIN = np.array(bfriction._RAY_LIN)  # (4, 8) exact small integers
+_RAY_A, _RAY_AA = bfriction._RAY_A, bfriction._RAY_AA  # (8, 2), (8,)
+_NORMALS = np.array(bfriction._NORMALS)  # (4, 2)
+_OFFSETS = np.array(scalar._ORDER[0])  # the scalar's face order, as offsets from v*'s sector
+_PATTERNS = bfriction._PATTERNS  # free (0) / low (−1) / high (+1), at least 2 free
 _EIGHTHS = scalar._EIGHTHS
 _TINY_DET = 1e-12
 
@@ -108,6 +103,15 @@ def _ray(k, m11, m12, m22, mv1, mv2, w):
 
 
 @kernel
+def _face(k, m11, m12, m22, i11, i12, i22, vs1, vs2, mv1, mv2, w):
+    """Sector k, then the ray at its start: (v1, v2, ok) of the first whose conditions hold."""
+    v1, v2, ok = _sector(k, i11, i12, i22, vs1, vs2, w)
+    if ok:
+        return v1, v2, True
+    return _ray(k, m11, m12, m22, mv1, mv2, w)
+
+
+@kernel
 def velocity(m11, m12, m22, vs1, vs2, w):
     """v⁺ of one member without stops (the batch ``friction.velocity``): (v1, v2, ok); ok is
     False where no face's conditions hold (a near tie, left to the scalar enumeration).
@@ -120,15 +124,12 @@ def velocity(m11, m12, m22, vs1, vs2, w):
     mv2 = m12 * vs1 + m22 * vs2
     angle = math.atan2(vs2, vs1) * _EIGHTHS
     home = int(math.floor(angle)) % 8
-    sv1, sv2, ok = _sector(home, i11, i12, i22, vs1, vs2, w)
+    v1, v2, ok = _face(home, m11, m12, m22, i11, i12, i22, vs1, vs2, mv1, mv2, w)
     if ok:
-        return sv1, sv2, True
-    rv1, rv2, ok = _ray(home, m11, m12, m22, mv1, mv2, w)
+        return v1, v2, True
+    v1, v2, ok = _ray((home + 1) % 8, m11, m12, m22, mv1, mv2, w)
     if ok:
-        return rv1, rv2, True
-    rv1, rv2, ok = _ray((home + 1) % 8, m11, m12, m22, mv1, mv2, w)
-    if ok:
-        return rv1, rv2, True
+        return v1, v2, True
     origin = True
     for j in range(4):
         a, b = _NORMALS[j, 0], _NORMALS[j, 1]
@@ -139,13 +140,9 @@ def velocity(m11, m12, m22, vs1, vs2, w):
     # every face, outward from v*'s sector (the scalar fast path's order)
     start = int(math.trunc(angle)) % 8
     for off in _OFFSETS:
-        k = (start + off) % 8
-        sv1, sv2, ok = _sector(k, i11, i12, i22, vs1, vs2, w)
+        v1, v2, ok = _face((start + off) % 8, m11, m12, m22, i11, i12, i22, vs1, vs2, mv1, mv2, w)
         if ok:
-            return sv1, sv2, True
-        rv1, rv2, ok = _ray(k, m11, m12, m22, mv1, mv2, w)
-        if ok:
-            return rv1, rv2, True
+            return v1, v2, True
     return 0.0, 0.0, False
 
 
