@@ -178,27 +178,11 @@ class BatchKalman:
         if compiled_step.enabled():
             _propagate(self.cov, idx, th1, th2, bd.l1, bd.l2, bd.m11, bd.m22, bd.m12, h, self.force_var, self.model_var)
             return
-        l1, l2, m11, m22, m12 = bd.l1[idx], bd.l2[idx], bd.m11[idx], bd.m22[idx], bd.m12[idx]
-        j11, j12 = -l1 * np.sin(th1), -l2 * np.sin(th2)
-        j21, j22 = l1 * np.cos(th1), l2 * np.cos(th2)
-        mc = m12 * np.cos(th1 - th2)
-        det = m11 * m22 - mc * mc
-        i11, i12, i22 = h * m22 / det, -h * mc / det, h * m11 / det
-        g11, g12 = i11 * j11 + i12 * j12, i11 * j21 + i12 * j22
-        g21, g22 = i12 * j11 + i22 * j12, i12 * j21 + i22 * j22
-        fv, mv = self.force_var[idx], self.model_var
-        q11 = fv * (g11 * g11 + g12 * g12) + mv
-        q12 = fv * (g11 * g21 + g12 * g22)
-        q22 = fv * (g21 * g21 + g22 * g22) + mv
-        a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = self.cov[idx].T
-        c11, c12, c22 = c11 + q11, c12 + q12, c22 + q22
-        hh = h * h
-        self.cov[idx] = np.stack((
-            a11 + 2.0 * h * b11 + hh * (c11 - q11) + hh * q11,
-            a12 + h * (b12 + b21) + hh * c12,
-            a22 + 2.0 * h * b22 + hh * c22,
-            b11 + h * c11, b12 + h * c12, b21 + h * c12, b22 + h * c22,
-            c11, c12, c22,
+        l1, l2 = bd.l1[idx], bd.l2[idx]
+        jac = (-l1 * np.sin(th1), -l2 * np.sin(th2), l1 * np.cos(th1), l2 * np.cos(th2))
+        mc = bd.m12[idx] * np.cos(th1 - th2)
+        self.cov[idx] = np.stack(kalman.predicted_cov(
+            self.cov[idx].T, jac, mc, bd.m11[idx], bd.m22[idx], h, self.force_var[idx], self.model_var
         ), axis=1)  # fmt: skip
 
     def _correct(self, idx: np.ndarray, t: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> None:
@@ -215,53 +199,31 @@ class BatchKalman:
         if compiled_step.enabled():
             _gain_update(self.theta, self.omega, self.cov, idx, y1, y2, self.r)
             return
-        a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = self.cov[idx].T
-        r = self.r[idx]
-        s11, s22 = a11 + r, a22 + r
-        det = s11 * s22 - a12 * a12
-        n11, n12, n22 = s22 / det, -a12 / det, s11 / det  # S⁻¹, S = A + R
-        # gains K_θ = A S⁻¹, K_ω = Bᵀ S⁻¹
-        ka11, ka12 = a11 * n11 + a12 * n12, a11 * n12 + a12 * n22
-        ka21, ka22 = a12 * n11 + a22 * n12, a12 * n12 + a22 * n22
-        kb11, kb12 = b11 * n11 + b21 * n12, b11 * n12 + b21 * n22
-        kb21, kb22 = b12 * n11 + b22 * n12, b12 * n12 + b22 * n22
         th, w = self.theta[idx], self.omega[idx]
-        self.theta[idx] = np.stack((th[:, 0] + ka11 * y1 + ka12 * y2, th[:, 1] + ka21 * y1 + ka22 * y2), axis=1)
-        self.omega[idx] = np.stack((w[:, 0] + kb11 * y1 + kb12 * y2, w[:, 1] + kb21 * y1 + kb22 * y2), axis=1)
-        # P ← P − K (H P): A −= K_θ A, B −= K_θ B, C −= K_ω B
-        self.cov[idx] = np.stack((
-            a11 - (ka11 * a11 + ka12 * a12), a12 - (ka11 * a12 + ka12 * a22), a22 - (ka21 * a12 + ka22 * a22),
-            b11 - (ka11 * b11 + ka12 * b21), b12 - (ka11 * b12 + ka12 * b22),
-            b21 - (ka21 * b11 + ka22 * b21), b22 - (ka21 * b12 + ka22 * b22),
-            c11 - (kb11 * b11 + kb12 * b21), c12 - (kb11 * b12 + kb12 * b22), c22 - (kb21 * b12 + kb22 * b22),
-        ), axis=1)  # fmt: skip
+        est, cov = kalman.corrected((th[:, 0], th[:, 1], w[:, 0], w[:, 1]), self.cov[idx].T, self.r[idx], y1, y2)
+        self.theta[idx] = np.stack(est[:2], axis=1)
+        self.omega[idx] = np.stack(est[2:], axis=1)
+        self.cov[idx] = np.stack(cov, axis=1)
+
+
+# the same arithmetic compiled, for the member loops below
+_predicted_cov_one = compiled_step.kernel(kalman.predicted_cov)
+_corrected_one = compiled_step.kernel(kalman.corrected)
 
 
 @compiled_step.kernel
 def _propagate(cov, idx, th1, th2, l1, l2, m11, m22, m12, h, fv, mv):
     """Step 2 of the members ``idx`` in place: cov (N, 10) with the process noise at the previous
     estimate th1, th2 (len(idx),) (rad); device arrays (N,); fv (N,) σ_F² (N²), mv σ_a²·h."""
-    hh = h * h
     for r in range(len(idx)):
         i = idx[r]
-        j11, j12 = -l1[i] * math.sin(th1[r]), -l2[i] * math.sin(th2[r])
-        j21, j22 = l1[i] * math.cos(th1[r]), l2[i] * math.cos(th2[r])
+        jac = (-l1[i] * math.sin(th1[r]), -l2[i] * math.sin(th2[r]), l1[i] * math.cos(th1[r]), l2[i] * math.cos(th2[r]))
         mc = m12[i] * math.cos(th1[r] - th2[r])
-        det = m11[i] * m22[i] - mc * mc
-        i11, i12, i22 = h * m22[i] / det, -h * mc / det, h * m11[i] / det
-        g11, g12 = i11 * j11 + i12 * j12, i11 * j21 + i12 * j22
-        g21, g22 = i12 * j11 + i22 * j12, i12 * j21 + i22 * j22
-        q11 = fv[i] * (g11 * g11 + g12 * g12) + mv
-        q12 = fv[i] * (g11 * g21 + g12 * g22)
-        q22 = fv[i] * (g21 * g21 + g22 * g22) + mv
         c = cov[i]
-        a11, a12, a22, b11, b12, b21, b22 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
-        c11, c12, c22 = c[7] + q11, c[8] + q12, c[9] + q22
-        c[0] = a11 + 2.0 * h * b11 + hh * (c11 - q11) + hh * q11
-        c[1] = a12 + h * (b12 + b21) + hh * c12
-        c[2] = a22 + 2.0 * h * b22 + hh * c22
-        c[3], c[4], c[5], c[6] = b11 + h * c11, b12 + h * c12, b21 + h * c12, b22 + h * c22
-        c[7], c[8], c[9] = c11, c12, c22
+        new = _predicted_cov_one((c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]), jac, mc,
+                                 m11[i], m22[i], h, fv[i], mv)  # fmt: skip
+        for k in range(10):
+            c[k] = new[k]
 
 
 @compiled_step.kernel
@@ -271,24 +233,9 @@ def _gain_update(theta, omega, cov, idx, y1, y2, rvar):
     for q in range(len(idx)):
         i = idx[q]
         c = cov[i]
-        a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
-        s11, s22 = a11 + rvar[i], a22 + rvar[i]
-        det = s11 * s22 - a12 * a12
-        n11, n12, n22 = s22 / det, -a12 / det, s11 / det  # S⁻¹, S = A + R
-        ka11, ka12 = a11 * n11 + a12 * n12, a11 * n12 + a12 * n22
-        ka21, ka22 = a12 * n11 + a22 * n12, a12 * n12 + a22 * n22
-        kb11, kb12 = b11 * n11 + b21 * n12, b11 * n12 + b21 * n22
-        kb21, kb22 = b12 * n11 + b22 * n12, b12 * n12 + b22 * n22
-        e1, e2 = y1[q], y2[q]
-        theta[i, 0], theta[i, 1] = theta[i, 0] + ka11 * e1 + ka12 * e2, theta[i, 1] + ka21 * e1 + ka22 * e2
-        omega[i, 0], omega[i, 1] = omega[i, 0] + kb11 * e1 + kb12 * e2, omega[i, 1] + kb21 * e1 + kb22 * e2
-        c[0] = a11 - (ka11 * a11 + ka12 * a12)
-        c[1] = a12 - (ka11 * a12 + ka12 * a22)
-        c[2] = a22 - (ka21 * a12 + ka22 * a22)
-        c[3] = b11 - (ka11 * b11 + ka12 * b21)
-        c[4] = b12 - (ka11 * b12 + ka12 * b22)
-        c[5] = b21 - (ka21 * b11 + ka22 * b21)
-        c[6] = b22 - (ka21 * b12 + ka22 * b22)
-        c[7] = c11 - (kb11 * b11 + kb12 * b21)
-        c[8] = c12 - (kb11 * b12 + kb12 * b22)
-        c[9] = c22 - (kb21 * b12 + kb22 * b22)
+        est, new = _corrected_one((theta[i, 0], theta[i, 1], omega[i, 0], omega[i, 1]),
+                                  (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]),
+                                  rvar[i], y1[q], y2[q])  # fmt: skip
+        theta[i, 0], theta[i, 1], omega[i, 0], omega[i, 1] = est
+        for k in range(10):
+            c[k] = new[k]

@@ -150,26 +150,7 @@ class ModelKalman(Estimator):
         (j11, j12), (j21, j22) = dev.jacobian(th1, th2)
         m11, m22 = dev.m11, dev.m22
         mc = dev.m12 * math.cos(th1 - th2)
-        det = m11 * m22 - mc * mc
-        i11, i12, i22 = h * m22 / det, -h * mc / det, h * m11 / det
-        # G = h·M⁻¹Jᵀ (Jᵀ = [[j11, j21], [j12, j22]]), Q = σ_F² G Gᵀ + floor·I
-        g11, g12 = i11 * j11 + i12 * j12, i11 * j21 + i12 * j22
-        g21, g22 = i12 * j11 + i22 * j12, i12 * j21 + i22 * j22
-        fv, mv = self.force_var, self.model_var
-        q11 = fv * (g11 * g11 + g12 * g12) + mv
-        q12 = fv * (g11 * g21 + g12 * g22)
-        q22 = fv * (g21 * g21 + g22 * g22) + mv
-        # F = [[I, hI], [0, I]]: A += h(B + Bᵀ) + h²(C + Q), B += h(C + Q), C += Q
-        a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = self._cov
-        c11, c12, c22 = c11 + q11, c12 + q12, c22 + q22
-        hh = h * h
-        self._cov = (
-            a11 + 2.0 * h * b11 + hh * (c11 - q11) + hh * q11,
-            a12 + h * (b12 + b21) + hh * c12,
-            a22 + 2.0 * h * b22 + hh * c22,
-            b11 + h * c11, b12 + h * c12, b21 + h * c12, b22 + h * c22,
-            c11, c12, c22,
-        )  # fmt: skip
+        self._cov = predicted_cov(self._cov, (j11, j12, j21, j22), mc, m11, m22, h, self.force_var, self.model_var)
 
     def _correct(self, obs: Observation) -> None:
         st = self.state
@@ -179,25 +160,59 @@ class ModelKalman(Estimator):
             self.resets += 1
             self._start(obs, st.coil)
             return
-        a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = self._cov
-        s11, s22 = a11 + self.r, a22 + self.r
-        det = s11 * s22 - a12 * a12
-        n11, n12, n22 = s22 / det, -a12 / det, s11 / det  # S⁻¹, S = A + R
-        # gains K_θ = A S⁻¹, K_ω = Bᵀ S⁻¹
-        ka11, ka12 = a11 * n11 + a12 * n12, a11 * n12 + a12 * n22
-        ka21, ka22 = a12 * n11 + a22 * n12, a12 * n12 + a22 * n22
-        kb11, kb12 = b11 * n11 + b21 * n12, b11 * n12 + b21 * n22  # row ω1: (B[0][0], B[1][0]) S⁻¹
-        kb21, kb22 = b12 * n11 + b22 * n12, b12 * n12 + b22 * n22  # row ω2: (B[0][1], B[1][1]) S⁻¹
-        self.state = State(
-            (st.theta[0] + ka11 * y1 + ka12 * y2, st.theta[1] + ka21 * y1 + ka22 * y2),
-            (st.omega[0] + kb11 * y1 + kb12 * y2, st.omega[1] + kb21 * y1 + kb22 * y2),
-            st.coil,
-            st.t,
-        )
-        # P ← P − K (H P): A −= K_θ A, B −= K_θ B, C −= K_ω B
-        self._cov = (
-            a11 - (ka11 * a11 + ka12 * a12), a12 - (ka11 * a12 + ka12 * a22), a22 - (ka21 * a12 + ka22 * a22),
-            b11 - (ka11 * b11 + ka12 * b21), b12 - (ka11 * b12 + ka12 * b22),
-            b21 - (ka21 * b11 + ka22 * b21), b22 - (ka21 * b12 + ka22 * b22),
-            c11 - (kb11 * b11 + kb12 * b21), c12 - (kb11 * b12 + kb12 * b22), c22 - (kb21 * b12 + kb22 * b22),
-        )  # fmt: skip
+        est, self._cov = corrected((*st.theta, *st.omega), self._cov, self.r, y1, y2)
+        self.state = State(est[:2], est[2:], st.coil, st.t)
+
+
+def predicted_cov(cov, jac, mc, m11, m22, h, fv, mv):
+    """The prediction's covariance arithmetic, for one estimate (floats) or many ((M,) arrays:
+    the batched filter; compiled: its member loop), so that all three are the same numbers.
+
+    ``cov``: the 10 blocks a11 a12 a22 b11 b12 b21 b22 c11 c12 c22; returns them after
+    F = [[I, hI], [0, I]] with process noise Q = σ_F² G Gᵀ + mv·I, G = h·M⁻¹Jᵀ, at the previous
+    estimate's Jacobian ``jac`` (j11, j12, j21, j22) (m) and coupling mc = m12·cos(θ1 − θ2)
+    (kg·m²); fv = σ_F² (N²), h (s)."""
+    j11, j12, j21, j22 = jac
+    det = m11 * m22 - mc * mc
+    i11, i12, i22 = h * m22 / det, -h * mc / det, h * m11 / det
+    g11, g12 = i11 * j11 + i12 * j12, i11 * j21 + i12 * j22
+    g21, g22 = i12 * j11 + i22 * j12, i12 * j21 + i22 * j22
+    q11 = fv * (g11 * g11 + g12 * g12) + mv
+    q12 = fv * (g11 * g21 + g12 * g22)
+    q22 = fv * (g21 * g21 + g22 * g22) + mv
+    a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = cov
+    c11, c12, c22 = c11 + q11, c12 + q12, c22 + q22
+    hh = h * h
+    return (
+        a11 + 2.0 * h * b11 + hh * (c11 - q11) + hh * q11,
+        a12 + h * (b12 + b21) + hh * c12,
+        a22 + 2.0 * h * b22 + hh * c22,
+        b11 + h * c11, b12 + h * c12, b21 + h * c12, b22 + h * c22,
+        c11, c12, c22,
+    )  # fmt: skip
+
+
+def corrected(est, cov, r, y1, y2):
+    """The correction's arithmetic (no restart), for one estimate (floats) or many ((M,) arrays:
+    the batched filter; compiled: its member loop): the
+    estimate ``est`` (θ1, θ2, ω1, ω2) and covariance blocks ``cov`` (10 values) after the gain
+    update with the innovations y1, y2 (rad) and angle noise variance r (rad²)."""
+    th1, th2, w1, w2 = est
+    a11, a12, a22, b11, b12, b21, b22, c11, c12, c22 = cov
+    s11, s22 = a11 + r, a22 + r
+    det = s11 * s22 - a12 * a12
+    n11, n12, n22 = s22 / det, -a12 / det, s11 / det  # S⁻¹, S = A + R
+    # gains K_θ = A S⁻¹, K_ω = Bᵀ S⁻¹
+    ka11, ka12 = a11 * n11 + a12 * n12, a11 * n12 + a12 * n22
+    ka21, ka22 = a12 * n11 + a22 * n12, a12 * n12 + a22 * n22
+    kb11, kb12 = b11 * n11 + b21 * n12, b11 * n12 + b21 * n22
+    kb21, kb22 = b12 * n11 + b22 * n12, b12 * n12 + b22 * n22
+    est = (th1 + ka11 * y1 + ka12 * y2, th2 + ka21 * y1 + ka22 * y2,
+           w1 + kb11 * y1 + kb12 * y2, w2 + kb21 * y1 + kb22 * y2)  # fmt: skip
+    # P ← P − K (H P): A −= K_θ A, B −= K_θ B, C −= K_ω B
+    return est, (
+        a11 - (ka11 * a11 + ka12 * a12), a12 - (ka11 * a12 + ka12 * a22), a22 - (ka21 * a12 + ka22 * a22),
+        b11 - (ka11 * b11 + ka12 * b21), b12 - (ka11 * b12 + ka12 * b22),
+        b21 - (ka21 * b11 + ka22 * b21), b22 - (ka21 * b12 + ka22 * b22),
+        c11 - (kb11 * b11 + kb12 * b21), c12 - (kb11 * b12 + kb12 * b22), c22 - (kb21 * b12 + kb22 * b22),
+    )  # fmt: skip
