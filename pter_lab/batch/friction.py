@@ -204,8 +204,9 @@ def home_velocity(m11, m12, m22, vs1, vs2, w):
     w0, w1, w2, w3 = w[:, 0], w[:, 1], w[:, 2], w[:, 3]
     mv1 = m11 * vs1 + m12 * vs2
     mv2 = m12 * vs1 + m22 * vs2
-    # the sector v* lies in (the scalar's search starts from the truncated angle, which for
-    # negative angles is the next sector: it only orders the tests of faces, one of which holds)
+    # the sector v* lies in (floor: the outward search after these starts from the truncated
+    # angle, the next sector for negative angles); the scalar fast path tests the same faces
+    # in the same order, so a round-off tie between two faces goes the same way in both
     home = (np.floor(np.arctan2(vs2, vs1) * scalar._EIGHTHS).astype(np.int64)) % 8
     sv1, sv2, ok_s = _sector(home, i11, i12, i22, vs1, vs2, w)
     av1, av2, ok_a = _ray(home, m11, m12, m22, mv1, mv2, w)

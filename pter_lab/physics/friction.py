@@ -98,47 +98,79 @@ def _objective(m11, m12, m22, vs1, vs2, w, v1, v2) -> float:
     return q + w[0] * abs(v1) + w[1] * abs(v2) + w[2] * abs(v1 - v2) + w[3] * abs(v1 + v2)
 
 
+def _sector_point(k, i11, i12, i22, vs1, vs2, w):
+    """The stationary point of open sector k if it lies strictly inside the sector, else None."""
+    s0, s1, s2, s3 = _SECTOR_SIGNS[k]
+    g1 = w[0] * s0 + w[2] * s2 + w[3] * s3
+    g2 = w[1] * s1 - w[2] * s2 + w[3] * s3
+    v1 = vs1 - (i11 * g1 + i12 * g2)
+    v2 = vs2 - (i12 * g1 + i22 * g2)
+    if s0 * v1 > 0.0 and s1 * v2 > 0.0 and s2 * (v1 - v2) > 0.0 and s3 * (v1 + v2) > 0.0:
+        return (v1, v2)
+    return None
+
+
+def _ray_point(k, m11, m12, m22, mv1, mv2, w):
+    """The stationary point on ray k (the start of sector k) if its kink absorbs the rest of
+    the gradient, else None."""
+    d1, d2 = _RAYS[k]
+    s0, s1, s2, s3 = _RAY_SIGNS[k]
+    lin = w[0] * s0 * d1 + w[1] * s1 * d2 + w[2] * s2 * (d1 - d2) + w[3] * s3 * (d1 + d2)
+    dmd = m11 * d1 * d1 + 2.0 * m12 * d1 * d2 + m22 * d2 * d2
+    t = (d1 * mv1 + d2 * mv2 - lin) / dmd
+    if t > 0.0:
+        v1, v2 = t * d1, t * d2
+        g1 = m11 * v1 + m12 * v2 - mv1 + w[0] * s0 + w[2] * s2 + w[3] * s3
+        g2 = m12 * v1 + m22 * v2 - mv2 + w[1] * s1 - w[2] * s2 + w[3] * s3
+        i = _RAY_LINE[k]
+        a1, a2 = A_COLS[i]
+        if abs(a1 * g1 + a2 * g2) <= w[i] * (a1 * a1 + a2 * a2):
+            return (v1, v2)
+    return None
+
+
+def _in_zonogon(mv1, mv2, w) -> bool:
+    """M v* lies in the zonogon Σ w_i [−1, 1] a_i (the origin is the optimum), tested on the
+    normals of all four generators."""
+    for n1, n2 in _NORMALS:
+        if abs(n1 * mv1 + n2 * mv2) > w[0] * abs(n1) + w[1] * abs(n2) + w[2] * abs(n1 - n2) + w[3] * abs(n1 + n2):
+            return False
+    return True
+
+
 def _fast_optimum(m11, m12, m22, vs1, vs2, w):
     """The optimum without stops, recognised by its optimality conditions, or None.
 
     A sector candidate strictly inside its sector, a ray candidate whose kink subgradient is
     within its capacity, or the origin when M v* lies in the zonogon Σ w_i [−1, 1] a_i: each
-    is the global optimum by convexity. Faces are tried outward from the sector of v*, where
-    the optimum usually is. None (rare, near ties) leaves it to the full enumeration.
+    is the global optimum by convexity. None (rare, near ties) leaves it to the full
+    enumeration.
+
+    The order of the tests is the one every engine uses (the batch engine's numpy step and its
+    compiled kernel too): the sector v* lies in, the ray at its start, the ray at its end, the
+    origin, then every sector and its starting ray outward from v*'s truncated angle. With
+    exact arithmetic only one face can pass; in floating point two can, when the optimum is
+    within round-off of a face (e.g. |v*₂| ~ 1e-229 beside a zero-capacity brake), and the
+    same order then gives every engine the same face, hence the same stuck flags.
     """
     det = m11 * m22 - m12 * m12
     i11, i12, i22 = m22 / det, -m12 / det, m11 / det
-    w0, w1, w2, w3 = w
     mv1 = m11 * vs1 + m12 * vs2
     mv2 = m12 * vs1 + m22 * vs2
-    home = int(math.atan2(vs2, vs1) * _EIGHTHS) % 8
-    for k in _ORDER[home]:
-        s0, s1, s2, s3 = _SECTOR_SIGNS[k]
-        g1 = w0 * s0 + w2 * s2 + w3 * s3
-        g2 = w1 * s1 - w2 * s2 + w3 * s3
-        v1 = vs1 - (i11 * g1 + i12 * g2)
-        v2 = vs2 - (i12 * g1 + i22 * g2)
-        if s0 * v1 > 0.0 and s1 * v2 > 0.0 and s2 * (v1 - v2) > 0.0 and s3 * (v1 + v2) > 0.0:
-            return (v1, v2)
-        # the ray at the sector's start (ray k): its candidate, if the kink absorbs the rest
-        d1, d2 = _RAYS[k]
-        s0, s1, s2, s3 = _RAY_SIGNS[k]
-        lin = w0 * s0 * d1 + w1 * s1 * d2 + w2 * s2 * (d1 - d2) + w3 * s3 * (d1 + d2)
-        dmd = m11 * d1 * d1 + 2.0 * m12 * d1 * d2 + m22 * d2 * d2
-        t = (d1 * mv1 + d2 * mv2 - lin) / dmd
-        if t > 0.0:
-            v1, v2 = t * d1, t * d2
-            g1 = m11 * v1 + m12 * v2 - mv1 + w0 * s0 + w2 * s2 + w3 * s3
-            g2 = m12 * v1 + m22 * v2 - mv2 + w1 * s1 - w2 * s2 + w3 * s3
-            i = _RAY_LINE[k]
-            a1, a2 = A_COLS[i]
-            if abs(a1 * g1 + a2 * g2) <= w[i] * (a1 * a1 + a2 * a2):
-                return (v1, v2)
-    # origin: M v* in the zonogon, tested on the normals of all four generators
-    for n1, n2 in _NORMALS:
-        if abs(n1 * mv1 + n2 * mv2) > w0 * abs(n1) + w1 * abs(n2) + w2 * abs(n1 - n2) + w3 * abs(n1 + n2):
-            return None
-    return (0.0, 0.0)
+    angle = math.atan2(vs2, vs1) * _EIGHTHS
+    home = math.floor(angle) % 8
+    v = _sector_point(home, i11, i12, i22, vs1, vs2, w)
+    v = v or _ray_point(home, m11, m12, m22, mv1, mv2, w)
+    v = v or _ray_point((home + 1) % 8, m11, m12, m22, mv1, mv2, w)
+    if v is not None:
+        return v
+    if _in_zonogon(mv1, mv2, w):
+        return (0.0, 0.0)
+    for k in _ORDER[int(angle) % 8]:
+        v = _sector_point(k, i11, i12, i22, vs1, vs2, w) or _ray_point(k, m11, m12, m22, mv1, mv2, w)
+        if v is not None:
+            return v
+    return None
 
 
 def _free_candidates(m11, m12, m22, vs1, vs2, w):

@@ -8,7 +8,7 @@ relative to the velocity scale (the scalar fallback on near ties is bit for bit)
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from pter_lab.batch import friction as bfriction
@@ -81,6 +81,7 @@ def test_optimality_conditions_hold_for_every_member():
     vs=st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
     w=st.tuples(*[st.floats(0.0, 0.01)] * 4),
 )
+@example(m=(0.125, 0.125, 0.0), vs=(1.0, -5.0208036614237555e-229), w=(0.0, 0.0, 0.0078125, 0.0078125))
 def test_one_member_equals_scalar(m, vs, w):
     m11, m22, rho = m
     m12 = rho * (m11 * m22) ** 0.5
@@ -93,6 +94,37 @@ def test_one_member_equals_scalar(m, vs, w):
     assert abs(v1[0] - ref.v[0]) <= _TOLERANCE * sc and abs(v2[0] - ref.v[1]) <= _TOLERANCE * sc
     assert tuple(stuck[0]) == ref.stuck
     assert np.all(np.abs(lam[0] - np.array(ref.impulse)) <= _TOLERANCE * (1.0 + sum(w)))
+
+
+def _tie_problems(rng, n):
+    """Problems whose optimum is within round-off of a face: one component of v* tiny (down to
+    1e-300, either sign), that joint's brake without capacity, the clutches' pull on it equal
+    and opposite, so a sector point and a ray point both pass their tests in floating point."""
+    m11, m12, m22, vs1, vs2, w = _random_problems(rng, n)
+    tiny = rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-300, -17, n)
+    joint = rng.integers(0, 2, n)
+    big = rng.uniform(-5.0, 5.0, n)
+    vs1 = np.where(joint == 0, tiny, big)
+    vs2 = np.where(joint == 1, tiny, big)
+    w = w.copy()
+    w[np.arange(n), joint] = 0.0
+    w[:, 3] = w[:, 2]
+    m12 = np.where(rng.random(n) < 0.5, 0.0, m12)
+    return m11, m12, m22, vs1, vs2, w
+
+
+def test_round_off_ties_go_the_same_way_as_the_scalar():
+    """Where two faces pass at round-off, the batch takes the one the scalar takes: the same
+    velocity to the bit and the same stuck flags (the faces are tried in one order everywhere)."""
+    rng = np.random.default_rng(5)
+    m11, m12, m22, vs1, vs2, w = _tie_problems(rng, 3000)
+    v1, v2 = bfriction.velocity(m11, m12, m22, vs1, vs2, w)
+    _, stuck = bfriction.impulses(m11, m12, m22, vs1, vs2, w, v1, v2)
+    for i in range(len(vs1)):
+        ref = friction.solve(float(m11[i]), float(m12[i]), float(m22[i]), float(vs1[i]), float(vs2[i]),
+                             tuple(map(float, w[i])))  # fmt: skip
+        assert (v1[i], v2[i]) == ref.v, i
+        assert tuple(stuck[i]) == ref.stuck, i
 
 
 def test_split_of_four_stuck_actuators_equals_the_scalar_least_norm_split():

@@ -22,7 +22,7 @@ from pter_lab.physics import friction
 from pter_lab.physics.device import Device
 from pter_lab.physics.friction import A_COLS
 from tests.batch.test_batch_dynamics import DT, _kicked
-from tests.batch.test_batch_friction import _random_problems
+from tests.batch.test_batch_friction import _random_problems, _tie_problems
 
 _TOLERANCE = 1e-12
 
@@ -59,6 +59,19 @@ def test_kernel_friction_step_equals_the_scalar_solve():
         assert np.all(np.abs(lam[i] - ref.impulse) <= _TOLERANCE * (1.0 + w[i].sum())), i
     kinds = stuck[ok].sum(axis=1)
     assert (kinds == 0).any() and (kinds == 1).any() and (kinds == 4).any()
+
+
+def test_kernel_round_off_ties_go_the_same_way_as_the_scalar():
+    """Where two faces pass at round-off, the kernel takes the scalar's face: the same velocity
+    to the bit, the same stuck flags."""
+    m11, m12, m22, vs1, vs2, w = _tie_problems(np.random.default_rng(5), 3000)
+    v, _, stuck, ok = _solve(m11, m12, m22, vs1, vs2, w)
+    assert ok.mean() > 0.99
+    for i in np.flatnonzero(ok):
+        ref = friction.solve(float(m11[i]), float(m12[i]), float(m22[i]), float(vs1[i]), float(vs2[i]),
+                             tuple(map(float, w[i])))  # fmt: skip
+        assert tuple(v[i]) == ref.v, i
+        assert tuple(stuck[i]) == ref.stuck, i
 
 
 def test_kernel_answers_meet_the_optimality_conditions():
