@@ -3,7 +3,7 @@
 Prints, in one run: session-steps/s of ``BatchSession`` for N = 1 … 100,000 members under
 ``manual``, ``damping`` and ``impedance`` + ``cone`` with realistic sensors (one process, and
 two processes with half the batch each, the machine's two cores); the scalar ``Session`` on
-the same work; the bytes per member of the batch state; where the time goes, by stage; the
+the same work; the bytes per member a batch holds (tracemalloc); where the time goes, by stage; the
 vectorised ``predictive`` law against N scalar ``predictive`` laws in a loop (CPU time); and
 the study throughput: ``benchmarks/studies/throughput.yaml`` (200 users × 10 conditions × 8 s
 at 1 ms = 16 M session-steps; ``--quick``: 0.5 s) run by ``pter-lab study --engine batch
@@ -16,7 +16,7 @@ study's worker processes).
     .venv/bin/python benchmarks/bench_batch.py            # the full table (a few minutes)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
-    .venv/bin/python benchmarks/bench_batch.py --only predictive|study   # one section
+    .venv/bin/python benchmarks/bench_batch.py --only predictive|study|memory   # one section
 
 ``--equivalence`` is not about speed: it runs the seven bundled guided drags whole (their own
 law, realistic sensors) as one batch beside the scalar sessions and prints the first step at
@@ -171,6 +171,61 @@ def profile_session(b: BatchSession, steps: int) -> dict[str, float]:
     return {k: v / steps for k, v in acc.items()}
 
 
+def held_memory(make, sizes: tuple[int, int] = (1_000, 10_000)) -> tuple[float, float]:
+    """Bytes per member that a batch holds between steps, and at its peak within a step: every
+    allocation ``tracemalloc`` sees (numpy's included) of building ``make(n)`` and running it
+    MOVING_FROM + 20 steps — device, state, sensors and their noise generators, law, estimator,
+    translator, hands or simulated users, ledger, tracker — as the slope between two batch
+    sizes (what does not grow with N, e.g. compiled code, cancels)."""
+    import gc
+    import tracemalloc
+
+    make(10).run(5)  # caches and compiled kernels, before measuring
+    held, peak = [], []
+    for n in sizes:
+        gc.collect()
+        tracemalloc.start()
+        b = make(n)
+        b.run(MOVING_FROM)
+        tracemalloc.reset_peak()
+        b.run(20)
+        cur, top = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        held.append(cur)
+        peak.append(top)
+        del b
+    dn = sizes[1] - sizes[0]
+    return (held[1] - held[0]) / dn, (peak[1] - peak[0]) / dn
+
+
+def study_members(n: int, law: str = "impedance", translator: str | None = "cone") -> BatchSession:
+    """N members of the bundled study (simulated users, each condition on its three paths) as
+    the study's batch engine builds them."""
+    from bench_study_engines import trials_for
+
+    trials = trials_for(-(-n // 3), 1.0, law, translator)[:n]
+    return BatchSession.from_scenarios([t.scenario() for t in trials])
+
+
+def memory() -> None:
+    """Bytes per member: everything a batch holds (tracemalloc), the part the MT19937 noise
+    generators take, and the physics state arrays alone (``BatchSession.nbytes``)."""
+    n = 10_000
+    b = build(n, "impedance", "cone")
+    mt = b.sensors.noise.nbytes() / n
+    arrays = b.nbytes() / n
+    del b
+    held, peak = held_memory(lambda k: build(k, "impedance", "cone"))
+    ideal, _ = held_memory(lambda k: BatchSession.from_scenarios(
+        [replace(s, sensors_ideal=True) for s in members(k)], law="impedance", translator="cone"))  # fmt: skip
+    print(f"\nmemory per member, impedance+cone (tracemalloc, N = 1,000 → 10,000): {held:,.0f} bytes held between "
+          f"steps, {peak:,.0f} at the peak of a step; of which the MT19937 noise state {mt:,.0f} "
+          f"(the physics state arrays alone, BatchSession.nbytes: {arrays:,.0f}); with ideal sensors {ideal:,.0f} held")
+    held, peak = held_memory(study_members, sizes=(600, 6_000))
+    print(f"  bundled-study members (simulated users: delay lines, noise streams; N = 600 → 6,000): "
+          f"{held:,.0f} bytes held, {peak:,.0f} at the peak")  # fmt: skip
+
+
 def predictive_rates(sizes: tuple[int, ...]) -> None:
     """CPU time of ``predictive`` + ``cone`` (defaults: 10 candidates, H = 10, planning every
     step) vectorised against the loop of N scalar laws, on the same members, after 200 steps."""
@@ -260,7 +315,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 and fewer steps")
     ap.add_argument("--equivalence", action="store_true", help="the 7 guided drags against the scalar, full length")
-    ap.add_argument("--only", choices=("predictive", "study"), help="run one section")
+    ap.add_argument("--only", choices=("predictive", "study", "memory"), help="run one section")
     default = "compiled" if compiled_step.AVAILABLE else "numpy"
     ap.add_argument("--engine", choices=("compiled", "numpy"), default=default,
                     help="the batched physics step: the numba kernel (default when numba is installed) or numpy")
@@ -278,6 +333,9 @@ def main() -> None:
     if args.only == "study":
         study_throughput(args.quick)
         return
+    if args.only == "memory":
+        memory()
+        return
     sizes = (1, 100, 1_000, 10_000) if args.quick else (1, 100, 1_000, 10_000, 100_000)
     work = 2_000_000 if args.quick else 6_000_000  # session-steps per measurement (at least 20 steps)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
@@ -292,13 +350,8 @@ def main() -> None:
             r1 = batch_rate(n, law, tr, steps)
             r2 = two_process_rate(n, law, tr, steps) if n >= 1000 else float("nan")
             print(f"{n:>8,} {r1:>14,.0f} {r2:>14,.0f}   (steps {MOVING_FROM}–{MOVING_FROM + steps})")
+    memory()
     n = 10_000
-    b = build(n, "impedance", "cone")
-    b.run(100)
-    print(f"\nmemory of the batch state: {b.nbytes() / n:,.0f} bytes per member (N = {n:,}, realistic sensors; "
-          f"of which the MT19937 noise state {b.sensors.noise.nbytes() / n:,.0f})")  # fmt: skip
-    bi = BatchSession.from_scenarios([replace(s, sensors_ideal=True) for s in members(n)], law="impedance")
-    print(f"  with ideal sensors: {bi.nbytes() / n:,.0f} bytes per member")
     for law, tr in CASES:
         prof = profile(n, law, tr, 50 if args.quick else 100)
         tot = sum(prof.values())

@@ -38,7 +38,10 @@ import numpy as np
 from pter_lab.batch.paths import batch_path
 from pter_lab.users.follower import FollowerParams, _Normals
 
-_BLOCK = 4096  # normals drawn per member and stream at a time (the scalar's block)
+# normals drawn per member and stream at a time (the stream does not depend on it): 256 keeps
+# the buffers at 4 KB a member (4096 held 64 KB) for one Python call per member every 128 steps
+_BLOCK = 256
+_INTENT_BLOCK = 16  # intent draws are a few per trial (the scalar's 4096 held 131 KB a member)
 _hypot = np.frompyfunc(math.hypot, 2, 1)
 
 
@@ -158,7 +161,7 @@ class BatchFollowers:
         streams = [np.random.SeedSequence(s).spawn(3) for s in self.seeds]
         self._motor = _Block([np.random.default_rng(m) for m, _, _ in streams])
         self._wander = _Block([np.random.default_rng(w) for _, w, _ in streams])
-        self._intent = [_Normals(i) for _, _, i in streams]
+        self._intent = [_Normals(i, _INTENT_BLOCK) for _, _, i in streams]
         self._d = np.array([int(round(p.delay / dt)) for p in self.params], dtype=np.int64)
         an = np.array([math.exp(-dt / p.noise_tau) for p in self.params])
         self._a_noise = an
