@@ -16,7 +16,7 @@ study's worker processes).
     .venv/bin/python benchmarks/bench_batch.py            # the full table (a few minutes)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
-    .venv/bin/python benchmarks/bench_batch.py --only predictive|study|memory   # one section
+    .venv/bin/python benchmarks/bench_batch.py --only predictive|study|memory|profile   # one section
 
 ``--equivalence`` is not about speed: it runs the seven bundled guided drags whole (their own
 law, realistic sensors) as one batch beside the scalar sessions and prints the first step at
@@ -166,9 +166,69 @@ def profile_session(b: BatchSession, steps: int) -> dict[str, float]:
         bsession.dynamics.step = bdyn.step
     total = clock() - t0
     acc["loop"] = total - sum(acc.values())
-    if compiled_step.enabled():  # the kernel solves friction inside the step: one figure for both
-        acc = {("physics kernel" if k == "integrator" else k): v for k, v in acc.items() if k != "friction"}
-    return {k: v / steps for k, v in acc.items()}
+    out = {k: v / steps for k, v in acc.items()}
+    if compiled_step.enabled():  # the kernel solves friction inside the step: timed apart
+        out["friction"] = kernel_friction_time(b)
+        out["integrator"] -= out["friction"]
+    return out
+
+
+@compiled_step.kernel
+def _solve_velocities(m11, m12, m22, vs1, vs2, w):
+    acc = 0.0
+    for i in range(len(vs1)):
+        v1, v2, ok = compiled_step.velocity(m11[i], m12[i], m22[i], vs1[i], vs2[i], w[i])
+        acc += v1 + v2
+    return acc
+
+
+@compiled_step.kernel
+def _solve_impulses(m11, m12, m22, vs1, vs2, w, v1, v2):
+    lam = np.empty(4)
+    stuck = np.empty(4, dtype=np.bool_)
+    scratch = (np.empty((6, 4)), np.empty((4, 4), dtype=np.bool_))
+    acc = 0.0
+    for i in range(len(vs1)):
+        compiled_step.impulses(m11[i], m12[i], m22[i], vs1[i], vs2[i], w[i], v1[i], v2[i], lam, stuck, scratch)
+        acc += lam[0]
+    return acc
+
+
+def kernel_friction_time(b: BatchSession, steps: int = 10) -> float:
+    """CPU seconds per step that the compiled kernel spends in its friction solves, measured
+    apart: ``steps`` more steps of ``b`` on the numpy step record every friction problem it
+    poses (the same passes and faces as the kernel's: v* and the capacities of each pass, the
+    final velocity and its impulses), then the kernel's own ``velocity`` and ``impulses``
+    solve them all again in a compiled loop (best of 5)."""
+    vel: list[tuple] = []
+    imp: list[tuple] = []
+    saved = (bfriction.velocity, bfriction.impulses)
+
+    def record(store, fn):
+        def wrapper(*a):
+            store.append(tuple(np.array(x, dtype=float) for x in a))
+            return fn(*a)
+
+        return wrapper
+
+    bfriction.velocity, bfriction.impulses = record(vel, saved[0]), record(imp, saved[1])
+    was = compiled_step.set_enabled(False)
+    try:
+        b.run(steps)
+    finally:
+        bfriction.velocity, bfriction.impulses = saved
+        compiled_step.set_enabled(was)
+    cat = [np.concatenate(col) for col in zip(*vel)]
+    cat_i = [np.concatenate(col) for col in zip(*imp)]
+    _solve_velocities(*(c[:1] for c in cat))  # compiled before timing
+    _solve_impulses(*(c[:1] for c in cat_i))
+    best = np.inf
+    for _ in range(5):
+        t0 = time.process_time()
+        _solve_velocities(*cat)
+        _solve_impulses(*cat_i)
+        best = min(best, time.process_time() - t0)
+    return best / steps
 
 
 def held_memory(make, sizes: tuple[int, int] = (1_000, 10_000)) -> tuple[float, float]:
@@ -224,6 +284,17 @@ def memory() -> None:
     held, peak = held_memory(study_members, sizes=(600, 6_000))
     print(f"  bundled-study members (simulated users: delay lines, noise streams; N = 600 → 6,000): "
           f"{held:,.0f} bytes held, {peak:,.0f} at the peak")  # fmt: skip
+
+
+def profiles(quick: bool) -> None:
+    """The profile by stage of each case at N = 10,000, from step MOVING_FROM."""
+    n = 10_000
+    for law, tr in CASES:
+        prof = profile(n, law, tr, 50 if quick else 100)
+        tot = sum(prof.values())
+        label = law + (f"+{tr}" if tr else "")
+        parts = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in prof.items() if v > 0.0)
+        print(f"profile {label}, N = {n:,}, steps {MOVING_FROM}+: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
 
 
 def predictive_rates(sizes: tuple[int, ...]) -> None:
@@ -315,7 +386,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 and fewer steps")
     ap.add_argument("--equivalence", action="store_true", help="the 7 guided drags against the scalar, full length")
-    ap.add_argument("--only", choices=("predictive", "study", "memory"), help="run one section")
+    ap.add_argument("--only", choices=("predictive", "study", "memory", "profile"), help="run one section")
     default = "compiled" if compiled_step.AVAILABLE else "numpy"
     ap.add_argument("--engine", choices=("compiled", "numpy"), default=default,
                     help="the batched physics step: the numba kernel (default when numba is installed) or numpy")
@@ -336,6 +407,9 @@ def main() -> None:
     if args.only == "memory":
         memory()
         return
+    if args.only == "profile":
+        profiles(args.quick)
+        return
     sizes = (1, 100, 1_000, 10_000) if args.quick else (1, 100, 1_000, 10_000, 100_000)
     work = 2_000_000 if args.quick else 6_000_000  # session-steps per measurement (at least 20 steps)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
@@ -351,13 +425,7 @@ def main() -> None:
             r2 = two_process_rate(n, law, tr, steps) if n >= 1000 else float("nan")
             print(f"{n:>8,} {r1:>14,.0f} {r2:>14,.0f}   (steps {MOVING_FROM}–{MOVING_FROM + steps})")
     memory()
-    n = 10_000
-    for law, tr in CASES:
-        prof = profile(n, law, tr, 50 if args.quick else 100)
-        tot = sum(prof.values())
-        label = law + (f"+{tr}" if tr else "")
-        parts = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in prof.items() if v > 0.0)
-        print(f"profile {label}, N = {n:,}, steps {MOVING_FROM}+: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
+    profiles(args.quick)
     predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
     study_throughput(args.quick)
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
