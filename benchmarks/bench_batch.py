@@ -13,10 +13,11 @@ The physics step runs on the compiled kernel when numba is installed (the ``fast
 ``--engine numpy`` measures the numpy step instead (``PTER_LAB_COMPILED=0``, also in the
 study's worker processes).
 
-    .venv/bin/python benchmarks/bench_batch.py            # the full table (a few minutes)
+    .venv/bin/python benchmarks/bench_batch.py            # everything (~20 min on 2 cores)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
-    .venv/bin/python benchmarks/bench_batch.py --only predictive|study|memory|profile   # one section
+    .venv/bin/python benchmarks/bench_batch.py --only rates|predictive|study|memory|profile   # one section
+    .venv/bin/python benchmarks/bench_batch.py --engine numpy --only rates --sizes 10000   # one row, numpy step
 
 ``--equivalence`` is not about speed: it runs the seven bundled guided drags whole (their own
 law, realistic sensors) as one batch beside the scalar sessions and prints the first step at
@@ -386,7 +387,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 and fewer steps")
     ap.add_argument("--equivalence", action="store_true", help="the 7 guided drags against the scalar, full length")
-    ap.add_argument("--only", choices=("predictive", "study", "memory", "profile"), help="run one section")
+    ap.add_argument("--only", choices=("rates", "predictive", "study", "memory", "profile"), help="run one section")
+    ap.add_argument("--sizes", type=int, nargs="+", help="the N of the rate tables (default 1 … 100,000)")
     default = "compiled" if compiled_step.AVAILABLE else "numpy"
     ap.add_argument("--engine", choices=("compiled", "numpy"), default=default,
                     help="the batched physics step: the numba kernel (default when numba is installed) or numpy")
@@ -411,6 +413,10 @@ def main() -> None:
         profiles(args.quick)
         return
     sizes = (1, 100, 1_000, 10_000) if args.quick else (1, 100, 1_000, 10_000, 100_000)
+    if args.sizes:
+        if min(args.sizes) < 1 or max(args.sizes) > 1_000_000:
+            ap.error(f"--sizes: {args.sizes} found, expected members from 1 to 1,000,000")
+        sizes = tuple(args.sizes)
     work = 2_000_000 if args.quick else 6_000_000  # session-steps per measurement (at least 20 steps)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start "
           f"(shared with other work: figures are lower bounds)")  # fmt: skip
@@ -424,6 +430,8 @@ def main() -> None:
             r1 = batch_rate(n, law, tr, steps)
             r2 = two_process_rate(n, law, tr, steps) if n >= 1000 else float("nan")
             print(f"{n:>8,} {r1:>14,.0f} {r2:>14,.0f}   (steps {MOVING_FROM}–{MOVING_FROM + steps})")
+    if args.only == "rates":
+        return
     memory()
     profiles(args.quick)
     predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
