@@ -9,7 +9,9 @@ same order (so they agree to the last bit or two; the tests hold them to 1e-12):
 
 * line, circle, arc: the closed forms, elementwise;
 * polyline: every segment at once ((N, segments) arrays), the first nearest segment wins as
-  in the scalar loop;
+  in the scalar loop; with numba (the ``fast`` extra, see :mod:`pter_lab.batch.compiled_step`)
+  a compiled loop over members does the same arithmetic without the (N, segments) arrays, to
+  the bit;
 * spline: the scalar algorithm step by step for all members together: warm start in the
   table interval of the hint (or of the nearest table point), the walk between intervals,
   the bracketed Newton solve of c'(t)·(c(t) − q) = 0, the global certificate, and, for the
@@ -38,6 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
 from pter_lab.paths import Arc, Circle, Line, Path, Polyline, Spline
 from pter_lab.paths.shapes import TAU
 from pter_lab.paths.spline import _BLOCK, _GL_W, _GL_X
@@ -267,6 +270,8 @@ class BatchPolyline(BatchPath):
     def nearest(self, x, y, hint_s=None):
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
+        if compiled_step.enabled():
+            return self._nearest_compiled(x, y)
         ux = x[:, None] - self._ax
         uy = y[:, None] - self._ay
         u = ux * self._atx + uy * self._aty
@@ -303,6 +308,17 @@ class BatchPolyline(BatchPath):
             off,
         )
 
+    def _nearest_compiled(self, x: np.ndarray, y: np.ndarray) -> BatchNearest:
+        n = x.shape[0]
+        point, tangent, normal = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+        d, s, off = np.empty(n), np.empty(n), np.empty(n)
+        _polyline_nearest(
+            np.ascontiguousarray(x), np.ascontiguousarray(y), self._ax, self._ay, self._atx, self._aty, self._alen,
+            self._as0, self._vx, self._vy, self._vtx, self._vty, self.closed, self.length,
+            point, d, s, tangent, normal, off,
+        )  # fmt: skip
+        return BatchNearest(point, d, s, tangent, normal, np.zeros(n), off)
+
     def _locate(self, s):
         s = self.wrap(s)
         k = np.minimum(self._nseg - 1, np.maximum(0, np.searchsorted(self._as0, s, side="right") - 1))
@@ -323,6 +339,45 @@ class BatchPolyline(BatchPath):
         else:
             vk = k
         return np.where(at_vertex, self._vtx[vk], self._atx[k]), np.where(at_vertex, self._vty[vk], self._aty[k])
+
+
+@compiled_step.kernel
+def _polyline_nearest(x, y, ax, ay, atx, aty, alen, as0, vx, vy, vtx, vty, closed, length,
+                      o_point, o_d, o_s, o_t, o_n, o_off):  # fmt: skip
+    """:meth:`BatchPolyline.nearest` member by member (the same operations in the same order,
+    the first nearest segment winning as ``argmin`` does), into the ``o_*`` arrays."""
+    nv = len(vx)
+    for i in range(len(x)):
+        xi, yi = x[i], y[i]
+        best, k, u = np.inf, 0, 0.0
+        for j in range(len(ax)):
+            ux, uy = xi - ax[j], yi - ay[j]
+            uj = ux * atx[j] + uy * aty[j]
+            uj = 0.0 if uj < 0.0 else (alen[j] if uj > alen[j] else uj)
+            ex, ey = ux - uj * atx[j], uy - uj * aty[j]
+            d2 = ex * ex + ey * ey
+            if j == 0 or d2 < best:  # argmin: the first minimum
+                best, k, u = d2, j, uj
+        x0, y0, tx, ty, ln, s0 = ax[k], ay[k], atx[k], aty[k], alen[k], as0[k]
+        v = (yi - y0) * tx - (xi - x0) * ty
+        if u > 0.0 and u < ln:  # interior of a segment: perpendicular distance
+            o_point[i, 0], o_point[i, 1] = x0 + u * tx, y0 + u * ty
+            o_d[i], o_s[i], ttx, tty = abs(v), s0 + u, tx, ty
+            o_off[i] = math.copysign(abs(v), v)
+        else:  # a vertex
+            vertex = k if u <= 0.0 else (k + 1) % nv
+            px, py = vx[vertex], vy[vertex]
+            s_v = s0 if u <= 0.0 else s0 + ln
+            if closed and s_v >= length:
+                s_v = 0.0
+            ttx, tty = vtx[vertex], vty[vertex]
+            exv, eyv = xi - px, yi - py
+            d_v = math.hypot(exv, eyv)
+            o_point[i, 0], o_point[i, 1] = px, py
+            o_d[i], o_s[i] = d_v, s_v
+            o_off[i] = math.copysign(d_v, eyv * ttx - exv * tty)
+        o_t[i, 0], o_t[i, 1] = ttx, tty
+        o_n[i, 0], o_n[i, 1] = -tty, ttx
 
 
 class BatchSpline(BatchPath):

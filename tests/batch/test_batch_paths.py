@@ -17,6 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch.paths import BatchNearest, batch_path
 from pter_lab.paths import Arc, Circle, Line, Nearest, Polyline, Spline, load_path
 
@@ -73,7 +74,7 @@ def _queries(path, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.nda
 
 
 @pytest.mark.parametrize(("name", "path"), PATHS, ids=IDS)
-def test_nearest_matches_scalar_without_hint(name, path):
+def test_nearest_matches_scalar_without_hint(name, path, engine):
     x, y = _queries(path, np.random.default_rng(1), 150)
     got = batch_path(path).nearest(x, y)
     ref = [path.nearest(float(a), float(b)) for a, b in zip(x, y, strict=True)]
@@ -82,7 +83,7 @@ def test_nearest_matches_scalar_without_hint(name, path):
 
 
 @pytest.mark.parametrize(("name", "path"), PATHS, ids=IDS)
-def test_nearest_matches_scalar_with_hints(name, path):
+def test_nearest_matches_scalar_with_hints(name, path, engine):
     """A drag along the path and across it: each step warm-started from the previous answer,
     in both engines; hints from unrelated points too (the answer must not depend on them)."""
     rng = np.random.default_rng(2)
@@ -149,13 +150,36 @@ def test_any_points_match_scalar(k, pts):
     assert_nearest_equal(got, [path.nearest(float(a), float(b)) for a, b in q], name)
 
 
+@pytest.mark.skipif(not compiled_step.AVAILABLE, reason="numba is not installed (the `fast` and `test` extras)")
+@settings(max_examples=60, deadline=None)
+@given(
+    st.sampled_from([k for k, (_, p) in enumerate(PATHS) if isinstance(p, Polyline)]),
+    st.lists(st.tuples(st.floats(-0.7, 0.7), st.floats(-0.3, 0.7)), min_size=1, max_size=40),
+)
+def test_compiled_polyline_projection_is_the_numpy_one_to_the_bit(k, pts):
+    """The compiled polyline projection and the numpy one give every field equal (==), at
+    random points and at every vertex (where the answer switches from a segment to a vertex)."""
+    path = PATHS[k][1]
+    q = np.vstack([np.array(pts, dtype=float), np.array(path.points, dtype=float)])
+    bp = batch_path(path)
+    was = compiled_step.set_enabled(False)
+    try:
+        ref = bp.nearest(q[:, 0], q[:, 1])
+        compiled_step.set_enabled(True)
+        got = bp.nearest(q[:, 0], q[:, 1])
+    finally:
+        compiled_step.set_enabled(was)
+    for field in BatchNearest._fields:
+        np.testing.assert_array_equal(getattr(got, field), getattr(ref, field), err_msg=field)
+
+
 def test_unknown_shape_is_refused():
     with pytest.raises(TypeError, match="no batch projection"):
         batch_path(object())  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(("name", "path"), PATHS, ids=IDS)
-def test_follower_queries_are_the_scalar_to_the_bit(name, path):
+def test_follower_queries_are_the_scalar_to_the_bit(name, path, engine):
     """What the batched users ask (``nearest_s``, ``point_at``, ``tangent_at``) is the scalar
     answer exactly (==) for the closed forms, at random arc lengths, at every vertex and end
     (where the polyline's tangent switches to the vertex tangent), and at random points; the
