@@ -104,6 +104,12 @@ class BatchKalman:
     ) -> None:
         """The commands sent (N, 4), the sensed force of the step (N, 2) and the motor torque
         (N, 2; None: zero) for the members of ``mask``."""
+        if np.all(mask):  # the usual case: whole arrays, not a gather per field
+            self.pending[:] = True
+            self._command[:] = capacities
+            self._force[:] = force
+            self._motor[:] = 0.0 if motor_torque is None else motor_torque
+            return
         self.pending[mask] = True
         self._command[mask] = capacities[mask]
         self._force[mask] = force[mask]
@@ -124,6 +130,9 @@ class BatchKalman:
             idx = np.flatnonzero(run)
             self._predict(idx)
             self._correct(idx, t, theta, omega)
+        if mask.all():
+            self.pending[:] = False
+            return self.theta.copy(), self.omega.copy()
         self.pending[mask] = False
         theta, omega = theta.copy(), omega.copy()
         theta[mask], omega[mask] = self.theta[mask], self.omega[mask]
@@ -144,10 +153,11 @@ class BatchKalman:
 
     def _predict(self, idx: np.ndarray) -> None:
         h = self.dt
-        th1, th2 = self.theta[idx, 0], self.theta[idx, 1]
-        w1, w2 = self.omega[idx, 0], self.omega[idx, 1]
-        coil = self.coil[idx]
-        command, force, motor = self._command[idx], self._force[idx], self._motor[idx]
+        sel = slice(None) if len(idx) == self.n else idx  # every member (the usual case): no gathers
+        th1, th2 = self.theta[sel, 0].copy(), self.theta[sel, 1].copy()  # copies: read after the step
+        w1, w2 = self.omega[sel, 0], self.omega[sel, 1]
+        coil = self.coil[sel]
+        command, force, motor = self._command[sel], self._force[sel], self._motor[sel]
         if len(idx) == self.n:
             dev = self.batch_device
         else:  # the same members step after step (a mixed batch): build their device once
@@ -159,9 +169,9 @@ class BatchKalman:
                 (n1, n2, nw1, nw2, ncoil), _ = bdynamics.step(
                     dev, th1, th2, w1, w2, coil, command, force[:, 0], force[:, 1], h, motor_torque=motor
                 )
-            self.theta[idx] = np.stack((n1, n2), axis=1)
-            self.omega[idx] = np.stack((nw1, nw2), axis=1)
-            self.coil[idx] = ncoil
+            self.theta[sel, 0], self.theta[sel, 1] = n1, n2
+            self.omega[sel, 0], self.omega[sel, 1] = nw1, nw2
+            self.coil[sel] = ncoil
         except dynamics.StepError:  # some member left what the model can step: each as the scalar
             for i in idx.tolist():
                 st = State(tuple(self.theta[i].tolist()), tuple(self.omega[i].tolist()), tuple(self.coil[i].tolist()))
@@ -186,8 +196,9 @@ class BatchKalman:
         ), axis=1)  # fmt: skip
 
     def _correct(self, idx: np.ndarray, t: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> None:
-        y1 = theta[idx, 0] - self.theta[idx, 0]
-        y2 = theta[idx, 1] - self.theta[idx, 1]
+        sel = slice(None) if len(idx) == self.n else idx
+        y1 = theta[sel, 0] - self.theta[sel, 0]
+        y2 = theta[sel, 1] - self.theta[sel, 1]
         lost = np.maximum(np.abs(y1), np.abs(y2)) > kalman.RESET_INNOVATION * self.quantum[idx]
         if lost.any():
             self.resets[idx[lost]] += 1
