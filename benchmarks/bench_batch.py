@@ -259,15 +259,6 @@ def held_memory(make, sizes: tuple[int, int] = (1_000, 10_000)) -> tuple[float, 
     return (held[1] - held[0]) / dn, (peak[1] - peak[0]) / dn
 
 
-def study_members(n: int, law: str = "impedance", translator: str | None = "cone") -> BatchSession:
-    """N members of the bundled study (simulated users, each condition on its three paths) as
-    the study's batch engine builds them."""
-    from bench_study_engines import trials_for
-
-    trials = trials_for(-(-n // 3), 1.0, law, translator)[:n]
-    return BatchSession.from_scenarios([t.scenario() for t in trials])
-
-
 def memory() -> None:
     """Bytes per member: everything a batch holds (tracemalloc), the part the MT19937 noise
     generators take, and the physics state arrays alone (``BatchSession.nbytes``)."""
@@ -282,7 +273,9 @@ def memory() -> None:
     print(f"\nmemory per member, impedance+cone (tracemalloc, N = 1,000 → 10,000): {held:,.0f} bytes held between "
           f"steps, {peak:,.0f} at the peak of a step; of which the MT19937 noise state {mt:,.0f} "
           f"(the physics state arrays alone, BatchSession.nbytes: {arrays:,.0f}); with ideal sensors {ideal:,.0f} held")
-    held, peak = held_memory(study_members, sizes=(600, 6_000))
+    from bench_study_engines import study_session
+
+    held, peak = held_memory(lambda k: study_session(k, "impedance", "cone"), sizes=(600, 6_000))
     print(f"  bundled-study members (simulated users: delay lines, noise streams; N = 600 → 6,000): "
           f"{held:,.0f} bytes held, {peak:,.0f} at the peak")  # fmt: skip
 

@@ -121,16 +121,21 @@ def child_cpu(tree: Path, users: int, duration: float, law: str, tr: str | None,
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def study_session(n: int, law: str, tr: str | None):
+    """One BatchSession of ``n`` members of the bundled study (simulated users, the condition on
+    every path), as the study's batch engine builds them."""
+    from pter_lab.batch.session import BatchSession
+
+    trials = trials_for(math.ceil(n / 3), 1.0, law, tr)[:n]
+    return BatchSession.from_scenarios([t.scenario() for t in trials])
+
+
 def profile_study(n: int, law: str, tr: str | None, steps: int) -> dict[str, float]:
     """Seconds per step by stage of one BatchSession of ``n`` study members (every path)."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from bench_batch import profile_session
 
-    from pter_lab.batch.session import BatchSession
-
-    per_path = math.ceil(n / 3)
-    trials = trials_for(per_path, 1.0, law, tr)[:n]
-    return profile_session(BatchSession.from_scenarios([t.scenario() for t in trials]), steps)
+    return profile_session(study_session(n, law, tr), steps)
 
 
 def main() -> None:
