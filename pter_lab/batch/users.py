@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
+from pter_lab.batch import users_compiled as uc
 from pter_lab.batch.paths import batch_path
 from pter_lab.users.follower import FollowerParams, _Normals
 
@@ -173,7 +175,7 @@ class BatchFollowers:
         w0, w1 = self._wander.pair()
         self._w1 = (self._s_wander * w0, self._s_wander * w1)
         self._w2 = (np.zeros(n), np.zeros(n))
-        self._eta = self._motor.pair()
+        self._eta = tuple(a.copy() for a in self._motor.pair())  # the compiled step updates it in place
         self._c = (np.zeros(n), np.zeros(n))
         hx = np.asarray(hx, dtype=float)
         hy = np.asarray(hy, dtype=float)
@@ -225,8 +227,56 @@ class BatchFollowers:
             return math.inf
         return -math.log(max(self._intent[i].uniform(), 1e-300)) / rate
 
+    def _advance_seen(self, sx: np.ndarray, sy: np.ndarray) -> None:
+        """Step 1's path query: the seen handle's arc length, unwrapped from the last one."""
+        s_near = self._nearest_s(sx, sy, self._s_hint)
+        delta = self._arc_delta(self._s_hint, s_near)
+        self._s_seen = self._s_seen + delta
+        self._s_hint = s_near
+
+    def _start_intents(self, t: float, rx, ry, tx, ty) -> None:
+        """Step 7: the intent episodes that start now (a few members, one by one): a point
+        off the path on a random side of the reference (rx, ry), normal to its tangent."""
+        for i in np.flatnonzero(t >= self._next_intent).tolist():
+            p = self.params[i]
+            nx, ny = -float(ty[i]), float(tx[i])
+            side = 1.0 if self._intent[i].next() >= 0.0 else -1.0
+            off = p.intent_offset
+            self._intent_point[i] = (float(rx[i]) + side * off * nx, float(ry[i]) + side * off * ny)
+            self._intent_end[i] = t + p.intent_duration
+            self._next_intent[i] = t + p.intent_duration + self._draw_gap(i)
+
+    def _force_compiled(self, t: float, x, y, xd, yd):
+        """:meth:`force` by the kernels of :mod:`pter_lab.batch.users_compiled` (the same numbers)."""
+        n, k, dt = self.n, self._k, self.dt
+        x, y, xd, yd = (np.ascontiguousarray(a, dtype=float) for a in (x, y, xd, yd))
+        sx, sy = np.empty(n), np.empty(n)
+        uc.seen(self._seen_line, k, self._d, self._start, x, y, sx, sy)
+        self._advance_seen(sx, sy)
+        s_ref, rate, ref_then = np.empty(n), np.empty(n), np.empty((n, 2))
+        uc.reference(k, self._d, self._ref_line, self._ref0, float(t), dt, self.onset, self.speed, self.lead,
+                     self._s_seen, self._s_ref, self.closed, self.length, s_ref, rate, ref_then)  # fmt: skip
+        self._s_ref = s_ref
+        rx, ry = self._point_at(s_ref)
+        tx, ty = self._tangent_at(s_ref)
+        n0, n1 = self._wander.pair()
+        eq, fx, fy = np.empty((n, 2)), np.empty(n), np.empty(n)
+        uc.arm(k, self._ref_line, s_ref, rx, ry, tx, ty, rate, ref_then, sx, sy, x, y, xd, yd, dt,
+               self._a_wander, self._b_wander, self._s_wander, *self._w1, *self._w2, n0, n1,
+               self.correction_tau, self.gain, *self._c, self.stiffness, self.damping, self.max_force,
+               eq, fx, fy)  # fmt: skip
+        self.eq = eq
+        self._start_intents(t, rx, ry, tx, ty)
+        m0, m1 = self._motor.pair()
+        uc.finish(float(t), self._intent_end, self.intent_force, self._intent_point, x, y, self._a_noise,
+                  self._b_noise, *self._eta, m0, m1, self.noise, self.max_force, fx, fy)  # fmt: skip
+        self._k = k + 1
+        return fx, fy
+
     def force(self, t: float, x: np.ndarray, y: np.ndarray, xd: np.ndarray, yd: np.ndarray):
         """(fx, fy), each (N,): the arms' forces on the handles (N) during the step starting at t."""
+        if compiled_step.enabled():
+            return self._force_compiled(t, x, y, xd, yd)
         k, dt, rows = self._k, self.dt, self._rows
         K, d = self._K, self._d
         # 1. the seen handle: x_{k-d}, or the start pose while the line fills
@@ -234,10 +284,7 @@ class BatchFollowers:
         self._seen_line[:, k % K, 1] = y
         seen = np.where((k >= d)[:, None], self._seen_line[rows, (k - d) % K], self._start)
         sx, sy = seen[:, 0], seen[:, 1]
-        s_near = self._nearest_s(sx, sy, self._s_hint)
-        delta = self._arc_delta(self._s_hint, s_near)
-        self._s_seen = self._s_seen + delta
-        self._s_hint = s_near
+        self._advance_seen(sx, sy)
         # 2.-3. speed and reference (the reference as it was d + 1 steps ago, read before writing)
         then = np.where((k >= d + 1)[:, None], self._ref_line[rows, (k - d - 1) % K], self._ref0)
         s_ref_then, ref_then = then[:, 0], then[:, 1:]
@@ -281,15 +328,7 @@ class BatchFollowers:
         fx = self.stiffness * (eqx - x) + self.damping * (vqx - xd)
         fy = self.stiffness * (eqy - y) + self.damping * (vqy - yd)
         fx, fy = _saturate(fx, fy, self.max_force)
-        # 7. intent episodes (the few members whose episode starts now, one by one)
-        for i in np.flatnonzero(t >= self._next_intent).tolist():
-            p = self.params[i]
-            nx, ny = -float(ty[i]), float(tx[i])
-            side = 1.0 if self._intent[i].next() >= 0.0 else -1.0
-            off = p.intent_offset
-            self._intent_point[i] = (float(rx[i]) + side * off * nx, float(ry[i]) + side * off * ny)
-            self._intent_end[i] = t + p.intent_duration
-            self._next_intent[i] = t + p.intent_duration + self._draw_gap(i)
+        self._start_intents(t, rx, ry, tx, ty)
         on = (t < self._intent_end) & (self.intent_force > 0.0)
         if on.any():
             dx, dy = self._intent_point[:, 0] - x, self._intent_point[:, 1] - y

@@ -16,7 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch.control import BATCH_LAWS, BATCH_TRANSLATORS, VECTORISED, make_batch_law
 from pter_lab.batch.control.damping import fit_coefficients as batch_fit
 from pter_lab.control import LAWS, ControlOutput, Law, Observation, make_law
@@ -237,6 +240,65 @@ def test_damping_fit_matches_scalar_nnls():
     dominant = (np.abs(c12) <= c11) & (np.abs(c12) <= c22)
     assert dominant.any() and (~dominant).any()
     np.testing.assert_array_equal(res[dominant], 0.0)
+
+
+_FINITE = st.floats(-50.0, 50.0, allow_nan=False)
+
+
+@given(rows=st.lists(st.tuples(*([_FINITE] * 4), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)), min_size=1, max_size=30),
+       deadband=st.one_of(st.sampled_from([0.0, 0.3, 1.0]), st.floats(0.0, 2.0)), per_member=st.booleans())
+@settings(max_examples=150, deadline=None)
+def test_compiled_slip_directions_are_the_numpy_ones(rows, deadband, per_member):
+    """Slip directions by the compiled loop equal the numpy ones exactly: sensed slips around
+    the deadband (per member or one for all), impending slips of either sign and zero."""
+    if not compiled_step.AVAILABLE:
+        pytest.skip("numba is not installed (the `fast` and `test` extras have it)")
+    arr = np.array(rows)
+    n = arr.shape[0]
+    theta = np.stack((arr[:, 4], arr[:, 5]), axis=1)
+    omega = np.stack((arr[:, 0] * 0.01, arr[:, 1] * 0.01), axis=1)  # slips within a few deadbands
+    force = np.stack((arr[:, 2], arr[:, 3]), axis=1)
+    omega[::3, 1] = omega[::3, 0]  # a clutch slip of exactly zero
+    force[::4] = 0.0  # no impending slip but the centrifugal one
+    dev = Device.default()
+    from pter_lab.batch.control.common import kinematics, slip_directions
+    from pter_lab.batch.device import BatchDevice
+
+    bd = BatchDevice.from_devices([dev] * n, 0.001)
+    kin = kinematics(bd, theta, omega, force)
+    db = np.linspace(0.0, 2.0 * deadband, n) if per_member else deadband
+    got = {}
+    for on in (False, True):
+        was = compiled_step.set_enabled(on)
+        try:
+            got[on] = slip_directions(omega, kin, db)
+        finally:
+            compiled_step.set_enabled(was)
+    np.testing.assert_array_equal(got[False], got[True])
+
+
+def test_compiled_damping_fit_is_the_numpy_fit_to_the_bit():
+    """The compiled fit (a loop over members) gives the numpy fit's numbers exactly, on random
+    targets dominant and not, zeros, ties and non-finite entries."""
+    if not compiled_step.AVAILABLE:
+        pytest.skip("numba is not installed (the `fast` and `test` extras have it)")
+    rng = np.random.default_rng(12)
+    n = 20000
+    c11, c22 = rng.uniform(-1.0, 10.0, n), rng.uniform(-1.0, 10.0, n)
+    c12 = rng.uniform(-15.0, 15.0, n) * 10.0 ** rng.uniform(-8, 2, n)
+    c11[:6], c12[3:9], c22[6:12] = 0.0, 0.0, 0.0
+    c12[12:20] = c11[12:20] * np.array([1, -1, 1, -1, 1, -1, 1, -1])  # |C12| = C11: the dominance edge
+    c11[20], c12[21], c22[22], c12[23] = np.nan, np.nan, np.inf, -np.inf
+    got = {}
+    for on in (False, True):
+        was = compiled_step.set_enabled(on)
+        try:
+            with np.errstate(invalid="ignore"):  # the non-finite targets
+                got[on] = batch_fit(c11, c12, c22)
+        finally:
+            compiled_step.set_enabled(was)
+    for a, b in zip(got[False], got[True], strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.skipif(not hasattr(Law, "step"), reason="the scalar laws have no estimator/lag-compensation step")

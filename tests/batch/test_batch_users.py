@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch.users import BatchFollowers, _hyp
 from pter_lab.paths import load_path
 from pter_lab.users import FollowerParams
@@ -32,26 +33,46 @@ def test_block_draws_equal_single_draws(seed, sizes):
 _ANY = st.floats(allow_nan=True, allow_infinity=True)
 
 
-@given(st.lists(st.tuples(_ANY, _ANY), min_size=1, max_size=40))
+def _compiled_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    if not compiled_step.AVAILABLE:
+        pytest.skip("numba is not installed (the `fast` and `test` extras have it)")
+    from pter_lab.batch.users_compiled import hypot_members
+
+    out = np.empty(x.shape[0])
+    hypot_members(x, y, out)
+    return out
+
+
+HYPOTS = {"numpy": _hyp, "compiled": _compiled_hypot}
+
+
+@pytest.mark.parametrize("kind", HYPOTS)
+@given(pairs=st.lists(st.tuples(_ANY, _ANY), min_size=1, max_size=40))
 @settings(max_examples=200, deadline=None)
-def test_hypot_is_pythons_to_the_bit(pairs):
-    """The batched users' hypot is Python's ``math.hypot`` bit for bit, for any floats (zeros,
-    subnormals, huge, inf, NaN included): a Python whose ``math.hypot`` rounds otherwise fails here."""
+def test_hypot_is_pythons_to_the_bit(kind, pairs):
+    """The batched users' hypot (numpy and compiled) is Python's ``math.hypot`` bit for bit, for
+    any floats (zeros, subnormals, huge, inf, NaN included): a Python whose ``math.hypot``
+    rounds otherwise fails here."""
     x = np.array([a for a, _ in pairs])
     y = np.array([b for _, b in pairs])
     want = [math.hypot(a, b) for a, b in pairs]
-    got = _hyp(x, y)
+    got = HYPOTS[kind](x, y)
     for g, w in zip(got.tolist(), want):
         assert (g == w and math.copysign(1.0, g) == math.copysign(1.0, w)) or (math.isnan(g) and math.isnan(w))
 
 
-def test_hypot_matches_on_a_million_magnitudes():
+@pytest.mark.parametrize("kind", HYPOTS)
+def test_hypot_matches_on_a_million_magnitudes(kind):
     rng = np.random.default_rng(3)
     n = 1_000_000
     x = rng.normal(0.0, 1.0, n) * 10.0 ** rng.uniform(-12, 6, n)
     y = np.where(rng.uniform(size=n) < 0.3, x * rng.uniform(0.999, 1.001, n), rng.normal(0.0, 1.0, n))
+    # and the edges of the ranges: subnormal pairs, the smallest normals, the largest finite
+    edge = np.array([5e-324, 1e-310, 2.0**-1024, 2.0**-1022, 2.0**-1022 * 1.5, 1e300, 1.7e308, 1.0, 0.0])
+    x = np.concatenate((x, np.repeat(edge, len(edge)), -np.tile(edge, len(edge))))
+    y = np.concatenate((y, np.tile(edge, len(edge)), np.repeat(edge, len(edge))))
     want = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist())])
-    assert np.array_equal(_hyp(x, y), want)
+    assert np.array_equal(HYPOTS[kind](x, y), want)
 
 
 def _people():
@@ -69,9 +90,10 @@ MIXED = ["paths/base_arc.yaml", "paths/offset_circle.yaml", "paths/square.yaml",
 
 
 @pytest.mark.parametrize("path_file", ["paths/base_arc.yaml", "paths/offset_circle.yaml", "paths/square.yaml", "mixed"])
-def test_batch_followers_equal_scalar_followers(path_file):
+def test_batch_followers_equal_scalar_followers(path_file, engine):
     """N followers fed the same handle motion give the scalar forces exactly (==), every step,
-    with per-member delays, open and closed paths, intent episodes and saturation; "mixed"
+    on both engines (numpy operations, compiled loops), with per-member delays, open and
+    closed paths, intent episodes and saturation; "mixed"
     puts members on different paths in one batch (each path's members queried together, two
     of them on equal but distinct path objects)."""
     people = _people()
@@ -106,7 +128,7 @@ def test_batch_followers_equal_scalar_followers(path_file):
     assert batch.eq.shape == (len(people), 2)
 
 
-def test_closed_loop_members_are_independent():
+def test_closed_loop_members_are_independent(engine):
     """A member's force does not depend on who else is in the batch (its streams are its own)."""
     path = load_path("paths/offset_circle.yaml")
     people = _people()

@@ -9,6 +9,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
+from pter_lab.batch.compiled_step import kernel
 from pter_lab.batch.control.base import BatchControlOutput, BatchLaw, DeviceArrays
 from pter_lab.batch.paths import BatchNearest, BatchPath, batch_path
 from pter_lab.control.common import SLIP_DEADBAND, kinematics_of
@@ -72,10 +74,34 @@ def jt(jac: tuple[Pair, Pair], f: Pair) -> Pair:
     return (j11 * f[0] + j21 * f[1], j12 * f[0] + j22 * f[1])
 
 
+@kernel
+def _slip_directions_members(w1, w2, m11, mc, m22, h1, h2, v1, v2, deadband, out):
+    """The numpy ``slip_directions`` below as a loop over members (the same operations)."""
+    for i in range(len(w1)):
+        det = m11[i] * m22[i] - mc[i] * mc[i]
+        t1, t2 = h1[i] - v1[i], h2[i] - v2[i]
+        acc1 = (m22[i] * t1 - mc[i] * t2) / det
+        acc2 = (-mc[i] * t1 + m11[i] * t2) / det
+        for j in range(4):
+            s = w1[i] * _A1[j] + w2[i] * _A2[j]
+            if abs(s) > deadband[i]:
+                out[i, j] = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)  # numpy's sign; s is not NaN here
+            else:
+                imp = acc1 * _A1[j] + acc2 * _A2[j]
+                out[i, j] = (1.0 if imp > 1e-9 else 0.0) - (1.0 if imp < -1e-9 else 0.0)
+
+
 def slip_directions(omega: np.ndarray, kin: Kinematics, deadband: Any) -> np.ndarray:
     """The scalar ``slip_directions`` for every member, (N, 4) of +1, −1, 0."""
     w1, w2 = omega[:, 0], omega[:, 1]
     m11, mc, m22 = kin.mass
+    if compiled_step.enabled():
+        n = omega.shape[0]
+        out = np.empty((n, 4))
+        arrays = (w1, w2, m11, mc, m22, *kin.hand_torque, *kin.centrifugal, deadband)
+        _slip_directions_members(*(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (n,)))
+                                   for a in arrays), out)  # fmt: skip
+        return out
     det = m11 * m22 - mc * mc
     t1 = kin.hand_torque[0] - kin.centrifugal[0]
     t2 = kin.hand_torque[1] - kin.centrifugal[1]

@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
+from pter_lab.batch.compiled_step import kernel
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw, kinematics
 from pter_lab.control.damping import _FIT, Damping, joint_damping
@@ -33,12 +35,68 @@ _SUPPORT_DATA = tuple(
 )
 
 
+# the same tables as arrays for the compiled fit: support columns (10, 2) (−1: none), their
+# count, F_s (10, 3, 2) and (F_sᵀF_s)⁻¹ᵀ (10, 2, 2), the same floats
+_SUP_COLS = np.array([list(sup) + [-1] * (2 - len(sup)) for sup, _, _ in _SUPPORT_DATA], dtype=np.int64)
+_SUP_K = np.array([len(sup) for sup, _, _ in _SUPPORT_DATA], dtype=np.int64)
+_SUP_F = np.zeros((len(_SUPPORT_DATA), 3, 2))
+_SUP_G = np.zeros((len(_SUPPORT_DATA), 2, 2))
+for _j, (_sup, _f, _g) in enumerate(_SUPPORT_DATA):
+    _SUP_F[_j, :, : len(_sup)] = _f
+    _SUP_G[_j, : len(_sup), : len(_sup)] = _g
+
+
+@kernel
+def _fit_members(c11, c12, c22, w, cols, ks, fs, gs, c, res):
+    """The numpy fit below as a loop over members, each operation in its order (the same bits)."""
+    for m in range(len(c11)):
+        a = abs(c12[m])
+        c[m, 0], c[m, 1] = c11[m] - a, c22[m] - a
+        c[m, 2], c[m, 3] = (a, 0.0) if c12[m] < 0 else (0.0, a)
+        res[m] = 0.0
+        if a <= c11[m] and a <= c22[m]:
+            continue
+        b0, b1, b2 = c11[m] * w[0], c12[m] * w[1], c22[m] * w[2]
+        b = (b0, b1, b2)
+        best_r = math.sqrt((b0 * b0 + b1 * b1) + b2 * b2)  # the empty support: c = 0
+        best0, best1, best_j = 0.0, 0.0, -1
+        for j in range(len(ks)):
+            k, f, g = ks[j], fs[j], gs[j]
+            bf0 = (b0 * f[0, 0] + b1 * f[1, 0]) + b2 * f[2, 0]
+            bf1 = (b0 * f[0, 1] + b1 * f[1, 1]) + b2 * f[2, 1]
+            if k == 1:
+                x0, x1 = bf0 * g[0, 0], 0.0
+            else:
+                x0 = bf0 * g[0, 0] + bf1 * g[1, 0]
+                x1 = bf0 * g[0, 1] + bf1 * g[1, 1]
+            rr = 0.0
+            for i in range(3):
+                ri = (x0 * f[i, 0] if k == 1 else x0 * f[i, 0] + x1 * f[i, 1]) - b[i]
+                rr = ri * ri if i == 0 else rr + ri * ri
+            r = math.sqrt(rr)
+            if x0 >= 0.0 and (k == 1 or x1 >= 0.0) and r < best_r:
+                best_r, best0, best1, best_j = r, x0, x1, j
+        for col in range(4):
+            c[m, col] = 0.0
+        if best_j >= 0:
+            c[m, cols[best_j, 0]] = best0
+            if ks[best_j] == 2:
+                c[m, cols[best_j, 1]] = best1
+        res[m] = best_r
+
+
 def fit_coefficients(c11: np.ndarray, c12: np.ndarray, c22: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The scalar ``fit_coefficients`` for every member: ((N, 4) c, (N,) residual).
 
     Every member's numbers are elementwise arithmetic on that member alone (no matrix product
-    over the batch), so they are the same to the bit whatever else is in the batch."""
+    over the batch), so they are the same to the bit whatever else is in the batch; with numba
+    a compiled loop over members does the same operations."""
     n = c11.shape[0]
+    if compiled_step.enabled():
+        c, res = np.empty((n, 4)), np.empty(n)
+        _fit_members(*(np.ascontiguousarray(v, dtype=float) for v in (c11, c12, c22)), _W, _SUP_COLS, _SUP_K,
+                     _SUP_F, _SUP_G, c, res)  # fmt: skip
+        return c, res
     a = np.abs(c12)
     dom = (a <= c11) & (a <= c22)
     c = np.zeros((n, 4))
