@@ -28,7 +28,9 @@ from pter_lab import __version__
 from pter_lab.errors import InputError
 
 REPO = Path(__file__).resolve().parent.parent
-DEFAULT_PATHS_DIR = REPO / "paths"
+# a source checkout's bundled paths (make serve, pip install -e); installed without the
+# source, the folder `paths` where the command runs
+DEFAULT_PATHS_DIR = REPO / "paths" if (REPO / "paths").is_dir() else Path("paths")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -89,6 +91,8 @@ class Outputs:
         shown = repr(str(file))
         if target.is_dir():
             raise InputError("command line", flag, shown, "a file name, not a folder")
+        if target.exists() and not target.is_file():  # renaming onto /dev/null would replace the device
+            raise InputError("command line", flag, shown, "a regular file (this is a device, FIFO or socket)")
         for other_flag, (other, _) in self.items.items():
             if os.path.abspath(other) == os.path.abspath(target):
                 raise InputError("command line", flag, shown, f"a file other than the one {other_flag} writes")
@@ -175,6 +179,18 @@ def _check_translator_for(law: str, translator: str | None) -> None:
                          f"no --translator: law {law!r} takes none (laws that take one: {takes})")  # fmt: skip
 
 
+def _check_options_for(law: str, options: dict[str, float]) -> None:
+    """Each option (a law parameter set by a flag) must be one the law declares: a flag the law
+    would ignore is an error, as the same key in a scenario's ``params`` is."""
+    from pter_lab.control import LAWS
+
+    for key in options:
+        if key not in {q.name for q in LAWS[law].params}:
+            has = ", ".join(n for n, c in LAWS.items() if key in {q.name for q in c.params})
+            raise InputError("command line", "--" + key.replace("_", "-"), f"an option of law {law!r}",
+                             f"a law that has it ({has})")  # fmt: skip
+
+
 def _step_error():
     """The physics' error for a step it cannot compute (if this version has one)."""
     from pter_lab.physics import dynamics
@@ -198,6 +214,7 @@ def run_scenario(file: str, law: str | None = None, translator: str | None = Non
     _check_names(law, translator)
     sc = Scenario.from_yaml(file)
     _check_translator_for(law or sc.controller.law, translator)
+    _check_options_for(law or sc.controller.law, options or {})
     if options:
         from dataclasses import replace
 
@@ -230,11 +247,30 @@ class _Interrupted(BaseException):
         self.total = total
 
 
+def _inputs_of(scenarios) -> tuple[str, ...]:
+    """The scenario files and the path and device files they name: no output may overwrite one."""
+    from pter_lab.config import load_yaml, resolve
+
+    out = []
+    for f in scenarios:
+        out.append(str(f))
+        try:
+            data, source = load_yaml(f)
+        except InputError:
+            continue  # the run reports it when it loads the file
+        if isinstance(data, dict):
+            for key in ("path", "device"):
+                v = data.get(key)
+                if isinstance(v, str) and v not in ("default", "decoupled"):
+                    out.append(str(resolve(v, source)))
+    return tuple(out)
+
+
 def cmd_run(args) -> int:
     from pter_lab import report
 
     _check_names(args.law, args.translator)
-    with Outputs((args.scenario,)) as out:
+    with Outputs(_inputs_of((args.scenario,))) as out:
         out.reserve("--json", args.json)
         out.reserve("--trace", args.trace)
         fmt = report.check_plot_file(args.plot) if args.plot else None
@@ -281,7 +317,7 @@ def cmd_compare(args) -> int:
         running.append(label)
         return Progress(label, total)
 
-    with Outputs(tuple(args.scenarios)) as out:
+    with Outputs(_inputs_of(args.scenarios)) as out:
         out.reserve("--json", args.json)
         try:
             rows = compare(args.scenarios, laws, translators, progress=progress)
@@ -323,6 +359,9 @@ def cmd_serve(args) -> int:
     from pter_lab.ui.serve_args import check_address
 
     check_address(args.host, args.port)  # before viser loads (~2 s): a bad --host/--port fails at once
+    _check_names(args.law, args.translator)
+    if args.law is not None:
+        _check_translator_for(args.law, args.translator)
     from pter_lab.ui.app import serve
 
     return serve(path=args.path, law=args.law, translator=args.translator, scenario=args.scenario, host=args.host,

@@ -20,8 +20,10 @@ duplicate keys                 an error naming both lines
 strings                        valid Unicode only (no lone surrogates such as ``"\\ud800"``)
 =============================  ===============================================================
 
-Numbers follow YAML 1.2: ``1e9``, ``1e-3`` and ``-.5`` are numbers (YAML 1.1 reads the first
-two as strings). Every number a file gives is checked against a physical range
+Numbers and booleans follow YAML 1.2's core schema: ``1e9``, ``1e-3`` and ``-.5`` are numbers
+(YAML 1.1 reads the first two as strings), ``010`` is 10, and ``1:30``, ``1_000``, ``yes``,
+``on`` are strings (YAML 1.1 reads 90, 1000, true, true); booleans are ``true`` and ``false``.
+Every number a file gives is checked against a physical range
 (:data:`BOUNDS`), so nothing non-finite or absurd reaches the physics.
 """
 
@@ -138,6 +140,9 @@ MAX_RECORDED_STEPS = 1_000_000
 """Most steps in a run that keeps every row (``--trace``, ``--plot``: about 1 KB per row)."""
 MAX_POINTS = 10_000
 """Most points of a polyline or spline path."""
+MAX_PATH_LENGTH = 50.0
+"""Longest path (m) along its points: P-TER's workspace is under 1 m across, and a spline's
+look-up table grows with its length (a 12 KB zig-zag file had asked for gigabytes)."""
 MAX_TARGETS = 50_000
 """Most hand targets in a scenario (a 50 Hz recording of 16 minutes)."""
 MAX_FORCES = 1_000
@@ -297,24 +302,28 @@ def _at(mark: Any) -> str:
     return f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "unknown position"
 
 
-# YAML 1.2 floats (an exponent needs no dot or sign: 1e9, 1e-3), plus YAML 1.1's forms.
+# YAML 1.2's core schema for booleans, integers and floats (PyYAML implements YAML 1.1, which
+# also reads `yes`/`on` as true, `010` as 8, `1:30` as 90 and `1_000` as 1000, and `1e9` as a
+# string, and `2001-12-14` as a date): anything else is a string, which the field's check then
+# refuses by name.
+_BOOL = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+_INT = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
 _FLOAT = re.compile(
-    r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
-    |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
+    r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?
     |[-+]?\.(?:inf|Inf|INF)
     |\.(?:nan|NaN|NAN))$""",
     re.X,
 )
-_FLOAT_TAG = "tag:yaml.org,2002:float"
+_BOOL_TAG, _INT_TAG, _FLOAT_TAG, _TIME_TAG = (f"tag:yaml.org,2002:{t}" for t in ("bool", "int", "float", "timestamp"))
+_MAX_INT_DIGITS = 4000
+"""Longest integer read (digits; Python refuses to convert more than 4300)."""
 
 class _Checks:
     """The limits of the module docstring, checked while composing (before any Python object
     is built) and while constructing; mixed into a loader next to a parser."""
 
     yaml_implicit_resolvers = {
-        first: [(tag, rx) for tag, rx in resolvers if tag != _FLOAT_TAG]
+        first: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL_TAG, _INT_TAG, _FLOAT_TAG, _TIME_TAG)]
         for first, resolvers in Resolver.yaml_implicit_resolvers.items()
     }
     source = "YAML"
@@ -361,6 +370,16 @@ class _Checks:
                 first_line[key] = key_node.start_mark.line + 1
         return SafeConstructor.construct_mapping(self, node, deep=deep)  # type: ignore[arg-type]
 
+    def construct_yaml_int(self, node: Any) -> int:
+        """YAML 1.2 integers: decimal (leading zeros too: ``010`` is 10), ``0o``, ``0x``."""
+        value = self.construct_scalar(node)  # type: ignore[attr-defined]
+        if len(value) > _MAX_INT_DIGITS:
+            raise self._refuse(node.start_mark, f"an integer of {len(value)} digits",
+                               f"at most {_MAX_INT_DIGITS} digits")  # fmt: skip
+        if value[:2] in ("0o", "0x"):
+            return int(value[2:], 8 if value[1] == "o" else 16)
+        return int(value, 10)
+
     def construct_yaml_str(self, node: Any) -> str:
         value = self.construct_scalar(node)  # type: ignore[attr-defined]
         try:
@@ -405,7 +424,10 @@ except ImportError:  # pragma: no cover - PyYAML without libyaml
     pass
 
 for _loader in LOADERS:
+    _loader.add_implicit_resolver(_BOOL_TAG, _BOOL, list("tTfF"))
+    _loader.add_implicit_resolver(_INT_TAG, _INT, list("-+0123456789"))
     _loader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
+    _loader.add_constructor(_INT_TAG, _Checks.construct_yaml_int)
     _loader.add_constructor("tag:yaml.org,2002:str", _Checks.construct_yaml_str)
 
 
@@ -422,10 +444,12 @@ def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_ST
     if len(value) > max_chars:
         raise InputError(source, field, f"a string of {len(value)} characters", f"at most {max_chars} characters")
     if name:
-        bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Zl", "Zp")), None)
+        # Cf: invisible format characters (U+202E reverses the text shown, U+200B is not seen)
+        bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")), None)
         if bad is not None:
-            raise InputError(source, field, f"{show(value)} (control character U+{ord(bad):04X})",
-                             "one line of text without control characters")  # fmt: skip
+            found = f"{ascii(value)[:120]} (control or format character U+{ord(bad):04X})"
+            raise InputError(source, field, found, "one line of visible text (no control, bidirectional or zero-width "
+                             "characters)")  # fmt: skip
     elif "\x00" in value:
         raise InputError(source, field, show(value), "text without NUL characters")
     return value

@@ -32,6 +32,30 @@ from pter_lab.session import RECORD_EXTRA, TRACE_COLUMNS
 
 MAX_TRACE_BYTES = 512 * 1024 * 1024
 """Largest trace file read (bytes): about MAX_RECORDED_STEPS rows."""
+MAX_TRACE_LINE = 65_536
+"""Longest line of a trace (characters): a row is ~400; one line of 150 MB of commas had taken
+1.45 GB before it was refused."""
+# what a trace's numbers can be (the rest: |v| ≤ _ANY): times of a run, handle coordinates
+# of the path files, joint angles of many turns; the slider and the scene are built from them
+_RANGES = {"t": (0.0, 3600.0), "x": (-10.0, 10.0), "y": (-10.0, 10.0), "theta1": (-100.0, 100.0),
+           "theta2": (-100.0, 100.0)}  # fmt: skip
+_ANY = 1e9
+_DT = (1e-6, 1.0)
+"""Step of a replayed trace (s): its first two times."""
+
+
+def _bounded_lines(fh, source: str):
+    """The file's lines, each read with a bound on its length (so a huge line is refused, not held)."""
+    n = 0
+    while True:
+        line = fh.readline(MAX_TRACE_LINE + 1)
+        if not line:
+            return
+        n += 1
+        if len(line) > MAX_TRACE_LINE:
+            raise InputError(source, f"line {n}", f"a line of more than {MAX_TRACE_LINE} characters",
+                             f"lines of at most {MAX_TRACE_LINE} characters (rows of `pter-lab run --trace`)")
+        yield line
 
 
 @dataclass(frozen=True)
@@ -116,7 +140,7 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
     except OSError as err:
         raise InputError(source, "", f"an unreadable file ({err.strerror or err})", "a readable trace") from None
     with fh:
-        reader = csv.reader(fh)
+        reader = csv.reader(_bounded_lines(fh, source))
         try:
             header = next(reader)
         except StopIteration:
@@ -150,10 +174,17 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
                         raise InputError(source, f"line {line}, column {name}", repr(cell[:40]), "a number") from None
                     if not math.isfinite(v) and name != "path_error":  # path_error is nan without a path
                         raise InputError(source, f"line {line}, column {name}", cell[:40], "a finite number")
+                    lo, hi = _RANGES.get(name, (-_ANY, _ANY))
+                    if not (lo <= v <= hi or math.isnan(v)):
+                        raise InputError(source, f"line {line}, column {name}", cell[:40],
+                                         f"a number in [{lo:g}, {hi:g}]")  # fmt: skip
                     vals.append(v)
                 if rows and vals[0] <= rows[-1][0]:
                     raise InputError(source, f"line {line}, column t", f"{vals[0]!r} after {rows[-1][0]!r}",
                                      "times that increase row by row")  # fmt: skip
+                if len(rows) == 1 and not _DT[0] <= vals[0] - rows[0][0] <= _DT[1]:
+                    raise InputError(source, f"line {line}, column t", f"a step of {vals[0] - rows[0][0]!r} s",
+                                     f"a step (the first two times) in [{_DT[0]:g}, {_DT[1]:g}] s")  # fmt: skip
                 rows.append(vals)
         except (UnicodeDecodeError, csv.Error) as err:
             raise InputError(source, f"line {line}", f"unreadable text ({err})", "a UTF-8 CSV trace") from None

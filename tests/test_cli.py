@@ -170,3 +170,63 @@ def test_unwritable_outputs_are_input_errors(tmp_path, capsys):
     sc = short_scenario(tmp_path)
     assert main(["run", str(sc), "--json", str(tmp_path / "no" / "dir" / "m.json")]) == 2
     assert "--json" in capsys.readouterr().err
+
+
+def test_an_output_onto_a_fifo_is_refused_and_the_fifo_kept(tmp_path, capsys):
+    """Renaming the finished file onto a device or FIFO would replace it (as root, /dev/null
+    itself): such a target is refused before the run."""
+    import os
+    import stat
+
+    sc = short_scenario(tmp_path)
+    fifo = tmp_path / "pipe.png"  # a name --plot accepts
+    os.mkfifo(fifo)
+    for flag in ("--json", "--trace", "--plot"):
+        assert main(["run", str(sc), flag, str(fifo)]) == 2
+        err = capsys.readouterr().err
+        assert flag in err and "regular file" in err and "Traceback" not in err
+        assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert main(["compare", str(sc), "--laws", "free", "--json", str(fifo)]) == 2
+    assert "regular file" in capsys.readouterr().err
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_outputs_never_overwrite_the_files_a_scenario_names(tmp_path, capsys):
+    """The path and device files a scenario reads are inputs too (one had been overwritten by
+    --json): every output flag of run and compare refuses them, and they stay as they were."""
+    path = tmp_path / "p.yaml"
+    path.write_text((REPO / "paths" / "straight_line.yaml").read_text())
+    dev = tmp_path / "dev.yaml"
+    dev.write_text((REPO / "pter_lab" / "data" / "pter.yaml").read_text())
+    sc = short_scenario(tmp_path, path="p.yaml", device="dev.yaml")
+    before = {f: f.read_bytes() for f in (path, dev, sc)}
+    for target in (path, dev, sc):
+        for flag in ("--json", "--trace"):
+            assert main(["run", str(sc), flag, str(target)]) == 2
+            err = capsys.readouterr().err
+            assert "an input of the run" in err and "Traceback" not in err
+        assert main(["compare", str(sc), "--laws", "free", "--json", str(target)]) == 2
+        assert "an input of the run" in capsys.readouterr().err
+    assert {f: f.read_bytes() for f in before} == before
+    assert main(["run", str(sc), "--json", str(tmp_path / "m.json")]) == 0  # and the run itself works
+
+
+@pytest.mark.parametrize(("law", "flag", "value"), [("free", "--estimator", "filter"),
+                                                    ("manual", "--estimator", "kalman"),
+                                                    ("lock", "--lag-compensation", "on")])  # fmt: skip
+def test_an_option_the_law_would_ignore_is_refused(tmp_path, capsys, law, flag, value):
+    """As the same key in a scenario's params is: a flag the law has no parameter for."""
+    sc = short_scenario(tmp_path)
+    assert main(["run", str(sc), "--law", law, flag, value]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and repr(law) in err and "Traceback" not in err
+    assert main(["run", str(sc), "--law", "impedance", flag, value]) == 0  # a law that has it
+
+
+@pytest.mark.parametrize(("law", "translator"), [("damping", "naive"), ("direct", "cone"), ("nope", None)])
+def test_serve_refuses_a_translator_for_a_law_that_takes_none(capsys, law, translator):
+    """Before the server starts (it had started and dropped the translator)."""
+    argv = ["serve", "--law", law, "--port", "0"] + (["--translator", translator] if translator else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert ("--translator" if translator else "--law") in err and "Traceback" not in err

@@ -265,6 +265,14 @@ def test_names_are_one_line_of_text_of_bounded_length(tmp_path, capsys, name, wh
     assert why in run_err(capsys, "paths", "check", str(p))
 
 
+@pytest.mark.parametrize("char", ["\u202e", "\u200b", "\ufeff", "\u2066"])
+def test_names_with_invisible_or_reversing_characters_are_refused(tmp_path, capsys, char):
+    """A right-to-left override or a zero-width character would let a name read as another."""
+    sc = write(tmp_path, scenario_text(name=f'"guided {char}arc"'))
+    err = run_err(capsys, "run", str(sc))
+    assert f"U+{ord(char):04X}" in err and "name" in err and char not in err
+
+
 def test_unicode_names_that_are_text_are_fine(tmp_path):
     sc = write(tmp_path, scenario_text(name='"Bahn über den Kreis, r = 0.40 m — ok ✓"'))
     assert Scenario.from_yaml(sc).name == "Bahn über den Kreis, r = 0.40 m — ok ✓"
@@ -278,6 +286,25 @@ def test_yaml_1_2_floats_are_numbers(loader):
     assert [got[f"k{i}"] for i in range(len(words))] == [float(w) for w in words]
     got = parse_yaml("a: 12\nb: e9\nc: 1e\nd: '1e9'\n", "f", loader=loader)
     assert got == {"a": 12, "b": "e9", "c": "1e", "d": "1e9"}
+
+
+@pytest.mark.parametrize("loader", LOADERS, ids=[c.__name__ for c in LOADERS])
+def test_yaml_1_1_readings_are_gone(loader):
+    """YAML 1.2's core schema: no sexagesimal, underscores, yes/on booleans, 0-octal or dates
+    (PyYAML's YAML 1.1 reads `1:30` as 90, `closed: yes` as true and `010` as 8)."""
+    text = "a: 1:30\nb: 0.4_0\nc: yes\nd: on\ne: 010\nf: 0o17\ng: 0x1F\nh: 2001-12-14\ni: True\nj: -0\nk: No\n"
+    got = parse_yaml(text, "f", loader=loader)
+    assert got == {"a": "1:30", "b": "0.4_0", "c": "yes", "d": "on", "e": 10, "f": 15, "g": 31, "h": "2001-12-14",
+                   "i": True, "j": 0, "k": "No"}  # fmt: skip
+    with pytest.raises(InputError, match=r"f: line 2, column 4: found an integer of 5000 digits, expected at most"):
+        parse_yaml("a: 1\nb: " + "7" * 5000 + "\n", "f", loader=loader)
+
+
+def test_a_yaml_1_1_boolean_is_refused_by_its_field(tmp_path, capsys):
+    p = tmp_path / "p.yaml"
+    p.write_text("version: 1\nshape: polyline\npoints: [[0, 0.3], [0.1, 0.3], [0.1, 0.4]]\nclosed: yes\n")
+    err = run_err(capsys, "paths", "check", str(p))
+    assert "closed: found 'yes', expected true or false" in err
 
 
 def test_exponent_numbers_in_files_are_read_and_range_checked(tmp_path, capsys):
@@ -562,7 +589,12 @@ def test_the_workspace_check_of_a_very_long_path_takes_bounded_samples():
 
     dev = CountingDevice()
     pts = [[-9.9 if i % 2 else 9.9, -9.9 + 19.8 * i / 59] for i in range(60)]  # 1,170 m of zig-zag
-    path = path_from_dict({"version": 1, "shape": "polyline", "points": pts}, "zigzag")
+    # a path file that long is refused (MAX_PATH_LENGTH); the sampling stays bounded for any path
+    with pytest.raises(InputError, match="at most 50 m long"):
+        path_from_dict({"version": 1, "shape": "polyline", "points": pts}, "zigzag")
+    from pter_lab.paths import Polyline
+
+    path = Polyline([tuple(p) for p in pts])
     assert path.length > 1000.0
     problems = workspace_problems(path, dev)
     assert problems and problems[0].s_from == 0.0  # it starts 14 m from the base

@@ -15,6 +15,7 @@ from pathlib import Path as FsPath
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
@@ -519,3 +520,40 @@ def test_geometry_is_a_leaf():
     code = "import sys, pter_lab.paths; print(any(m.startswith('pter_lab.physics') for m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("shape", ["spline", "polyline"])
+def test_a_long_zig_zag_is_refused_before_its_table_is_built(tmp_path, shape):
+    """A 12 KB zig-zag spline file had asked for gigabytes (its look-up table grows with its
+    length): a path longer than MAX_PATH_LENGTH along its points is an input error naming
+    `points`, at once, from a file and from the browser's upload route (path_from_dict)."""
+    import tracemalloc
+
+    from pter_lab.config import MAX_PATH_LENGTH
+    from pter_lab.errors import InputError
+    from pter_lab.paths import path_from_dict
+
+    pts = [[(0.2 if i % 2 else -0.2), 0.3 + 1e-4 * i] for i in range(2500)]  # inside the reach
+    data = {"version": 1, "name": "zz", "shape": shape, "points": pts}
+    tracemalloc.start()
+    with pytest.raises(InputError) as err:
+        path_from_dict(data, "upload.yaml")
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert err.value.field == "points" and f"at most {MAX_PATH_LENGTH:g} m long" in str(err.value)
+    assert peak < 50e6
+    f = tmp_path / "zz.yaml"
+    f.write_text(yaml.safe_dump(data))
+    r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "paths", "check", str(f)], capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2 and "points" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_spline_that_swings_far_wider_than_its_points_is_refused():
+    """The curve's own length is bounded too (before its table): Spline raises ValueError,
+    which a path file reports against `points`."""
+    from pter_lab.paths.spline import MAX_CURVE_LENGTH, Spline
+
+    with pytest.raises(ValueError, match=f"at most {MAX_CURVE_LENGTH:g} m"):
+        Spline([[0.0, 0.0], [30.0, 0.0], [60.0, 1.0], [90.0, 0.0], [120.0, 0.5]])
+    assert Spline([[0.0, 0.3], [0.1, 0.35], [0.2, 0.3]]).length < 1.0

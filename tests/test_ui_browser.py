@@ -585,3 +585,27 @@ def test_realtime_runner_keeps_time_and_applies_commands():
     finally:
         r.stop()
     assert not r.alive
+
+
+@pytest.mark.browser
+def test_a_full_draft_and_an_unknown_law_are_refused_with_a_notification(make_lab, page_on):
+    """A drawn path holds at most MAX_POINTS points (each click redraws it to every browser);
+    a law name no dropdown offers, sent as this page's connection, changes nothing."""
+    from viser import _messages
+
+    from pter_lab.config import MAX_POINTS
+
+    lab = make_lab(law="manual")
+    page, client = page_on(lab)
+    lab.panel.draw_mode.value = True
+    lab.panel.draft[:] = [(0.0, 0.40 + 1e-5 * i) for i in range(MAX_POINTS)]
+    dispatch(lab, _messages.ScenePointerMessage("click", (0.1, 0.45, 1.0), (0.0, 0.0, -1.0), ((0.5, 0.5),), None),
+             client)  # fmt: skip
+    page.get_by_text(f"a drawn path has at most {MAX_POINTS} points").first.wait_for(timeout=10_000)
+    assert len(lab.panel.draft) == MAX_POINTS
+    lab.panel.draft.clear()
+    lab.panel.draw_mode.value = False
+    dispatch(lab, _messages.GuiUpdateMessage(lab.panel.law._impl.uuid, {"value": "nope"}), client)
+    page.get_by_text("no law 'nope'").first.wait_for(timeout=10_000)
+    wait_until(lambda: lab.panel.law.value == "manual", 5.0, what="the dropdown put back")
+    assert lab.runner.snapshot.session.law.name == "manual"

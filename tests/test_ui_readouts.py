@@ -192,6 +192,14 @@ def test_replay_of_a_scenario_is_its_trace(tmp_path):
         (",".join(TRACE_COLUMNS) + "\n" + "\n".join(",".join([t] + ["0"] * 23) for t in ("0.2", "0.1")) + "\n",
          "line 3, column t", "0.1 after 0.2"),
         (",".join(TRACE_COLUMNS) + "\n", "", "no rows"),
+        # absurd numbers never reach the slider or the scene
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0", "1e300"] + ["0"] * 22) + "\n", "column theta1", "1e300"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["1e300"] + ["0"] * 23) + "\n", "line 2, column t", "1e300"),
+        (",".join(TRACE_COLUMNS) + "\n" + "\n".join(",".join([t] + ["0"] * 23) for t in ("0", "1e3")) + "\n",
+         "line 3, column t", "a step of 1000"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 5 + ["11"] + ["0"] * 18) + "\n", "column x", "11"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 21 + ["-2e9", "0", "0"]) + "\n", "column kinetic", "-2e9"),
+        (",".join(TRACE_COLUMNS) + "\n" + "," * 200_000 + "\n", "line 2", "a line of more than"),
     ],
 )
 def test_bad_traces_are_refused_with_file_field_and_value(tmp_path, text, field, found):

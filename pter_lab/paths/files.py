@@ -17,7 +17,7 @@ Every error is an :class:`~pter_lab.errors.InputError` naming the file, the fiel
 found and what was expected; keys that belong to another shape and unknown keys are errors.
 Coordinates lie in [-10, 10] m, radii in [0.001, 10] m, angles in [-720, 720] deg, speeds
 in (0, 10] m/s, and a polyline or spline has at most :data:`~pter_lab.config.MAX_POINTS`
-points.
+points and is at most :data:`~pter_lab.config.MAX_PATH_LENGTH` (50 m) long along them.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from typing import Any
 
 import yaml
 
-from pter_lab.config import MAX_POINTS, Fields, check_vector, load_yaml, show
+from pter_lab.config import MAX_PATH_LENGTH, MAX_POINTS, Fields, check_vector, load_yaml, show
 from pter_lab.errors import InputError
 from pter_lab.paths.base import Path
 from pter_lab.paths.shapes import Arc, Circle, Line, Polyline
@@ -187,6 +187,11 @@ def _points(f: Fields, closed: bool) -> list[tuple[float, float]]:
             raw[-1],
             "a point other than points[0]: a closed path joins its last point to its first itself",
         )
+    ring = pts + pts[:1] if closed else pts
+    length = math.fsum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(ring, ring[1:]))
+    if length > MAX_PATH_LENGTH:
+        raise InputError(f.source, f.where("points"), f"{len(pts)} points {length:.4g} m long (point to point)",
+                         f"a path at most {MAX_PATH_LENGTH:g} m long")  # fmt: skip
     return pts
 
 
@@ -197,7 +202,11 @@ def _polyline(f: Fields, name: str, speed: float | None) -> Path:
 
 def _spline(f: Fields, name: str, speed: float | None) -> Path:
     closed = f.boolean("closed", False)
-    return Spline(_points(f, closed), closed=closed, name=name, speed=speed)
+    pts = _points(f, closed)
+    try:
+        return Spline(pts, closed=closed, name=name, speed=speed)
+    except ValueError as exc:  # the curve's own length (it may swing wider than its points)
+        raise InputError(f.source, f.where("points"), f"{len(pts)} points", str(exc)) from None
 
 
 _BUILDERS = {"line": _line, "arc": _arc, "circle": _circle, "polyline": _polyline, "spline": _spline}

@@ -45,6 +45,9 @@ _BLOCK = 8
 """Table intervals per certificate block."""
 MIN_SPACING = 1e-6
 """Consecutive spline points must be at least this far apart (m)."""
+MAX_CURVE_LENGTH = 100.0
+"""Longest curve (m): its table has ~250 intervals a metre (~0.5 MB); path files are held to
+50 m along their points (``pter_lab.config.MAX_PATH_LENGTH``), and a spline can swing wider."""
 
 
 class Spline(Path):
@@ -92,6 +95,8 @@ class Spline(Path):
         # arc length of every polynomial piece, to choose the table resolution
         piece_len = np.array([self._gl_len_np(coef[i], 0.0, widths[i], 8) for i in range(len(widths))])
         total = float(piece_len.sum())
+        if not total <= MAX_CURVE_LENGTH:  # before the table, whose size grows with it
+            raise ValueError(f"a curve at most {MAX_CURVE_LENGTH:g} m long (this one: {total:.4g} m)")
         step = min(4e-3, max(5e-4, total / 256.0))
         counts = np.maximum(2, np.ceil(piece_len / step)).astype(int)
         tab_k = np.repeat(np.arange(len(widths)), counts)

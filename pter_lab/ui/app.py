@@ -149,7 +149,8 @@ class Lab:
         replay_run = load_replay(replay) if replay is not None else None  # bad files fail before the server starts
         self.paths_dir = Path(paths_dir) if paths_dir is not None else DEFAULT_PATHS_DIR
         if not self.paths_dir.is_dir():
-            raise InputError("command line", "--paths-dir", str(self.paths_dir), "an existing folder of path files")
+            raise InputError("command line", "--paths-dir", str(self.paths_dir),
+                             "an existing folder of path files (give one with --paths-dir DIR)")  # fmt: skip
         self.paths_dir = self.paths_dir.resolve()
         sd = Path(scenarios_dir) if scenarios_dir is not None else self.paths_dir.parent / "scenarios"
         self.scenarios_dir = sd if sd.is_dir() else DEFAULT_SCENARIOS_DIR

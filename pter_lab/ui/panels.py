@@ -32,7 +32,7 @@ import numpy as np
 import viser
 import yaml
 
-from pter_lab.config import parse_yaml
+from pter_lab.config import MAX_POINTS, parse_yaml
 from pter_lab.control import LAWS, make_law
 from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
@@ -341,6 +341,10 @@ class Panel:
         if self._is_quiet(event):
             return
         name = self.law.value
+        if name not in LAWS:  # a dropdown offers only the laws; a client could send anything
+            notify_error(event.client, "Law not changed", f"no law {clean_text(str(name), 60)!r}")
+            self._set_quietly(self.law, self._session().law.name)
+            return
         with self._lock:
             kept = self.tuned.get(name)
             cls = LAWS[name]
@@ -561,7 +565,12 @@ class Panel:
             notify_error(event.client, "Point not added", f"({xy[0]:.3f}, {xy[1]:.3f}) m is out of reach: {problem}")
             return
         with self._lock:
-            self.draft.append(xy)
+            full = len(self.draft) >= MAX_POINTS
+            if not full:
+                self.draft.append(xy)
+        if full:  # the path file could not hold more (and every click redraws the draft)
+            notify_error(event.client, "Point not added", f"a drawn path has at most {MAX_POINTS} points")
+            return
         self._redraw_draft()
 
     def _draft_path(self, name: str | None = None):
