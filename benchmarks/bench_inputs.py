@@ -8,7 +8,6 @@ and how fast it refuses the hostile ones. Prints figures; asserts nothing.
 from __future__ import annotations
 
 import os
-import sys
 import time
 import tracemalloc
 
@@ -27,7 +26,7 @@ def timed(fn, repeat: int = 3) -> float:
     return best
 
 
-def main() -> None:
+def main(every_loader: bool = False) -> None:
     n = 0
     lines = ["version: 1\nname: recorded\nduration: 600\nhand:\n  targets:\n"]
     while sum(map(len, lines)) < config.MAX_FILE_BYTES - 60:
@@ -42,7 +41,7 @@ def main() -> None:
     print(f"largest accepted file: {config.MAX_FILE_BYTES} bytes; limits: depth {config.MAX_DEPTH}, "
           f"values {config.MAX_NODES}")  # fmt: skip
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    for loader in config.LOADERS if "--all" in sys.argv else config.LOADERS[:1]:
+    for loader in config.LOADERS if every_loader else config.LOADERS[:1]:
         for label, text in ((f"block list, {n} targets", block), ("flow list of points", flow)):
             try:
                 secs = timed(lambda t=text, ld=loader: config.parse_yaml(t, "bench", loader=ld), repeat=1)
@@ -89,7 +88,11 @@ def _refused(text: str, loader: type) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--all", action="store_true", help="every YAML loader (the C one and the pure-Python one)")
+    main(ap.parse_args().all)
     row = recorded_row_bytes()
     print(f"recorded run: {row:.0f} bytes per row; {config.MAX_RECORDED_STEPS} rows (the limit) = "
           f"{row * config.MAX_RECORDED_STEPS / 1e9:.2f} GB")  # fmt: skip

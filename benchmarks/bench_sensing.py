@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -226,13 +225,11 @@ def section_mass_zero(dev: Device) -> None:
     print(f"   5 % {p5:.3f} N, median {p50:.3f} N, 95 % {p95:.3f} N, max {v.max():.3f} N (scales with |θ̇|²)")
 
 
-def main() -> None:
-    quick = "--quick" in sys.argv
-    seeds = int(sys.argv[sys.argv.index("--seeds") + 1]) if "--seeds" in sys.argv else 1
+def main(quick: bool = False, seeds: int = 1, only_mass: bool = False) -> None:
     dev = Device.default()
     n = 5000 if quick else 40000
     files = sorted((REPO / "scenarios").glob("guided_*.yaml"))
-    if "--only-mass" in sys.argv:
+    if only_mass:
         section_mass_zero(dev)
         return
     section_rest(dev, n)
@@ -242,4 +239,11 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="fewer poses and shorter drags")
+    ap.add_argument("--seeds", type=int, default=1, help="sensor seeds per guided drag (docs/physics.md used 2)")
+    ap.add_argument("--only-mass", action="store_true", help="only the zero-mass section")
+    a = ap.parse_args()
+    main(a.quick, a.seeds, a.only_mass)

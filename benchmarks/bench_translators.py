@@ -10,7 +10,6 @@ nearest achievable torque by ``scipy.optimize.lsq_linear`` (BVLS) on the same pr
 from __future__ import annotations
 
 import statistics
-import sys
 import time
 
 import numpy as np
@@ -50,8 +49,7 @@ def lsq(tau, d, c):
     return R @ res.x
 
 
-def main() -> None:
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 10_000
+def main(n: int = 10_000) -> None:
     probs = problems(n)
     for name, tr in TRANSLATORS.items():
         median_us(tr.translate, probs[:500])  # warm up
@@ -63,4 +61,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("n", nargs="?", type=int, default=10_000, help="random problems (default 10,000)")
+    main(ap.parse_args().n)
