@@ -4,63 +4,263 @@ The scenario names the trial's path file (relative to the new file), its law, tr
 parameters, the follower with its seed and every parameter, the sensor seed and the start
 pose, so ``pter-lab run`` (and ``pter-lab serve --scenario``) replays the trial exactly: the
 same metrics as its row.
+
+The results file is read like every input (a regular file of bounded size, streamed; see
+:func:`pter_lab.study.outputs.iter_csv`) and the row is checked before anything is written:
+every column it needs must be there, and the scenario is written to a temporary file beside
+``--out`` and read back exactly as ``pter-lab run`` reads it; only a scenario that loads
+replaces ``--out`` (atomically, ``os.replace``). Any bad value is an :class:`InputError`
+naming the results file, the row and the column. The device must be built in
+(``default``, ``decoupled``) or the one absolute device file every row of the results names,
+and a device or path file that does not load is reported without its contents. ``--out``
+may not be the results file, a file the results name (a path or device file), a folder or
+an existing non-regular file.
 """
 
 from __future__ import annotations
 
 import os
+import stat
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from pter_lab.config import MAX_NAME_CHARS, check_string
 from pter_lab.errors import InputError
-from pter_lab.study.outputs import read_csv
-from pter_lab.study.trials import Trial, freeze
+from pter_lab.study.outputs import iter_csv
+from pter_lab.study.trials import ID_COLUMNS, Trial, freeze
 from pter_lab.users import PARAM_NAMES, FollowerParams
+
+BUILT_IN_DEVICES: tuple[str, ...] = ("default", "decoupled")
+REQUIRED_COLUMNS: tuple[str, ...] = ID_COLUMNS + tuple(f"user.{n}" for n in PARAM_NAMES)
+"""The columns an export reads (a results.csv of pter-lab study has them all)."""
+MAX_SEED = 2**63 - 1
+"""Largest user seed (what a scenario's ``user.seed`` accepts)."""
+HEADER = "# Exported by pter-lab study export: replays one trial of a study exactly.\n"
+
+
+def _cell(value: str) -> str:
+    """A cell as found, quoted (a file name whole; a huge cell cut at 200 characters)."""
+    return repr(value) if len(value) <= 200 else repr(value[:200]) + "..."
+
+
+def _where(row: Any, column: str) -> str:
+    return f"row {row}, column {column}"
 
 
 def _num(row: dict[str, str], key: str, source: str, cast: Any = float) -> Any:
+    if key not in row:
+        raise InputError(source, key, "no such column", "a results.csv written by pter-lab study")
     try:
         return cast(row[key])
-    except KeyError:
-        raise InputError(source, key, "no such column", "a results.csv written by pter-lab study") from None
-    except ValueError:
-        raise InputError(source, key, repr(row[key]), "a number") from None
+    except (ValueError, OverflowError):
+        kind = "an integer" if cast is int else "a number"
+        raise InputError(source, _where(row.get("row", "?"), key), _cell(row[key]), kind) from None
+
+
+def _text(row: dict[str, str], key: str, source: str) -> str:
+    """A name column: one line of text without control characters."""
+    return check_string(row[key], source, _where(row.get("row", "?"), key), name=True)
+
+
+def _file_error(exc: InputError, source: str, row: Any, column: str, written: str, what: str) -> InputError:
+    """A device or path file that does not load, reported without its contents: its name,
+    then where in it and what was expected (never the value found nor an unknown key, which
+    could be any line of any file the results name)."""
+    if exc.found in ("an unknown key", "an unknown parameter"):  # the field is then the file's own text
+        where = " at a key it does not know"
+    else:  # a location (line, column) or a key pter-lab reads
+        where = f" at {exc.field}" if exc.field else ""
+    return InputError(source, _where(row, column), _cell(written),
+                      f"{what} that pter-lab loads (this one fails{where}: expected {exc.expected})")  # fmt: skip
+
+
+def _check_file_name(row: dict[str, str], key: str, source: str, what: str) -> str:
+    value = check_string(row[key], source, _where(row.get("row", "?"), key))
+    if not value or not os.path.isabs(value):
+        raise InputError(source, _where(row.get("row", "?"), key), _cell(value),
+                         f"the absolute {what} pter-lab study writes")  # fmt: skip
+    return value
 
 
 def trial_from_row(row: dict[str, str], source: str) -> Trial:
-    """Rebuild the trial of one results row."""
+    """Rebuild the trial of one results row (every value it takes checked; its path file read)."""
     from pter_lab.paths import load_path
 
-    params = tuple((k[len("param."):], float(v)) for k, v in row.items() if k.startswith("param.") and v != "")
-    user = FollowerParams(**{n: _num(row, f"user.{n}", source) for n in PARAM_NAMES})
-    pfile = row.get("path_file", "")
-    path = load_path(pfile)
-    return Trial(row["phase"], _num(row, "user", source, int), _num(row, "user_seed", source, int), user, 0, pfile,
-                 freeze(path.to_dict()), row["condition"], row["law"], row["translator"] or None, params,
-                 row["device"], _num(row, "duration", source), _num(row, "dt", source),
-                 row["sensors"] == "ideal")  # fmt: skip
+    n = row.get("row", "?")
+    params = []
+    for k, v in row.items():
+        if k.startswith("param.") and v != "":
+            params.append((k[len("param.") :], _num(row, k, source)))
+    user = FollowerParams(**{p: _num(row, f"user.{p}", source) for p in PARAM_NAMES})
+    if row.get("user.model", "follower") != "follower":
+        raise InputError(source, _where(n, "user.model"), _cell(row["user.model"]), "follower")
+    user_seed = _num(row, "user_seed", source, int)
+    if not 0 <= user_seed <= MAX_SEED:
+        raise InputError(source, _where(n, "user_seed"), _cell(row["user_seed"]), f"an integer from 0 to {MAX_SEED}")
+    sensors = row["sensors"]
+    if sensors not in ("ideal", "realistic"):
+        raise InputError(source, _where(n, "sensors"), _cell(sensors), "one of: realistic, ideal")
+    device = row["device"]
+    if device not in BUILT_IN_DEVICES:
+        device = _check_file_name(row, "device", source, "device file")
+    pfile = _check_file_name(row, "path_file", source, "path file")
+    try:
+        path = load_path(pfile)
+    except InputError as exc:
+        raise _file_error(exc, source, n, "path_file", pfile, "a path file") from None
+    return Trial(_text(row, "phase", source), _num(row, "user", source, int), user_seed, user, 0, pfile,
+                 freeze(path.to_dict()), _text(row, "condition", source), check_string(row["law"], source,
+                 _where(n, "law")), check_string(row["translator"], source, _where(n, "translator")) or None,
+                 tuple(params), device, _num(row, "duration", source), _num(row, "dt", source),
+                 sensors == "ideal")  # fmt: skip
+
+
+def _same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether ``a`` and ``b`` name one file: the same absolute path, or (both existing) the
+    same inode (a link, another spelling)."""
+    try:
+        if os.path.abspath(a) == os.path.abspath(b) or os.path.realpath(a) == os.path.realpath(b):
+            return True
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):  # a missing file; a name with a NUL character
+        return False
+
+
+def _check_out(out: Path) -> os.stat_result | None:
+    """``--out`` must be a new file or an existing regular file (not a folder, FIFO, device)."""
+    try:
+        st = os.stat(out)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise InputError("command line", "--out", str(out), f"a scenario file that can be written ({exc.strerror})"
+                         ) from None  # fmt: skip
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError("command line", "--out", f"{out} (a folder)", "the scenario file to write, not a folder")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError("command line", "--out", f"{out} (not a regular file)",
+                         "a new or regular scenario file (not a device, FIFO or socket)")  # fmt: skip
+    return st
+
+
+def _find_row(results: str | Path, row: int) -> tuple[dict[str, str], set[str], set[str]]:
+    """The row whose ``row`` column is ``row``, every device and every path file the results name."""
+    source = str(results)
+    match: dict[str, str] | None = None
+    devices: set[str] = set()
+    files: set[str] = set()
+    n = 0
+    for r in iter_csv(results, REQUIRED_COLUMNS):
+        n += 1
+        devices.add(r["device"])
+        files.add(r["path_file"])
+        if match is None and r["row"] == str(row):
+            match = r
+    if n == 0:
+        raise InputError(source, "", "a header but no data rows", "a results.csv with one row per trial")
+    if match is None:
+        raise InputError("command line", "ROW", row, f"a row number of {results} (0 .. {n - 1})")
+    return match, devices, files
+
+
+def _column(field: str) -> str:
+    """The results column a field of the exported scenario comes from."""
+    for prefix, column in (("controller.params.", "param."), ("user.params.", "user.")):
+        if field.startswith(prefix):
+            return column + field[len(prefix) :].split(".")[0].split("[")[0]
+    head = field.split("[")[0]
+    for prefix, column in (("controller.translator", "translator"), ("controller", "law"), ("user.seed", "user_seed"),
+                           ("user", "user.model"), ("start", "path_file"), ("path", "path_file"),
+                           ("seed", "sensor_seed"), ("name", "condition")):  # fmt: skip
+        if head == prefix or head.startswith(prefix + "."):
+            return column
+    return head.split(".")[0]
+
+
+def _validate(tmp: str, row: dict[str, str], source: str, device: str) -> None:
+    """Read the written scenario as ``pter-lab run`` does; any error names the results row."""
+    from pter_lab.scenario import Scenario
+
+    n = row["row"]
+    try:
+        Scenario.from_yaml(tmp)
+    except InputError as exc:
+        if exc.source != tmp:  # an error inside the device or path file the scenario names
+            is_device = device not in BUILT_IN_DEVICES and _same_file(exc.source, device)
+            column = "device" if is_device else "path_file"
+            raise _file_error(exc, source, n, column, row[column], "a device file" if is_device else "a path file"
+                              ) from None  # fmt: skip
+        column = _column(exc.field)
+        found = exc.found
+        if column in row:  # the cell as written; with what was wrong with it when that is not its value
+            found = _cell(row[column]) + (f" ({exc.found})" if exc.found.startswith(("a ", "an ")) else "")
+        raise InputError(source, _where(n, column), found, exc.expected) from None
 
 
 def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]:
-    """Write row ``row`` (the ``row`` column) of ``results`` as a scenario file; returns its mapping."""
-    rows = read_csv(results)
-    match = [r for r in rows if r.get("row") == str(row)]
-    if not match:
-        raise InputError("command line", "ROW", row, f"a row number of {results} (0 .. {len(rows) - 1})")
-    r = match[0]
-    trial = trial_from_row(r, str(results))
+    """Write row ``row`` (the ``row`` column) of ``results`` as a scenario file; returns its mapping.
+
+    Raises:
+        InputError: a bad results file or row (naming the file, the row and the column), or an
+            ``--out`` that is not a file this may write.
+    """
+    source = str(results)
     out = Path(out)
-    rel = os.path.relpath(trial.path_file, out.resolve().parent)
-    data = trial.scenario_dict(path_spec=rel)
-    data["seed"] = _num(r, "sensor_seed", str(results), int)  # the row's own (the path index is not in the file)
-    data["name"] = f"study trial {row}: user {trial.user}, {trial.condition}, {r['path']}"
-    if data["device"] not in ("default", "decoupled"):
-        data["device"] = os.path.relpath(data["device"], out.resolve().parent)
+    old = _check_out(out)
+    if _same_file(out, results):
+        raise InputError("command line", "--out", str(out), f"a scenario file other than the results file {results}")
+    r, devices, files = _find_row(results, row)
+    trial = trial_from_row(r, source)
+    device = trial.device_spec
+    if len(devices) > 1:
+        others = sorted(devices - {device}, key=str)
+        raise InputError(source, _where(row, "device"), _cell(device),
+                         f"the one device every row of a study names (other rows name {_cell(others[0])})")  # fmt: skip
+    for named in sorted(files | ({device} - set(BUILT_IN_DEVICES))):
+        if _same_file(out, named):
+            what = "device file" if named == device else "path file"
+            raise InputError("command line", "--out", str(out), f"a scenario file other than the {what} {named} "
+                             f"(named by {results})")  # fmt: skip
+    folder = out.absolute().parent
+    base = folder.resolve()
+    data = trial.scenario_dict(path_spec=os.path.relpath(trial.path_file, base))
+    data["seed"] = _num(r, "sensor_seed", source, int)  # the row's own (the path index is not in the file)
+    name = f"study trial {row}: user {trial.user}, {trial.condition}, {_text(r, 'path', source)}"
+    data["name"] = name if len(name) <= MAX_NAME_CHARS else name[: MAX_NAME_CHARS - 1] + "…"
+    if device not in BUILT_IN_DEVICES:
+        data["device"] = os.path.relpath(device, base)
+    text = HEADER + yaml.safe_dump(data, sort_keys=False)
     try:
-        out.write_text("# Exported by pter-lab study export: replays one trial of a study exactly.\n"
-                       + yaml.safe_dump(data, sort_keys=False), encoding="utf-8")  # fmt: skip
+        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:
-        raise InputError("command line", "--out", str(out), f"a writable file ({exc.strerror})") from None
+        raise InputError("command line", "--out", str(out), f"a file in a writable folder ({exc.strerror})") from None
+    try:
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                if old is not None:  # an existing scenario keeps its permissions
+                    mode = stat.S_IMODE(old.st_mode)
+                else:  # what open() would give a new file
+                    umask = os.umask(0)
+                    os.umask(umask)
+                    mode = 0o666 & ~umask
+                os.fchmod(fh.fileno(), mode)
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            raise InputError("command line", "--out", str(out), f"a writable file ({exc.strerror})") from None
+        _validate(tmp, r, source, device)
+        try:
+            os.replace(tmp, out)
+        except OSError as exc:
+            raise InputError("command line", "--out", str(out), f"a writable file ({exc.strerror})") from None
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
     return data

@@ -8,17 +8,29 @@ JSON of ``pter-lab run`` flattened with dots (``path_error_m.rms``,
 without a desired torque), and ``progress_speed_m_s`` = ``progress_m / sim_time_s``. Wall
 times are not in it (they belong to the machine; they are in ``summary.json``), so the file
 does not depend on where or how the work ran. Floats are written with ``repr`` (exact).
+
+Every text a user supplied (the study's name, condition names, path names, the scheduler
+address) goes into ``report.md`` through :func:`md_text`, so it reads literally: no HTML
+element, no broken table, no code span closed early. ``summary.json`` keys its per-path
+statistics by :func:`path_keys` (the path file's stem; ``folder/stem`` where stems repeat).
 """
 
 from __future__ import annotations
 
+import codecs
 import csv
+import html
 import json
 import math
-from collections.abc import Sequence
+import os
+import re
+import stat
+import unicodedata
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from pter_lab.config import _kind_of
 from pter_lab.errors import InputError
 from pter_lab.study.spec import METRICS
 from pter_lab.study.trials import ID_COLUMNS
@@ -58,15 +70,192 @@ def write_csv(rows: Sequence[dict], file: Path) -> None:
             w.writerow([_cell(r.get(c)) for c in cols])
 
 
-def read_csv(file: str | Path) -> list[dict[str, str]]:
+MAX_RESULTS_BYTES = 256_000_000
+"""Largest results CSV read (bytes). A results.csv holds about 1.3 KB per trial (the bundled
+study writes about 13 MB), so the YAML limit of :data:`pter_lab.config.MAX_FILE_BYTES` would
+refuse real ones; rows are streamed, never all held at once by :func:`iter_csv`."""
+
+_EXPECTED_CSV = "a results.csv written by pter-lab study"
+
+
+def _lines(fh: Any, source: str) -> Iterator[str]:
+    """The file's lines (a BOM before the first one dropped), at most :data:`MAX_RESULTS_BYTES`."""
+    total = 0
+    first = True
+    while True:
+        try:
+            raw = fh.readline(MAX_RESULTS_BYTES + 1 - total)
+        except OSError as exc:
+            raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", "a readable file") from None
+        if not raw:
+            return
+        total += len(raw)
+        if total > MAX_RESULTS_BYTES:
+            raise InputError(source, "", f"a file of more than {MAX_RESULTS_BYTES} bytes",
+                             f"a results file of at most {MAX_RESULTS_BYTES} bytes")  # fmt: skip
+        if first and raw.startswith(codecs.BOM_UTF8):
+            raw = raw[len(codecs.BOM_UTF8) :]
+        first = False
+        try:
+            yield raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputError(source, "", "bytes that are not UTF-8 text", "a UTF-8 text file") from None
+
+
+def iter_csv(file: str | Path, required: Sequence[str] = ()) -> Iterator[dict[str, str]]:
+    """The rows of a results CSV, one at a time.
+
+    The file must be a regular file (checked with ``os.stat`` before it is opened, which is
+    non-blocking: a FIFO or ``/dev/zero`` is refused, never read) of at most
+    :data:`MAX_RESULTS_BYTES`, UTF-8 (a BOM is allowed), with a header naming each column
+    once and every column of ``required``, and every row as many cells as the header.
+
+    Raises:
+        InputError: naming the file and, for a bad row, its line.
+    """
+    source = str(file)
     try:
-        with open(file, newline="", encoding="utf-8") as fh:
-            return list(csv.DictReader(fh))
+        st = os.stat(file)
     except FileNotFoundError:
-        raise InputError(str(file), "", "no such file", "a results.csv written by pter-lab study") from None
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        expected = "a results.csv written by pter-lab study"
-        raise InputError(str(file), "", f"an unreadable file ({exc})", expected) from None
+        raise InputError(source, "", "no such file", _EXPECTED_CSV) from None
+    except OSError as exc:
+        raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", _EXPECTED_CSV) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(source, "", _kind_of(st.st_mode), f"a regular file ({_EXPECTED_CSV})")
+    if st.st_size > MAX_RESULTS_BYTES:
+        raise InputError(source, "", f"a file of {st.st_size} bytes", f"a results file of at most "
+                         f"{MAX_RESULTS_BYTES} bytes")  # fmt: skip
+    try:
+        fd = os.open(file, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except OSError as exc:
+        raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", _EXPECTED_CSV) from None
+    with os.fdopen(fd, "rb") as fh:
+        mode = os.fstat(fh.fileno()).st_mode
+        if not stat.S_ISREG(mode):  # replaced between stat and open
+            raise InputError(source, "", _kind_of(mode), f"a regular file ({_EXPECTED_CSV})")
+        reader = csv.reader(_lines(fh, source))
+        try:
+            header = next(reader, None)
+            if header is None or not any(header):
+                raise InputError(source, "" if header is None else "line 1", "an empty file" if header is None
+                                 else "an empty header line",
+                                 f"{_EXPECTED_CSV} (a header line, then one row per trial)")  # fmt: skip
+            seen: set[str] = set()
+            for name in header:
+                if name in seen:
+                    raise InputError(source, "line 1", f"the column {name!r} twice", "each column once")
+                seen.add(name)
+            for name in required:
+                if name not in seen:
+                    raise InputError(source, "line 1", f"no column {name!r}", f"{_EXPECTED_CSV} (with a "
+                                     f"{name!r} column)")  # fmt: skip
+            for cells in reader:
+                if not cells:
+                    continue
+                if len(cells) != len(header):
+                    raise InputError(source, f"line {reader.line_num}", f"a row of {len(cells)} cells",
+                                     f"{len(header)} cells, one per column of the header")  # fmt: skip
+                yield dict(zip(header, cells))
+        except csv.Error as exc:
+            raise InputError(source, f"line {reader.line_num}", f"a malformed CSV row ({exc})", _EXPECTED_CSV) from None
+
+
+def read_csv(file: str | Path) -> list[dict[str, str]]:
+    """Every row of a results CSV (see :func:`iter_csv`)."""
+    return list(iter_csv(file))
+
+
+# -- text from users in the Markdown report -----------------------------------------------------------
+_MD_SPECIAL = re.compile(r"([\\`|*\[\]])")
+_BLANKS = dict.fromkeys(map(ord, "\t\n\r\x0b\x0c\x1c\x1d\x1e\x1f\x85\u2028\u2029"), " ")
+
+
+def md_text(text: object) -> str:
+    """A user-supplied text for ``report.md``, to read literally wherever it is put (a heading,
+    a paragraph, a table cell): line breaks and tabs become spaces, other control characters
+    and lone surrogates U+FFFD, ``&``, ``<`` and ``>`` HTML entities (no element is made), and
+    ``\\``, backtick, ``|``, ``*``, ``[`` and ``]`` are backslash-escaped (no code span,
+    table cell, emphasis or link is opened or closed). Plain names come back unchanged.
+
+    (``pter_lab.ui.guard.md`` escapes for viser's page: it also escapes ``_``, ``-``, ``.`` or
+    ``+``, which would change every report of the bundled study, and cuts at 200 characters.)
+    """
+    s = (text if isinstance(text, str) else str(text)).translate(_BLANKS)
+    if any(unicodedata.category(c) in ("Cc", "Cs") for c in s):
+        s = "".join("\ufffd" if unicodedata.category(c) in ("Cc", "Cs") else c for c in s)
+    return _MD_SPECIAL.sub(r"\\\1", html.escape(s, quote=False))
+
+
+def _code(text: object) -> str:
+    """``text`` as a code span when it is plain (:func:`md_text` leaves it unchanged); else escaped
+    text (a code span shows entities and backslashes literally and ends at a backtick)."""
+    s = md_text(text)
+    return f"`{s}`" if s == text else s
+
+
+# -- per-path keys ------------------------------------------------------------------------------------
+def path_keys(path_files: Sequence[str]) -> list[str]:
+    """One unique key per path file: its stem (``base_arc``), as before, when no other path file
+    has the same stem; ``parent/stem`` for stems that repeat; ``stem (i)`` (i its index, from 0, in
+    the study's ``paths``) if even those repeat."""
+    stems = [Path(p).stem for p in path_files]
+    keys = [s if stems.count(s) == 1 else f"{Path(p).parent.name}/{s}" for p, s in zip(path_files, stems)]
+    keys = [k if keys.count(k) == 1 else f"{s} ({i})" for i, (k, s) in enumerate(zip(keys, stems))]
+    taken = set()
+    for i, k in enumerate(keys):  # a stem that is literally another's disambiguated key
+        while k in taken:
+            k = f"{k} ({i})"
+        taken.add(k)
+        keys[i] = k
+    return keys
+
+
+def _number(v: str) -> float | None:
+    try:
+        return float(v) if v != "" else None
+    except ValueError:
+        return None
+
+
+def per_path_metrics(rows: Sequence[dict], path_files: Sequence[str], conditions: Sequence[str],
+                     baseline: str) -> dict[str, dict[str, dict]]:  # fmt: skip
+    """metric → {path key (:func:`path_keys`) → :func:`~pter_lab.study.stats.compare` over the
+    ``main`` rows of that path file}."""
+    from pter_lab.study import stats
+
+    main = [r for r in rows if r["phase"] == "main"]
+    keys = path_keys(path_files)
+    return {
+        m: {k: stats.compare(stats.per_user([r for r in main if r["path_file"] == p], col, scale), conditions,
+                             baseline) for k, p in zip(keys, path_files)}
+        for m, (col, scale, _) in METRICS.items()
+    }  # fmt: skip
+
+
+def unique_per_path(summary: dict, results: Path) -> None:
+    """Give a study summary unique per-path keys (in place), when two of its path files share a
+    stem: ``paths`` becomes :func:`path_keys` and each metric's ``per_path`` is recomputed from
+    ``results`` (the results.csv beside it: floats are written exactly, so the figures are the
+    ones the rows give). A summary whose stems are unique is left as it is."""
+    files = summary.get("path_files")
+    if not isinstance(files, list) or len({Path(p).stem for p in files}) == len(files):
+        return
+    keys = path_keys(files)
+    if summary.get("paths") == keys:
+        return
+    rows = []
+    for r in iter_csv(results, ("phase", "user", "path_file", "condition")):
+        r = dict(r)
+        for col, _, _ in METRICS.values():
+            if col in r:
+                r[col] = _number(r[col])  # type: ignore[assignment]
+        rows.append(r)
+    names = [c["name"] for c in summary["conditions"]]
+    per = per_path_metrics(rows, files, names, summary["baseline"])
+    summary["paths"] = keys
+    for m, entry in summary["metrics"].items():
+        if m in per:
+            entry["per_path"] = per[m]
 
 
 def _f(x: Any, spec: str) -> str:
@@ -89,14 +278,16 @@ def report_markdown(summary: dict) -> str:
     s = summary
     conds = [c["name"] for c in s["conditions"]]
     base = s["baseline"]
-    lines = [f"# Study: {s['name']}", ""]
+    lines = [f"# Study: {md_text(s['name'])}", ""]
     lines.append(f"{s['users_reported']} held-out simulated users ({s['n_train']} other, training users picked the "
                  f"sweep's parameters)" if s["n_train"] else f"{s['users_reported']} simulated users")  # fmt: skip
-    lines[-1] += (f" × {len(conds)} conditions × {len(s['paths'])} paths ({', '.join(s['paths'])}), "
-                  f"{s['duration']:g} s per trial at dt = {s['dt']:g} s, {s['sensors']} sensors. Each user's value is "
+    lines[-1] += (f" × {len(conds)} conditions × {len(s['paths'])} paths ({', '.join(map(md_text, s['paths']))}), "
+                  f"{s['duration']:g} s per trial at dt = {s['dt']:g} s, {md_text(s['sensors'])} sensors. Each user's "
+                  f"value is "
                   f"its mean over the paths; means and paired differences with 95 % bootstrap CIs (BCa, "
                   f"{s['n_resamples']} resamples, over users); p: two-sided Wilcoxon signed-rank against "
-                  f"`{base}`, Holm-corrected across the {len(conds) - 1} other conditions, per metric.")  # fmt: skip
+                  f"{_code(base)}, Holm-corrected across the {len(conds) - 1} other conditions, "
+                  f"per metric.")  # fmt: skip
     lines += ["", "## Per condition: mean [95 % CI]", ""]
     head = "| condition | " + " | ".join(METRICS[m][2] for m in METRICS) + " |"
     lines += [head, "|" + "---|" * (len(METRICS) + 1)]
@@ -106,8 +297,8 @@ def report_markdown(summary: dict) -> str:
             e = s["metrics"][m]["overall"][c]
             lo, hi = e["ci95"]
             cells.append(f"{_f(e['mean'], _FMT[m])} [{_f(lo, _FMT[m])}, {_f(hi, _FMT[m])}]")
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
-    lines += ["", f"## Paired difference against `{base}`: mean [95 % CI] (Holm p)", ""]
+        lines.append(f"| {md_text(c)} | " + " | ".join(cells) + " |")
+    lines += ["", f"## Paired difference against {_code(base)}: mean [95 % CI] (Holm p)", ""]
     lines += [head, "|" + "---|" * (len(METRICS) + 1)]
     for c in conds:
         if c == base:
@@ -118,18 +309,20 @@ def report_markdown(summary: dict) -> str:
             lo, hi = e["diff_ci95"]
             fm = _FMT[m]
             cells.append(f"{_f(e['diff_mean'], '+' + fm)} [{_f(lo, '+' + fm)}, {_f(hi, '+' + fm)}] ({_p(e['p_holm'])})")
-        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+        lines.append(f"| {md_text(c)} | " + " | ".join(cells) + " |")
     lines += _per_path_lines(s, conds)
     if s.get("sweep"):
         sw = s["sweep"]
-        lines += ["", f"## Sweep: {sw['objective']} on {s['n_train']} training users (mean; lower is better)", ""]
+        objective = md_text(sw["objective"])
+        lines += ["", f"## Sweep: {objective} on {s['n_train']} training users (mean; lower is better)", ""]
         lines += ["| candidate | mean |", "|---|---|"]
         for name, v in sorted(sw["training_means"].items(), key=lambda kv: kv[1]):
             mark = " **(picked)**" if name == sw["best"] else ""
-            lines.append(f"| {name}{mark} | {_f(v, '.4g')} |")
+            lines.append(f"| {md_text(name)}{mark} | {_f(v, '.4g')} |")
         lines.append("")
         lines.append(f"The picked candidate's figures above come from the {s['users_reported']} held-out users only.")
-    lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {s['timing']['where']} ({s['timing']['trials_run']} trials "
+    where = md_text(s["timing"]["where"])
+    lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {where} ({s['timing']['trials_run']} trials "
               f"run, {s['timing']['chunks_reused']} chunks reused).", ""]  # fmt: skip
     return "\n".join(lines)
 
@@ -162,21 +355,21 @@ def _per_path_lines(s: dict, conds: list[str]) -> list[str]:
     lines: list[str] = []
     for m in PER_PATH_METRICS:
         lines += ["", f"## Per path: {METRICS[m][2]}, mean [95 % CI]", ""]
-        lines += ["| condition | " + " | ".join(paths) + " |", "|" + "---|" * (len(paths) + 1)]
+        lines += ["| condition | " + " | ".join(map(md_text, paths)) + " |", "|" + "---|" * (len(paths) + 1)]
         for c in conds:
             cells = []
             for p in paths:
                 e = s["metrics"][m]["per_path"][p][c]
                 lo, hi = e["ci95"]
                 cells.append(f"{_f(e['mean'], _FMT[m])} [{_f(lo, _FMT[m])}, {_f(hi, _FMT[m])}]")
-            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+            lines.append(f"| {md_text(c)} | " + " | ".join(cells) + " |")
     gaps = [passivity_gap(s, p) for p in paths]
     if any(g is not None for g in gaps):
         lines += ["", "## The passivity gap: best passive condition ÷ the `active` twin, RMS path error", ""]
         lines += ["| path | best passive condition | its RMS (mm) | ÷ active |", "|---|---|---|---|"]
         for p, g in zip(paths, gaps):
             if g is not None:
-                lines.append(f"| {p} | {g[0]} | {g[1]:.2f} | {g[2]:.2f}× |")
+                lines.append(f"| {md_text(p)} | {md_text(g[0])} | {g[1]:.2f} | {g[2]:.2f}× |")
     return lines
 
 
@@ -220,4 +413,9 @@ def write_figures(summary: dict, out: Path) -> list[str]:
 
 
 def write_json(data: Any, file: Path) -> None:
+    """Write ``data`` as JSON; a study summary (it has ``path_files`` and ``metrics``) first gets
+    unique per-path keys (:func:`unique_per_path`, from the ``results.csv`` beside ``file``), so
+    two path files with one stem keep their own statistics in the file and in the report."""
+    if isinstance(data, dict) and "path_files" in data and "metrics" in data:
+        unique_per_path(data, Path(file).parent / "results.csv")
     file.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
