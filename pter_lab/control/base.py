@@ -131,6 +131,9 @@ class Law:
     params: ClassVar[tuple[Param, ...]] = COMMON_PARAMS
     uses_translator: ClassVar[bool] = False
     passive: ClassVar[bool] = True
+    step_cost: ClassVar[float] = 1.0
+    """CPU time of a step relative to the other laws' (a study starts its costliest chunks
+    first, so the last one to finish is not the slowest)."""
     options: ClassVar[tuple[Param, ...]] = COMMON_PARAMS
     """Which options of :data:`COMMON_PARAMS` the law takes: laws whose commands ignore the
     sensed state take no ``estimator`` (``free``, ``lock``, ``manual``), and constant

@@ -97,6 +97,7 @@ class Predictive(Law):
     name = "predictive"
     doc = "Choose the capacities by predicting the next state with the simulator's own physics step."
     uses_translator = True
+    step_cost = 5.0  # its own physics steps ahead: ~3× the others on the batch engine, ~7× on the scalar one
     params = (
         Param("lookahead", 0.04, "s", "time T over which the predicted normal velocity is carried into the offset",
               0.0, 1.0, 0.005),  # fmt: skip

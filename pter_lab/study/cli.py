@@ -8,8 +8,11 @@ from pathlib import Path
 
 from pter_lab.errors import InputError
 
+MAX_WORKERS = 256
+"""Most worker processes of ``--workers`` (a LocalCluster on this machine)."""
+
 USAGE = """pter-lab study STUDY.yaml [--out DIR] [--workers N | --scheduler ADDRESS] [--users N] [--duration S]
-                       [--engine scalar|batch]
+                       [--engine scalar|batch] [--quiet]
        pter-lab study export RESULTS_CSV ROW --out SCENARIO.yaml"""
 
 
@@ -23,7 +26,8 @@ def add_parser(sub) -> None:
     s.add_argument("study", metavar="STUDY.yaml", help="the study file, or `export`")
     s.add_argument("rest", nargs="*", metavar="ARG", help="for export: RESULTS_CSV ROW")
     s.add_argument("--out", help="output folder (default: out/<study file name>); for export: the scenario file")
-    s.add_argument("--workers", type=int, help="run on a local Dask cluster of N worker processes")
+    s.add_argument("--workers", type=int,
+                   help=f"run on a local Dask cluster of N worker processes (at most {MAX_WORKERS})")  # fmt: skip
     s.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:8786)")
     s.add_argument("--users", type=int, help="override the number of users (e.g. a quick look)")
     s.add_argument("--duration", type=float, help="override the trial duration (s)")
@@ -41,8 +45,8 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise InputError("command line", "study", " ".join(args.rest), "one study file (or `study export ...`)")
     if args.workers is not None and args.scheduler is not None:
         raise InputError("command line", "--workers", args.workers, "either --workers or --scheduler, not both")
-    if args.workers is not None and args.workers < 1:
-        raise InputError("command line", "--workers", args.workers, "an integer >= 1")
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise InputError("command line", "--workers", args.workers, f"an integer from 1 to {MAX_WORKERS}")
     from pter_lab.study.run import run_study
     from pter_lab.study.spec import StudySpec
 

@@ -210,13 +210,6 @@ def path_keys(path_files: Sequence[str]) -> list[str]:
     return keys
 
 
-def _number(v: str) -> float | None:
-    try:
-        return float(v) if v != "" else None
-    except ValueError:
-        return None
-
-
 def per_path_metrics(rows: Sequence[dict], path_files: Sequence[str], conditions: Sequence[str],
                      baseline: str) -> dict[str, dict[str, dict]]:  # fmt: skip
     """metric → {path key (:func:`path_keys`) → :func:`~pter_lab.study.stats.compare` over the
@@ -230,32 +223,6 @@ def per_path_metrics(rows: Sequence[dict], path_files: Sequence[str], conditions
                              baseline) for k, p in zip(keys, path_files)}
         for m, (col, scale, _) in METRICS.items()
     }  # fmt: skip
-
-
-def unique_per_path(summary: dict, results: Path) -> None:
-    """Give a study summary unique per-path keys (in place), when two of its path files share a
-    stem: ``paths`` becomes :func:`path_keys` and each metric's ``per_path`` is recomputed from
-    ``results`` (the results.csv beside it: floats are written exactly, so the figures are the
-    ones the rows give). A summary whose stems are unique is left as it is."""
-    files = summary.get("path_files")
-    if not isinstance(files, list) or len({Path(p).stem for p in files}) == len(files):
-        return
-    keys = path_keys(files)
-    if summary.get("paths") == keys:
-        return
-    rows = []
-    for r in iter_csv(results, ("phase", "user", "path_file", "condition")):
-        r = dict(r)
-        for col, _, _ in METRICS.values():
-            if col in r:
-                r[col] = _number(r[col])  # type: ignore[assignment]
-        rows.append(r)
-    names = [c["name"] for c in summary["conditions"]]
-    per = per_path_metrics(rows, files, names, summary["baseline"])
-    summary["paths"] = keys
-    for m, entry in summary["metrics"].items():
-        if m in per:
-            entry["per_path"] = per[m]
 
 
 def _f(x: Any, spec: str) -> str:
@@ -413,9 +380,4 @@ def write_figures(summary: dict, out: Path) -> list[str]:
 
 
 def write_json(data: Any, file: Path) -> None:
-    """Write ``data`` as JSON; a study summary (it has ``path_files`` and ``metrics``) first gets
-    unique per-path keys (:func:`unique_per_path`, from the ``results.csv`` beside ``file``), so
-    two path files with one stem keep their own statistics in the file and in the report."""
-    if isinstance(data, dict) and "path_files" in data and "metrics" in data:
-        unique_per_path(data, Path(file).parent / "results.csv")
     file.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")

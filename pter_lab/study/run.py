@@ -2,12 +2,37 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
+from pter_lab.errors import InputError
 from pter_lab.study import outputs, stats
-from pter_lab.study.runner import ChunkStore, Executor, make_trials, run_trials
+from pter_lab.study.runner import ChunkStore, Executor, entry_kind, make_trials, run_trials
 from pter_lab.study.spec import METRICS, StudySpec
+
+OUTPUT_FILES: tuple[str, ...] = ("results.csv", "summary.json", "report.md", "ci.png", "differences.png")
+"""The files a study writes into its output folder (besides ``chunks/``)."""
+
+
+def check_outputs(out: Path) -> None:
+    """Before any work: each of :data:`OUTPUT_FILES` in ``out`` is absent or a writable regular
+    file (else an :class:`InputError` naming it; nothing is moved or removed)."""
+    kind = entry_kind(out)
+    if kind not in ("nothing", "a folder"):
+        raise InputError("command line", "--out", f"{out} ({'a file' if kind == 'file' else kind})",
+                         "a folder for the study's outputs")  # fmt: skip
+    for name in OUTPUT_FILES:
+        f = out / name
+        kind = entry_kind(f)
+        if kind == "nothing":
+            continue
+        if kind != "file":
+            raise InputError("command line", "--out", f"{f} ({kind})",
+                             f"an output folder where {name} is a regular file or absent (move that away)")  # fmt: skip
+        if not os.access(f, os.W_OK):
+            raise InputError("command line", "--out", f"{f} (not writable)",
+                             f"an output folder where {name} can be written")  # fmt: skip
 
 
 def _sort_rows(rows: list[dict], cond_order: dict[str, int]) -> list[dict]:
@@ -22,7 +47,8 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
               progress: bool = True, engine: str = "scalar") -> dict:  # fmt: skip
     """Run (or resume) a study; writes the outputs into ``out`` and returns the summary."""
     out = Path(out)
-    store = ChunkStore(out)
+    check_outputs(out)
+    store = ChunkStore(out, verify=True)
     t0 = time.perf_counter()
     executor = Executor(workers, scheduler, engine)
     timing: dict = {"where": executor.where, "engine": engine, "phases": {}}
@@ -58,14 +84,11 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     outputs.write_csv(rows, out / "results.csv")
     main = [r for r in rows if r["phase"] == "main"]
     names = [c.name for c in conditions]
+    per_path = outputs.per_path_metrics(main, spec.paths, names, spec.baseline)  # keyed by outputs.path_keys
     metrics = {}
     for m, (col, scale, label) in METRICS.items():
         entry = {"label": label, "overall": stats.compare(stats.per_user(main, col, scale), names, spec.baseline)}
-        entry["per_path"] = {
-            p: stats.compare(stats.per_user([r for r in main if r["path_file"] == p], col, scale), names,
-                             spec.baseline)
-            for p in spec.paths
-        }  # fmt: skip
+        entry["per_path"] = per_path[m]
         metrics[m] = entry
     ph = timing["phases"]
     timing["wall_s"] = time.perf_counter() - t0
@@ -77,7 +100,7 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     summary = {
         "name": spec.name, "source": spec.source, "users": spec.users, "n_train": spec.n_train,
         "users_reported": spec.users - spec.n_train, "seed": spec.seed,
-        "paths": [Path(p).stem for p in spec.paths], "path_files": list(spec.paths),
+        "paths": outputs.path_keys(spec.paths), "path_files": list(spec.paths),
         "duration": spec.duration, "dt": spec.dt, "sensors": "ideal" if spec.sensors_ideal else "realistic",
         "conditions": [{"name": c.name, "law": c.law, "translator": c.translator, "params": c.params_dict()}
                        for c in conditions],
@@ -85,8 +108,6 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
         "metrics": metrics, "timing": timing,
         "population": {k: list(v) for k, v in spec.population.ranges.items()},
     }  # fmt: skip
-    for m in metrics.values():  # per-path keys by stem, like `paths`
-        m["per_path"] = {Path(p).stem: v for p, v in m["per_path"].items()}
     outputs.write_json(summary, out / "summary.json")
     (out / "report.md").write_text(outputs.report_markdown(summary), encoding="utf-8")
     summary["figures"] = outputs.write_figures(summary, out)

@@ -8,9 +8,12 @@ few hundred members). Rows never depend on the chunking: every seed belongs to a
 batch member's numbers do not depend on the other members (``tests/batch/test_batch_membership.py``).
 
 Each finished chunk is written to ``OUT/chunks/<hash>.json`` (the hash is of the chunk's
-trials, and for an engine other than the scalar one of the engine's name too, so a changed
-study never reuses a stale chunk and the scalar chunk ids of existing studies stay as they
-were); the file records the engine, and a chunk written by another engine is never reused. A
+trials, on a device file of its contents too, and for an engine other than the scalar one of
+the engine's name too, so a changed study never reuses a stale chunk and the scalar chunk ids of
+existing studies stay as they were); the file records the engine, and a chunk written by
+another engine is never reused. A chunk file whose rows are not those its trials give (a key
+missing or extra, an identity column that is not the trial's, a metric of the wrong type or not
+finite: :func:`~pter_lab.study.trials.row_problem`) is run again, and stderr says so. A
 rerun skips every chunk already there (on the batch engine also the one-path chunks it wrote
 before its chunks held every path, where they cover a chunk), and Ctrl-C loses only the chunks
 still running.
@@ -25,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -34,7 +38,18 @@ from typing import Any, TextIO
 
 from pter_lab.errors import InputError
 from pter_lab.study.spec import Condition, StudySpec
-from pter_lab.study.trials import Trial, freeze, run_chunk
+from pter_lab.study.trials import DeviceFileTrial, Trial, freeze, row_problem, run_chunk
+
+MAX_CHUNK_ROW_BYTES = 100_000
+"""Largest chunk file read back: this many bytes a row (a row is about 4 KB), plus 1 MB."""
+WORKER_PRELOAD = """
+import logging, signal
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+logging.getLogger("distributed.worker.state_machine").addFilter(lambda r: "CancelledError" not in r.getMessage())
+"""
+"""Run by each worker of a ``LocalCluster`` as it starts (a Dask preload given as code): the
+workers ignore SIGINT, so Ctrl-C (sent to the whole process group) reaches only this process,
+which cancels the work and closes the cluster; and they do not warn of the tasks so cancelled."""
 
 
 def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], users: Iterable[int]) -> list[Trial]:
@@ -44,13 +59,16 @@ def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], us
     users = list(users)
     people = {i: spec.population.user(i) for i in users}
     path_data = [freeze(load_path(p).to_dict()) for p in spec.paths]
+    extra: tuple = () if spec.device_data is None else (spec.device_data,)
+    make: Any = Trial if spec.device_data is None else DeviceFileTrial
     out = []
     for c in conditions:
         for pi, pfile in enumerate(spec.paths):
             for i in users:
                 seed, params = people[i]
-                out.append(Trial(phase, i, seed, params, pi, pfile, path_data[pi], c.name, c.law, c.translator,
-                                 c.params, spec.device_spec, spec.duration, spec.dt, spec.sensors_ideal))  # fmt: skip
+                out.append(make(phase, i, seed, params, pi, pfile, path_data[pi], c.name, c.law, c.translator,
+                                c.params, spec.device_spec, spec.duration, spec.dt, spec.sensors_ideal,
+                                *extra))  # fmt: skip
     return out
 
 
@@ -152,36 +170,96 @@ def _hms(s: float) -> str:
 
 
 class ChunkStore:
-    """Finished chunks in ``OUT/chunks``: one JSON file each, written atomically."""
+    """Finished chunks in ``OUT/chunks``: one JSON file each, written atomically.
 
-    def __init__(self, out: Path) -> None:
+    With ``verify`` (what :func:`pter_lab.study.run.run_study` uses), :meth:`load` given the
+    chunk's trials returns its rows only if each is what its trial gives
+    (:func:`~pter_lab.study.trials.row_problem`); a chunk that is not is noted in
+    :attr:`damaged` and run again. Without, any list of the right length is taken (a store of
+    rows that are not results rows).
+
+    Every ``*.json`` entry of the folder must be a regular file (else an :class:`InputError`
+    naming it, before any work: a folder there could not be replaced by the chunk's rows).
+    """
+
+    def __init__(self, out: Path, verify: bool = False) -> None:
         self.dir = Path(out) / "chunks"
+        self.verify = verify
+        self.damaged: list[tuple[str, str]] = []
+        """``(file name, problem)`` of each chunk file found damaged (and run again)."""
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
+            names = sorted(os.listdir(self.dir))
         except OSError as exc:
             raise InputError("command line", "--out", str(out), f"a writable folder ({exc.strerror})") from None
+        for name in names:
+            if name.endswith(".json"):
+                kind = entry_kind(self.dir / name)
+                if kind not in ("file", "nothing"):
+                    raise InputError("command line", "--out", f"{self.dir / name} ({kind})",
+                                     "an output folder whose chunks/*.json are chunk files (move that away; the "
+                                     "study runs its chunk again)")  # fmt: skip
 
     def file(self, cid: str) -> Path:
         return self.dir / f"{cid}.json"
 
-    def load(self, cid: str, engine: str = "scalar") -> list[dict] | None:
-        """The rows of chunk ``cid`` if it was written by ``engine`` (else None: run it again)."""
+    def load(self, cid: str, engine: str = "scalar", trials: Sequence[Trial] | None = None) -> list[dict] | None:
+        """The rows of chunk ``cid`` if it was written by ``engine`` (else None: run it again);
+        given its ``trials``, only if there is a row for each (and, with :attr:`verify`, each
+        is what its trial gives)."""
         f = self.file(cid)
-        if not f.exists():
+        try:
+            st = os.stat(f)
+        except OSError:
             return None
+        if not stat.S_ISREG(st.st_mode):
+            return self._damaged(f, "not a regular file")
+        if trials is not None and st.st_size > 1_000_000 + MAX_CHUNK_ROW_BYTES * len(trials):
+            return self._damaged(f, f"{st.st_size} bytes for {len(trials)} rows")
         try:
             data = json.loads(f.read_text(encoding="utf-8"))
-            if data.get("engine", "scalar") != engine:
-                return None  # another engine's rows (equal to round-off, not to the bit)
-            return data["rows"]
-        except (OSError, ValueError, KeyError, AttributeError):
-            return None  # a damaged chunk is run again
+        except (OSError, ValueError) as exc:
+            return self._damaged(f, f"not JSON ({str(exc)[:80]})")
+        if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
+            return self._damaged(f, "not a chunk file (no list of rows)")
+        if data.get("engine", "scalar") != engine:
+            return None  # another engine's rows (equal to round-off, not to the bit)
+        rows = data["rows"]
+        if trials is not None:
+            if len(rows) != len(trials):
+                return self._damaged(f, f"{len(rows)} rows for {len(trials)} trials")
+            if self.verify:
+                for k, (t, r) in enumerate(zip(trials, rows)):
+                    problem = row_problem(t, r)
+                    if problem is not None:
+                        return self._damaged(f, f"row {k}: {problem}")
+        return rows
+
+    def _damaged(self, f: Path, problem: str) -> None:
+        self.damaged.append((f.name, problem))
+        return None
 
     def save(self, cid: str, rows: list[dict], wall: float, engine: str) -> None:
         f = self.file(cid)
         tmp = f.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(json.dumps({"engine": engine, "wall_s": wall, "rows": rows}), encoding="utf-8")
-        os.replace(tmp, f)
+        try:
+            tmp.write_text(json.dumps({"engine": engine, "wall_s": wall, "rows": rows}), encoding="utf-8")
+            os.replace(tmp, f)
+        except OSError as exc:
+            raise InputError("command line", "--out", str(f), f"a writable chunk file ({exc.strerror})") from None
+
+
+def entry_kind(p: Path) -> str:
+    """"file", "nothing" (no entry, or a link to nothing), "a folder" or "a special file"."""
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        return "nothing"
+    except OSError as exc:
+        return f"unreadable ({exc.strerror})"
+    if stat.S_ISREG(st.st_mode):
+        return "file"
+    return "a folder" if stat.S_ISDIR(st.st_mode) else "a special file"
 
 
 def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float]:
@@ -200,21 +278,59 @@ class Executor:
         self.client: Any = None
         self.cluster: Any = None
         if workers is not None or scheduler is not None:
-            try:
-                from dask.distributed import Client, LocalCluster
-            except ImportError:
+            import importlib.util
+
+            if importlib.util.find_spec("distributed") is None:  # not imported yet: see _start_cluster
                 raise InputError("command line", "--scheduler" if scheduler else "--workers", scheduler or workers,
-                                 "dask.distributed installed (pip install 'pter-lab[dist]')") from None  # fmt: skip
+                                 "dask.distributed installed (pip install 'pter-lab[dist]')")  # fmt: skip
             if scheduler is not None:
+                from dask.distributed import Client
+
+                expected = "the address of a running Dask scheduler (tcp://host:port)"
+                if not isinstance(scheduler, str) or not scheduler.strip():
+                    raise InputError("command line", "--scheduler", repr(scheduler), expected)
                 try:
                     self.client = Client(scheduler, timeout="10s")
-                except (OSError, TimeoutError) as exc:
+                except (OSError, TimeoutError, ValueError, TypeError) as exc:
                     raise InputError("command line", "--scheduler", scheduler,
-                                     f"the address of a running Dask scheduler ({exc})") from None  # fmt: skip
+                                     f"{expected}; {type(exc).__name__}: {exc}") from None  # fmt: skip
             else:
-                self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                            dashboard_address=None)  # fmt: skip
-                self.client = Client(self.cluster)
+                try:
+                    self._start_cluster(int(workers))
+                    from dask.distributed import Client
+
+                    self.client = Client(self.cluster)
+                except BaseException:  # Ctrl-C while the workers start: close what was started
+                    self.close()
+                    raise
+
+    def _start_cluster(self, workers: int) -> None:
+        """A LocalCluster of single-threaded worker processes that never see SIGINT: it is
+        blocked in this thread from before Dask is imported until the workers are up (Dask's
+        threads, started meanwhile, and the worker processes they start inherit the block; a
+        Ctrl-C pressed meanwhile is delivered to this thread once they are up), and each worker
+        ignores it from its preload on (:data:`WORKER_PRELOAD`; for the case Dask was imported
+        before, with its threads unblocked)."""
+        import signal
+        import threading
+
+        block = hasattr(signal, "pthread_sigmask") and threading.current_thread() is threading.main_thread()
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if block else None
+        try:
+            if block:
+                # multiprocessing starts its resource tracker with SIGINT blocked, then unblocks it
+                # in the thread that started it: start it here, then block again
+                from multiprocessing import resource_tracker
+
+                resource_tracker.ensure_running()
+                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            from dask.distributed import LocalCluster
+
+            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, preload=[WORKER_PRELOAD])  # fmt: skip
+        finally:
+            if old is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
     @property
     def where(self) -> str:
@@ -244,25 +360,34 @@ class Executor:
                 i = futures[fut]
                 progress(len(work[i]))
                 yield i, rows, wall
-        finally:
+        finally:  # cancel what still runs and release what finished (nothing is left on the workers)
             for fut in futures:
-                if not fut.done():
-                    fut.cancel()
+                fut.cancel()
 
     def close(self) -> None:
         import logging
 
-        # on a busy machine the nanny warns that a worker took > 4 s to exit; the work is done
-        nanny = logging.getLogger("distributed.nanny")
-        level = nanny.level
-        nanny.setLevel(logging.ERROR)
+        # on a busy machine the nanny warns that a worker took > 4 s to exit, and after a Ctrl-C
+        # the scheduler may warn that a closing worker held a result: the work is done or given up
+        loggers = [logging.getLogger(n) for n in ("distributed.nanny", "distributed.scheduler")]
+        levels = [lg.level for lg in loggers]
+        for lg in loggers:
+            lg.setLevel(logging.ERROR)
         try:
             if self.client is not None:
                 self.client.close()
             if self.cluster is not None:
                 self.cluster.close()
         finally:
-            nanny.setLevel(level)
+            for lg, level in zip(loggers, levels):
+                lg.setLevel(level)
+
+
+def _cost(trials: Sequence[Trial]) -> float:
+    """Expected CPU time of a chunk, in session-steps of an ordinary law."""
+    from pter_lab.control import LAWS
+
+    return sum(round(t.duration / t.dt) * LAWS[t.law].step_cost for t in trials)
 
 
 def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk: int, label: str,
@@ -273,22 +398,30 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
     ids = [chunk_id(c, engine) for c in work]
     done: dict[int, list[dict]] = {}
     for i, cid in enumerate(ids):
-        rows = store.load(cid, engine)
-        if rows is not None and len(rows) == len(work[i]):
+        rows = store.load(cid, engine, work[i])
+        if rows is not None:
             done[i] = rows
     if engine == "batch" and len(done) < len(work):
         # chunks the batch engine wrote when its chunks were the scalar engine's (one path,
         # at most ``chunk`` users, ids without the engine): reused where they cover a chunk
         legacy: dict[int, dict] = {}
         for c in chunks(trials, chunk):
-            rows = store.load(chunk_id(c), "batch")
-            if rows is not None and len(rows) == len(c):
+            rows = store.load(chunk_id(c), "batch", c)
+            if rows is not None:
                 legacy.update(zip(map(id, c), rows))
         for i, c in enumerate(work):
             if i not in done and all(id(t) in legacy for t in c):
                 done[i] = [legacy[id(t)] for t in c]
                 store.save(ids[i], done[i], 0.0, engine)
-    todo = [i for i in range(len(work)) if i not in done]
+    # the costliest chunks first (steps × the law's relative step cost), so that two workers do
+    # not end on one slow chunk; the rows do not depend on the order
+    todo = sorted((i for i in range(len(work)) if i not in done), key=lambda i: -_cost(work[i]))
+    if store.damaged:
+        name, problem = store.damaged[0]
+        more = f" (and {len(store.damaged) - 1} more)" if len(store.damaged) > 1 else ""
+        print(f"pter-lab study: {label}: damaged chunk file {store.dir / name}{more}: {problem}; running "
+              f"{'it' if not more else 'them'} again", file=sys.stderr)  # fmt: skip
+        store.damaged.clear()
     prog = Progress(len(trials), label, enabled=show_progress)
     prog.skip(sum(len(work[i]) for i in done))
     wall_chunks = 0.0

@@ -28,6 +28,12 @@
 
 A condition's name is ``law[+translator]`` followed by ``name=value`` for each parameter given
 in its entry, unless the entry has a ``name:`` (allowed when it expands to one condition).
+
+Limits (each broken one is an :class:`~pter_lab.errors.InputError`): a trial is a scenario, so
+``duration`` and ``dt`` have the scenario ranges and at most :data:`~pter_lab.config.MAX_STEPS`
+steps; at most :data:`MAX_USERS` users, :data:`MAX_PATHS` paths, :data:`MAX_CONDITIONS`
+conditions, :data:`MAX_CANDIDATES` sweep candidates (both counted before they are expanded) and
+:data:`MAX_TRIALS` trials in all (training and reported).
 """
 
 from __future__ import annotations
@@ -40,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from pter_lab.config import Fields, check_number, load_yaml, resolve
+from pter_lab.config import MAX_STEPS, Fields, check_number, load_yaml, resolve
 from pter_lab.errors import InputError
 from pter_lab.users import Population
 
@@ -54,6 +60,18 @@ METRICS: dict[str, tuple[str, float, str]] = {
 }
 OBJECTIVES: tuple[str, ...] = ("rms_error_mm", "max_error_mm", "human_work_J")
 """Metrics a sweep may minimise."""
+
+MAX_USERS = 100_000
+"""Most simulated users in a study."""
+MAX_PATHS = 1_000
+"""Most path files in a study."""
+MAX_CONDITIONS = 1_000
+"""Most conditions in a study (after the entries' translator and parameter lists multiply)."""
+MAX_CANDIDATES = 10_000
+"""Most candidates of a sweep (the product of its grid's value lists, or its random samples)."""
+MAX_TRIALS = 1_000_000
+"""Most trials in a study: reported (users × (conditions + a sweep's pick) × paths) and training
+(training users × candidates × paths). Each is a results row held in memory (a few KB)."""
 
 
 @dataclass(frozen=True)
@@ -98,6 +116,8 @@ class StudySpec:
     conditions: tuple[Condition, ...]
     baseline: str
     sweep: Sweep | None = None
+    device_data: tuple | None = None
+    """The device file's mapping, frozen (None for a bundled device): the trials carry it."""
 
     @property
     def n_train(self) -> int:
@@ -106,18 +126,39 @@ class StudySpec:
             return 0
         return max(1, min(self.users - 1, int(math.floor(self.sweep.train_fraction * self.users + 0.5))))
 
+    @property
+    def n_trials(self) -> int:
+        """Every trial of the study: reported and training."""
+        n_main = len(self.conditions) + (1 if self.sweep else 0)
+        n_train = len(self.sweep.candidates) if self.sweep else 0
+        return ((self.users - self.n_train) * n_main + self.n_train * n_train) * len(self.paths)
+
     def with_overrides(self, *, users: int | None = None, duration: float | None = None) -> StudySpec:
         s = self
         if users is not None:
             if users < (2 if self.sweep else 1):
                 raise InputError("command line", "--users", users, "at least 2 with a sweep (train + held out)"
                                  if self.sweep else "at least 1")  # fmt: skip
+            if users > MAX_USERS:
+                raise InputError("command line", "--users", users, f"at most {MAX_USERS} users")
             s = replace(s, users=users)
+            s._check_trials("command line", "--users")
         if duration is not None:
+            duration = check_number(duration, "command line", "--duration", within="duration")
             if not (duration >= s.dt):
                 raise InputError("command line", "--duration", duration, f"a duration >= dt ({s.dt:g} s)")
+            _check_steps(duration, s.dt, "command line", "--duration")
             s = replace(s, duration=duration)
         return s
+
+    def _check_trials(self, source: str, field: str) -> None:
+        n = self.n_trials
+        if n > MAX_TRIALS:
+            main = f"{self.users - self.n_train} users × {len(self.conditions) + (1 if self.sweep else 0)} conditions"
+            if self.sweep:
+                main = f"({main} + {self.n_train} training users × {len(self.sweep.candidates)} candidates)"
+            raise InputError(source, field, f"{self.users} users, so {n} trials ({main} × {len(self.paths)} paths)",
+                             f"at most {MAX_TRIALS} trials in a study")  # fmt: skip
 
     @classmethod
     def from_yaml(cls, file: str | Path) -> StudySpec:
@@ -128,18 +169,27 @@ class StudySpec:
     def from_fields(cls, f: Fields) -> StudySpec:
         from pter_lab.paths import check_path_files
         from pter_lab.physics.device import Device
+        from pter_lab.study.trials import BUILTIN_DEVICES, freeze
 
         f.only("version", "name", "device", "paths", "users", "seed", "population", "duration", "dt", "sensors",
                "chunk", "conditions", "baseline", "sweep")  # fmt: skip
         f.version()
         name = f.string("name", Path(f.source).stem)
         device_spec = f.string("device", "default")
-        device = Device.load(device_spec, relative_to=f.source)
-        if device_spec not in ("default", "decoupled"):
+        device_data = None
+        if device_spec in BUILTIN_DEVICES:
+            device = Device.load(device_spec)
+        else:
+            data, dsource = load_yaml(resolve(device_spec, f.source))
+            device = Device.from_fields(Fields(data, dsource))
             device_spec = str(resolve(device_spec, f.source))
+            device_data = freeze(data)  # the trials carry the contents (and chunk ids hash them)
         raw_paths = f.raw("paths")
         if not isinstance(raw_paths, list) or not raw_paths or not all(isinstance(p, str) for p in raw_paths):
             raise f.error("paths", raw_paths, "a non-empty list of path files")
+        if len(raw_paths) > MAX_PATHS:
+            raise InputError(f.source, "paths", f"a list of {len(raw_paths)} path files",
+                             f"at most {MAX_PATHS} path files")  # fmt: skip
         paths = []
         for i, p in enumerate(raw_paths):
             pfile = resolve(p, f.source)
@@ -150,18 +200,19 @@ class StudySpec:
             paths.append(str(pfile))
         if len(set(paths)) != len(paths):
             raise f.error("paths", raw_paths, "each path file once")
-        users = int(f.number("users", minimum=1, integer=True))
+        users = int(f.number("users", minimum=1, maximum=MAX_USERS, integer=True))
         seed = int(f.number("seed", 0, minimum=0, integer=True))
         population = Population.from_fields(f.sub("population", {}), seed)
-        duration = f.number("duration", positive=True)
-        dt = f.number("dt", 0.001, positive=True)
+        duration = f.number("duration", within="duration")
+        dt = f.number("dt", 0.001, within="dt")
         if dt > duration:
             raise f.error("dt", dt, f"a step no longer than the duration ({duration:g} s)")
+        _check_steps(duration, dt, f.source, "dt")
         sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
         chunk = int(f.number("chunk", 8, minimum=1, integer=True))
         conditions: list[Condition] = []
         for item in f.items("conditions"):
-            conditions += _expand(item)
+            conditions += _expand(item, MAX_CONDITIONS - len(conditions))
         if not conditions:
             raise f.error("conditions", [], "at least one condition")
         sweep = _sweep(f.sub("sweep"), {c.name for c in conditions}) if f.has("sweep") else None
@@ -173,8 +224,23 @@ class StudySpec:
         f.done()
         if sweep is not None and users < 2:
             raise f.error("users", users, "at least 2 with a sweep (training and held-out users)")
-        return cls(name, f.source, device_spec, tuple(paths), users, seed, population, duration, dt,
-                   sensors == "ideal", chunk, tuple(conditions), baseline, sweep)  # fmt: skip
+        spec = cls(name, f.source, device_spec, tuple(paths), users, seed, population, duration, dt,
+                   sensors == "ideal", chunk, tuple(conditions), baseline, sweep, device_data)  # fmt: skip
+        spec._check_trials(f.source, "users")
+        return spec
+
+
+def _check_steps(duration: float, dt: float, source: str, field: str) -> None:
+    """A trial is a scenario run: at most MAX_STEPS steps."""
+    steps = round(duration / dt)
+    if steps > MAX_STEPS:
+        raise InputError(source, field, f"dt = {dt:g} s for a duration of {duration:g} s ({steps} steps)",
+                         f"at most {MAX_STEPS} steps per trial (round(duration / dt))")  # fmt: skip
+
+
+def _count(lengths: list[int]) -> int:
+    """The product of ``lengths`` (without building it)."""
+    return math.prod(lengths) if lengths else 1
 
 
 def _law_and_translators(f: Fields) -> tuple[str, list[str | None], Any]:
@@ -186,6 +252,8 @@ def _law_and_translators(f: Fields) -> tuple[str, list[str | None], Any]:
     trs: list[str | None] = [None]
     if f.has("translator"):
         raw = f.raw("translator")
+        if isinstance(raw, list) and not raw:
+            raise f.error("translator", raw, "a translator name or a non-empty list of them")
         trs = list(raw) if isinstance(raw, list) else [raw]
         for i, t in enumerate(trs):
             if not isinstance(t, str) or t not in TRANSLATORS:
@@ -210,12 +278,21 @@ def _fmt_value(v: float) -> str:
     return f"{v:g}"
 
 
-def _expand(f: Fields) -> list[Condition]:
+def _expand(f: Fields, most: int = MAX_CONDITIONS) -> list[Condition]:
+    """The conditions of one entry; at most ``most`` (counted before they are built)."""
     f.only("name", "law", "translator", "params")
     law, trs, cls = _law_and_translators(f)
     params = f.raw("params", {}) or {}
     if not isinstance(params, dict):
         raise f.error("params", params, "a mapping of parameter names to a value or a list of values")
+    lengths = [len(trs)] + [len(v) if isinstance(v, list) else 1 for v in params.values()]
+    n = _count(lengths)
+    if n > most:
+        taken = MAX_CONDITIONS - most
+        before = f", after {taken} in the entries before" if taken else ""
+        raise InputError(f.source, f.where("params" if params else "translator"),
+                         f"an entry of {n} conditions (" + " × ".join(map(str, lengths)) + ")" + before,
+                         f"at most {MAX_CONDITIONS} conditions in a study")  # fmt: skip
     axes: list[tuple[str, list[float]]] = []
     for key, value in params.items():
         where = f"{f.where('params')}.{key}"
@@ -253,6 +330,11 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
         g = f.raw("grid")
         if not isinstance(g, dict) or not g:
             raise f.error("grid", g, "a mapping of parameter names to lists of values")
+        lengths = [len(v) if isinstance(v, list) else 1 for v in g.values()]
+        if _count(lengths) > MAX_CANDIDATES:
+            raise InputError(f.source, f.where("grid"), f"a grid of {_count(lengths)} candidates ("
+                             + " × ".join(map(str, lengths)) + ")",
+                             f"at most {MAX_CANDIDATES} sweep candidates")  # fmt: skip
         axes = []
         for key, values in g.items():
             where = f"{f.where('grid')}.{key}"
@@ -265,7 +347,7 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
     else:
         r = f.sub("random")
         r.only("samples", "seed", "ranges")
-        n = int(r.number("samples", minimum=1, maximum=10000, integer=True))
+        n = int(r.number("samples", minimum=1, maximum=MAX_CANDIDATES, integer=True))
         seed = int(r.number("seed", 0, minimum=0, integer=True))
         rg = r.raw("ranges")
         if not isinstance(rg, dict) or not rg:

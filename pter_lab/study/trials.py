@@ -1,7 +1,7 @@
 """Trials (one user × one condition × one path) and the engine that runs a chunk of them.
 
-A trial carries everything needed to run it anywhere (the path geometry travels with it; a
-worker needs pter-lab and, for a custom device file, that file at the same path). An engine
+A trial carries everything needed to run it anywhere (the path geometry travels with it, and on
+a device file the file's mapping: :class:`DeviceFileTrial`; a worker needs pter-lab only). An engine
 runs a *chunk* — a list of trials — and returns one row (a flat dict) per trial, in order::
 
     rows = ScalarEngine().run_chunk(trials)
@@ -22,6 +22,9 @@ from typing import Any
 import numpy as np
 
 from pter_lab.users import FollowerParams, UserSpec
+
+BUILTIN_DEVICES: tuple[str, ...] = ("default", "decoupled")
+"""Device names that are not files (the bundled devices)."""
 
 # Columns of the results CSV that say which trial a row is (then law params, user params, metrics).
 ID_COLUMNS: tuple[str, ...] = (
@@ -92,7 +95,7 @@ class Trial:
         from pter_lab.physics.hand import HandParams, HandScript
         from pter_lab.scenario import Controller, Scenario, Start
 
-        device = _device(self.device_spec)
+        device = self.device()
         path = _path(self.path_data)
         x, y = path.point_at(0.0)
         start = Start(device.inverse_kinematics(x, y))
@@ -104,12 +107,39 @@ class Trial:
             user=UserSpec("follower", self.user_seed, self.user_params),
         )  # fmt: skip
 
+    def device(self) -> Any:
+        """The :class:`~pter_lab.physics.device.Device` of this trial (a bundled one)."""
+        return _device(self.device_spec)
+
+
+@dataclass(frozen=True)
+class DeviceFileTrial(Trial):
+    """A trial on a device file: the file's mapping travels with the trial (a worker does not
+    read the file, and a trial never runs on a file changed since the study was read) and is
+    one of its fields, so a chunk's id (a hash of its trials' fields) changes with the device's
+    contents. Trials on a bundled device are plain :class:`Trial` (their chunk ids stay those
+    of the studies run before)."""
+
+    device_data: tuple[tuple[str, Any], ...]
+    """The device file's mapping, frozen (:func:`freeze`)."""
+
+    def device(self) -> Any:
+        return _device_of(self.device_spec, self.device_data)
+
 
 @lru_cache(maxsize=8)
 def _device(spec: str) -> Any:
     from pter_lab.physics.device import Device
 
     return Device.load(spec)
+
+
+@lru_cache(maxsize=8)
+def _device_of(source: str, data: tuple[tuple[str, Any], ...]) -> Any:
+    from pter_lab.config import Fields
+    from pter_lab.physics.device import Device
+
+    return Device.from_fields(Fields(_thaw(data), source))
 
 
 @lru_cache(maxsize=64)
@@ -176,6 +206,13 @@ def metrics_row(m: dict) -> dict[str, Any]:
 
 def trial_row(t: Trial, metrics: dict) -> dict[str, Any]:
     """One results row: identity, law params (``param.*``), user params (``user.*``), metrics."""
+    row = identity_row(t)
+    row.update(metrics_row(metrics))
+    return row
+
+
+def identity_row(t: Trial) -> dict[str, Any]:
+    """The columns of a results row that come from the trial itself (all but the metrics)."""
     row: dict[str, Any] = {
         "phase": t.phase, "user": t.user, "user_seed": t.user_seed, "path": _path(t.path_data).name,
         "path_file": t.path_file, "condition": t.condition, "law": t.law, "translator": t.translator or "",
@@ -187,8 +224,62 @@ def trial_row(t: Trial, metrics: dict) -> dict[str, Any]:
     row["user.model"] = "follower"
     for k, v in t.user_params.as_dict().items():
         row[f"user.{k}"] = v
-    row.update(metrics_row(metrics))
     return row
+
+
+_TEMPLATES: dict[tuple, dict[str, Any]] = {}
+
+
+def _metrics_template(t: Trial) -> dict[str, Any]:
+    """The metric columns of a session of ``t``'s law that has not stepped: the keys of every
+    row of that law, and a value of each column's type (None where a row may have None: the
+    torque tracking of laws without a desired torque, the progress speed)."""
+    key = (t.law, t.translator, t.device_spec, getattr(t, "device_data", None))
+    if key not in _TEMPLATES:
+        from pter_lab.session import Session
+
+        sc = t.scenario()
+        _TEMPLATES[key] = metrics_row(Session.from_scenario(sc).metrics(scenario=sc.name, wall_time=0.0))
+    return _TEMPLATES[key]
+
+
+def row_problem(t: Trial, row: Any) -> str | None:
+    """Why ``row`` (read back from a chunk file) cannot be ``t``'s results row, or None.
+
+    A row must have exactly the keys of a fresh row of ``t``; its identity columns
+    (:func:`identity_row`) equal to ``t``'s, of the same types; each metric of the type of a
+    fresh row's (an integer, a float, or None where fresh rows may be None) and finite.
+    """
+    if not isinstance(row, dict):
+        return f"a row that is {_short(row)}, not a mapping"
+    ident = identity_row(t)
+    template = _metrics_template(t)
+    if row.keys() != ident.keys() | template.keys():
+        missing = [k for k in (*ident, *template) if k not in row]
+        extra = [k for k in row if k not in ident and k not in template]
+        return f"missing the key {missing[0]!r}" if missing else f"an unknown key {_short(extra[0])}"
+    for k, want in ident.items():
+        got = row[k]
+        if type(got) is not type(want) or got != want:
+            return f"{k} = {_short(got)} where the trial has {want!r}"
+    for k, like in template.items():
+        got = row[k]
+        if like is None:
+            ok = got is None or (type(got) is float and math.isfinite(got))
+        elif isinstance(like, (int, float)):
+            ok = type(got) is type(like) and (math.isfinite(got) or not math.isfinite(like))
+        else:
+            ok = type(got) is type(like)
+        if not ok:
+            kind = "a finite number or nothing" if like is None else f"a finite {type(like).__name__}"
+            return f"{k} = {_short(got)}, not {kind}"
+    return None
+
+
+def _short(v: Any) -> str:
+    from pter_lab.config import show
+
+    return show(v, 60)
 
 
 def run_trial(t: Trial) -> dict[str, Any]:

@@ -1,0 +1,394 @@
+"""pter-lab study against hostile or damaged input: a changed device file, limits on the work,
+bad flags, damaged chunk files, output names taken by folders, and a quiet Ctrl-C on Dask.
+
+Every bad input exits 2 with one line naming the file (or flag), the field and the value, and
+no traceback."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pter_lab.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+PATHS = REPO / "paths"
+DEVICE = REPO / "pter_lab" / "data" / "pter.yaml"
+TEN = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+IMPEDANCE_PARAMS = ("stiffness", "damping", "tangent_damping", "mass", "slip_deadband", "estimator", "lag_compensation")
+
+
+def tiny(**over) -> dict:
+    d = {
+        "version": 1,
+        "name": "hardening",
+        "paths": [str(PATHS / "offset_circle.yaml")],
+        "users": 2,
+        "duration": 0.05,
+        "chunk": 1,
+        "conditions": [{"law": "free"}, {"law": "impedance"}],
+        "baseline": "free",
+    }
+    d.update(over)
+    return d
+
+
+def write(tmp_path: Path, d: dict, name: str = "s.yaml") -> Path:
+    f = tmp_path / name
+    f.write_text(yaml.safe_dump(d), encoding="utf-8")
+    return f
+
+
+def run(argv: list[str], capsys) -> tuple[int, str]:
+    code = main(["study", *argv])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return code, err
+
+
+def bad(argv: list[str], capsys, *needles: str) -> str:
+    """The command exits 2 with one line on stderr holding every needle."""
+    code, err = run(argv, capsys)
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1, err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+# -- 1. a device file's contents are part of the chunk ids ---------------------------------------
+def test_a_changed_device_file_runs_its_chunks_again(tmp_path, capsys):
+    dev = tmp_path / "dev.yaml"
+    shutil.copy(DEVICE, dev)
+    f = write(tmp_path, tiny(device="dev.yaml"))
+    out = tmp_path / "o"
+    assert run([str(f), "--out", str(out), "--quiet"], capsys)[0] == 0
+    first = (out / "results.csv").read_bytes()
+    text = dev.read_text(encoding="utf-8")
+    assert "m11: 0.060" in text
+    dev.write_text(text.replace("m11: 0.060", "m11: 0.6"), encoding="utf-8")
+    assert run([str(f), "--out", str(out), "--quiet"], capsys)[0] == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["timing"]["chunks_reused"] == 0 and s["timing"]["trials_run"] == 4
+    assert (out / "results.csv").read_bytes() != first
+    # the same contents again: every chunk of the first run is reused, the same rows
+    dev.write_text(text, encoding="utf-8")
+    assert run([str(f), "--out", str(out), "--quiet"], capsys)[0] == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["timing"]["chunks_reused"] == 4 and s["timing"]["trials_run"] == 0
+    assert (out / "results.csv").read_bytes() == first
+
+
+def test_chunk_ids_of_a_bundled_device_are_the_plain_hash_of_the_trials():
+    """Studies on "default"/"decoupled" keep the chunk ids they had (their finished chunks
+    are reused); only a device file's trials carry (and hash) the device's contents."""
+    import hashlib
+    from dataclasses import asdict
+
+    from pter_lab.config import Fields
+    from pter_lab.study.runner import chunk_id, make_trials
+    from pter_lab.study.spec import StudySpec
+    from pter_lab.study.trials import DeviceFileTrial, Trial
+
+    for device in ("default", "decoupled"):
+        spec = StudySpec.from_fields(Fields(tiny(device=device), "/tmp/s.yaml"))
+        trials = make_trials(spec, "main", spec.conditions, range(2))
+        assert {type(t) for t in trials} == {Trial}
+        text = json.dumps([asdict(t) for t in trials], sort_keys=True, default=str)
+        assert chunk_id(trials) == hashlib.sha256(text.encode()).hexdigest()[:20]
+    spec = StudySpec.from_fields(Fields(tiny(device=str(DEVICE)), "/tmp/s.yaml"))
+    trials = make_trials(spec, "main", spec.conditions, range(2))
+    assert {type(t) for t in trials} == {DeviceFileTrial}
+    assert trials[0].device() == Trial(*[getattr(trials[0], k) for k in Trial.__dataclass_fields__]).device()
+
+
+# -- 2. limits on the work ------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "over, needles",
+    [
+        ({"users": 1e9}, ["users: found 1000000000.0, expected an integer <= 100000"]),
+        ({"users": 10**9}, ["users: found 1000000000,"]),
+        ({"dt": 1e-12}, ["dt: found 1e-12", ">= 1e-05"]),
+        ({"duration": 1e6}, ["duration: found 1000000.0", "<= 3600"]),
+        ({"duration": 3600, "dt": 1e-4}, ["dt: found dt = 0.0001 s for a duration of 3600 s (36000000 steps)",
+                                          "at most 10000000 steps per trial"]),
+        ({"duration": math.inf}, ["duration: found inf, expected a finite number"]),
+        ({"sweep": {"law": "impedance", "grid": {k: list(TEN) for k in IMPEDANCE_PARAMS}}},
+         ["sweep.grid: found a grid of 10000000 candidates", "at most 10000 sweep candidates"]),
+        ({"conditions": [{"law": "free"}, {"law": "impedance", "params": {k: list(TEN) for k in IMPEDANCE_PARAMS}}]},
+         ["conditions[1].params: found an entry of 10000000 conditions", "at most 1000 conditions"]),
+        ({"conditions": [{"law": "impedance", "translator": ["cone", "naive"],
+                          "params": {"stiffness": list(range(501))}}]},
+         ["conditions[0].params: found an entry of 1002 conditions (2 × 501)", "at most 1000 conditions"]),
+        ({"conditions": [{"law": "impedance", "params": {"stiffness": list(range(600))}},
+                         {"law": "damping", "params": {"normal_damping": list(range(401))}}]},
+         ["conditions[1].params: found an entry of 401 conditions (1 × 401), after 600 in the entries before"]),
+        ({"users": 100000, "conditions": [{"law": "free"}, {"law": "impedance", "params": {"stiffness": TEN}}]},
+         ["users: found 100000 users, so 1100000 trials", "at most 1000000 trials"]),
+        ({"paths": [str(PATHS / "offset_circle.yaml")] * 1001}, ["paths: found a list of 1001 path files"]),
+    ],
+)
+def test_limits_on_the_work_are_bad_input_before_anything_runs(tmp_path, capsys, over, needles):
+    f = write(tmp_path, tiny(**over))
+    t0 = time.perf_counter()
+    bad([str(f), "--out", str(tmp_path / "o"), "--quiet"], capsys, str(f), *needles)
+    assert time.perf_counter() - t0 < 20
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_thousand_conditions_are_allowed():
+    from pter_lab.config import Fields
+    from pter_lab.study.spec import MAX_CONDITIONS, StudySpec
+
+    d = tiny(conditions=[{"law": "impedance", "translator": ["cone", "naive"], "params": {"stiffness": list(
+        range(500))}}], baseline="impedance+cone stiffness=0")  # fmt: skip
+    spec = StudySpec.from_fields(Fields(d, "/tmp/s.yaml"))
+    assert len(spec.conditions) == MAX_CONDITIONS
+
+
+@pytest.mark.parametrize(
+    "flags, needles",
+    [
+        (["--users", "1000000000"], ["command line: --users: found 1000000000", "at most 100000 users"]),
+        (["--users", "60000"], ["--users: found 60000 users, so 1200000 trials", "at most 1000000 trials"]),
+        (["--duration", "inf"], ["--duration: found inf, expected a finite number"]),
+        (["--duration", "nan"], ["--duration: found nan, expected a finite number"]),
+        (["--duration", "1e6"], ["--duration: found 1000000.0", "<= 3600"]),
+        (["--duration", "2000", "--users", "1"], ["--duration: found dt = 0.0001 s for a duration of 2000 s"]),
+        (["--workers", "1000"], ["--workers: found 1000, expected an integer from 1 to 256"]),
+        (["--workers", "0"], ["--workers: found 0"]),
+    ],
+)
+def test_flags_are_bounded_and_finite(tmp_path, capsys, flags, needles):
+    d = tiny(conditions=[{"law": "free"}, {"law": "impedance", "params": {"stiffness": TEN[:9]}}],
+             paths=[str(PATHS / "offset_circle.yaml"), str(PATHS / "straight_line.yaml")])  # fmt: skip
+    if "2000" in flags:
+        d["dt"] = 1e-4
+    f = write(tmp_path, d)
+    bad([str(f), "--out", str(tmp_path / "o"), "--quiet", *flags], capsys, *needles)
+    assert not (tmp_path / "o").exists()
+
+
+# -- 3. an empty translator list ------------------------------------------------------------------
+def test_an_empty_translator_list_is_bad_input_not_a_dropped_condition(tmp_path, capsys):
+    f = write(tmp_path, tiny(conditions=[{"law": "free"}, {"law": "impedance", "translator": []}]))
+    bad([str(f), "--out", str(tmp_path / "o")], capsys,
+        f"{f}: conditions[1].translator: found [], expected a translator name or a non-empty list of them")  # fmt: skip
+    sw = {"law": "impedance", "translator": [], "grid": {"stiffness": [1000, 2000]}}
+    f = write(tmp_path, tiny(sweep=sw))
+    bad([str(f), "--out", str(tmp_path / "o")], capsys, "sweep.translator: found []")
+
+
+# -- 4. a scheduler address that is not one ---------------------------------------------------------
+@pytest.mark.parametrize("address", ["not a url", "", "tcp://"])
+def test_a_malformed_scheduler_address_is_bad_input(tmp_path, capsys, address):
+    pytest.importorskip("distributed")
+    f = write(tmp_path, tiny(users=1))
+    bad([str(f), "--out", str(tmp_path / "o"), "--scheduler", address, "--quiet"], capsys,
+        "command line: --scheduler: found", "expected the address of a running Dask scheduler")  # fmt: skip
+
+
+# -- 5. damaged chunk files -------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    """A finished tiny study: its folder and results."""
+    root = tmp_path_factory.mktemp("clean")
+    f = write(root, tiny())
+    out = root / "o"
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
+    return f, out, (out / "results.csv").read_bytes()
+
+
+def _damage(rows: list, how: str) -> list:
+    r = rows[0]
+    metric = "path_error_m.rms"
+    if how == "empty row":
+        rows[0] = {}
+    elif how == "condition":
+        r["condition"] = "zzz"
+    elif how == "html metric":
+        r[metric] = "<b>x</b>"
+    elif how == "nan metric":
+        r[metric] = math.nan
+    elif how == "inf metric":
+        r["energy_J.human_work"] = -math.inf
+    elif how == "bool metric":
+        r["passivity.violations"] = True
+    elif how == "float user":
+        r["user"] = float(r["user"])
+    elif how == "extra key":
+        r["extra"] = 1.0
+    elif how == "missing key":
+        del r[metric]
+    elif how == "not a mapping":
+        rows[0] = [1, 2]
+    elif how == "user param":
+        r["user.delay"] = r["user.delay"] + 1e-9
+    elif how == "null where never null":
+        r[metric] = None
+    elif how == "one row less":
+        rows.pop()
+    else:
+        raise AssertionError(how)
+    return rows
+
+
+@pytest.mark.parametrize(
+    "how",
+    ["empty row", "condition", "html metric", "nan metric", "inf metric", "bool metric", "float user", "extra key",
+     "missing key", "not a mapping", "user param", "null where never null", "one row less", "not JSON",
+     "rows not a list"],
+)  # fmt: skip
+def test_a_damaged_chunk_is_run_again_and_said_so(clean, tmp_path, capsys, how):
+    f, src, want = clean
+    out = tmp_path / "o"
+    shutil.copytree(src, out)
+    victim = sorted((out / "chunks").glob("*.json"))[1]
+    data = json.loads(victim.read_text())
+    if how == "not JSON":
+        victim.write_text('{"rows": [', encoding="utf-8")
+    elif how == "rows not a list":
+        victim.write_text(json.dumps({"engine": "scalar", "rows": {"a": 1}}), encoding="utf-8")
+    else:
+        data["rows"] = _damage(data["rows"], how)
+        victim.write_text(json.dumps(data), encoding="utf-8")  # NaN and Infinity as JSON allows them
+    code, err = run([str(f), "--out", str(out), "--quiet"], capsys)
+    assert code == 0, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "damaged chunk file" in lines[0] and victim.name in lines[0], err
+    assert "running it again" in lines[0]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["timing"]["trials_run"] == 1 and s["timing"]["chunks_reused"] == 3
+    assert (out / "results.csv").read_bytes() == want
+    # the chunk was written again, whole: the next run reuses everything, silently
+    code, err = run([str(f), "--out", str(out), "--quiet"], capsys)
+    assert code == 0 and err.strip() == ""
+    assert json.loads((out / "summary.json").read_text())["timing"]["chunks_reused"] == 4
+
+
+def test_a_chunk_file_that_is_a_folder_is_bad_input_before_the_work(clean, tmp_path, capsys):
+    f, src, _ = clean
+    out = tmp_path / "o"
+    shutil.copytree(src, out)
+    victim = sorted((out / "chunks").glob("*.json"))[2]
+    victim.unlink()
+    victim.mkdir()
+    (out / "results.csv").unlink()
+    line = bad([str(f), "--out", str(out), "--quiet"], capsys, "--out", str(victim), "a folder")
+    assert "chunk" in line
+    assert victim.is_dir() and not (out / "results.csv").exists()  # nothing moved, nothing run
+
+
+# -- 6. output names taken by folders -------------------------------------------------------------
+def test_the_output_names_are_every_file_a_study_writes(clean):
+    from pter_lab.study.run import OUTPUT_FILES
+
+    _, out, _ = clean
+    written = {p.name for p in out.iterdir() if p.name != "chunks"}
+    assert written <= set(OUTPUT_FILES)
+    assert {"results.csv", "summary.json", "report.md"} <= written
+
+
+@pytest.mark.parametrize("name", ["results.csv", "summary.json", "report.md", "ci.png", "differences.png"])
+def test_an_output_name_that_is_a_folder_is_bad_input_before_the_work(tmp_path, capsys, name):
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    (out / name).mkdir(parents=True)
+    (out / name / "keep.txt").write_text("mine", encoding="utf-8")
+    bad([str(f), "--out", str(out), "--quiet"], capsys, "--out", str(out / name), "a folder")
+    assert not list(out.glob("chunks/*.json"))  # nothing ran
+    assert (out / name / "keep.txt").read_text(encoding="utf-8") == "mine"
+
+
+def test_an_output_folder_that_is_a_file_is_bad_input(tmp_path, capsys):
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    out.write_text("mine", encoding="utf-8")
+    bad([str(f), "--out", str(out), "--quiet"], capsys, "--out", str(out))
+    assert out.read_text(encoding="utf-8") == "mine"
+
+
+# -- 7. Ctrl-C on a LocalCluster --------------------------------------------------------------------
+def _own_group_sigint_default() -> None:
+    """The child leads its own process group (so the test can signal the group, as a terminal's
+    Ctrl-C does) and has SIGINT at its default (see tests/procs.py)."""
+    os.setpgrp()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def test_ctrl_c_on_a_local_cluster_prints_one_line_and_no_worker_tracebacks(tmp_path):
+    pytest.importorskip("distributed")
+    f = write(tmp_path, tiny(users=10, duration=0.2, paths=[str(PATHS / "offset_circle.yaml"),
+                                                            str(PATHS / "straight_line.yaml")]))  # fmt: skip
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_own_group_sigint_default)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while len(list((out / "chunks").glob("*.json"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the study finished before the interrupt"
+        os.killpg(proc.pid, signal.SIGINT)  # the whole group: the workers too, as at a terminal
+        _, err = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "interrupted; finished chunks are kept" in lines[0], err
+    deadline = time.monotonic() + 30  # and no worker is left behind
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail("worker processes of the interrupted study are still running")
+
+
+def test_the_costliest_chunks_are_handed_out_first():
+    """Chunks go to the workers by expected cost (steps × the law's step_cost): predictive's
+    chunk first, whatever its place in the study, so two workers do not end on it alone."""
+    from pter_lab.control import LAWS
+    from pter_lab.study.runner import ChunkStore, make_trials, run_trials
+    from pter_lab.study.spec import StudySpec
+
+    class Recorder:
+        engine = "scalar"
+
+        def __init__(self):
+            self.order: list[str] = []
+
+        def map(self, work, progress):
+            for j, trials in enumerate(work):
+                self.order.append(trials[0].law)
+                yield j, [{"user": t.user} for t in trials], 0.0
+
+    assert LAWS["predictive"].step_cost > max(c.step_cost for n, c in LAWS.items() if n != "predictive")
+    d = tiny(conditions=[{"law": "free"}, {"law": "damping"}, {"law": "predictive", "translator": "cone"}],
+             users=2)  # fmt: skip
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "s.yaml"
+        f.write_text(yaml.safe_dump(d))
+        spec = StudySpec.from_yaml(f)
+        trials = make_trials(spec, "main", spec.conditions, range(spec.users))
+        ex = Recorder()
+        rows, _ = run_trials(trials, ChunkStore(Path(tmp) / "out"), ex, 10, "study", show_progress=False)
+    assert ex.order[0] == "predictive" and sorted(ex.order) == sorted({"free", "damping", "predictive"})
+    assert [r["user"] for r in rows] == [t.user for t in trials]  # back in the trials' order
