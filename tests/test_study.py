@@ -26,7 +26,7 @@ from pter_lab.study.run import run_study
 from pter_lab.study.runner import chunks, make_trials
 from pter_lab.study.spec import METRICS, StudySpec
 from pter_lab.study.trials import metrics_row
-from tests.procs import sigint_as_at_a_terminal
+from tests.procs import interrupt_study
 
 REPO = Path(__file__).resolve().parent.parent
 PATHS = REPO / "paths"
@@ -314,26 +314,13 @@ def test_trial_scenario_is_what_its_exported_file_reads_back_as():
 
 
 def test_ctrl_c_keeps_finished_chunks_and_a_rerun_resumes(tmp_path):
-    import signal
-    import subprocess
     import sys
-    import time
 
     f = tmp_path / "long.yaml"
     f.write_text(yaml.safe_dump(study_dict(users=10, chunk=1, duration=0.2)), encoding="utf-8")
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=sigint_as_at_a_terminal)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 120
-        while len(list((out / "chunks").glob("*.json"))) < 3 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, err = interrupt_study(cmd, out, 3, timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted; finished chunks are kept" in err
     kept = len(list((out / "chunks").glob("*.json")))

@@ -10,8 +10,6 @@ import json
 import math
 import os
 import shutil
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -20,6 +18,7 @@ import pytest
 import yaml
 
 from pter_lab.cli import main
+from tests.procs import interrupt_study
 
 REPO = Path(__file__).resolve().parent.parent
 PATHS = REPO / "paths"
@@ -320,32 +319,13 @@ def test_an_output_folder_that_is_a_file_is_bad_input(tmp_path, capsys):
 
 
 # -- 7. Ctrl-C on a LocalCluster --------------------------------------------------------------------
-def _own_group_sigint_default() -> None:
-    """The child leads its own process group (so the test can signal the group, as a terminal's
-    Ctrl-C does) and has SIGINT at its default (see tests/procs.py)."""
-    os.setpgrp()
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def test_ctrl_c_on_a_local_cluster_prints_one_line_and_no_worker_tracebacks(tmp_path):
     pytest.importorskip("distributed")
     f = write(tmp_path, tiny(users=10, duration=0.2, paths=[str(PATHS / "offset_circle.yaml"),
                                                             str(PATHS / "straight_line.yaml")]))  # fmt: skip
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--workers", "2", "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_own_group_sigint_default)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 120
-        while len(list((out / "chunks").glob("*.json"))) < 2 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert proc.poll() is None, "the study finished before the interrupt"
-        os.killpg(proc.pid, signal.SIGINT)  # the whole group: the workers too, as at a terminal
-        _, err = proc.communicate(timeout=90)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    proc, err = interrupt_study(cmd, out, 2, group=True)
     assert proc.returncode == 130, err
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and "interrupted; finished chunks are kept" in lines[0], err
