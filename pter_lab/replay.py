@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -154,13 +155,15 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
             expected = "the columns of `pter-lab run --trace`: " + ",".join(TRACE_COLUMNS)
             raise InputError(source, "header", found, expected)
         idx = [header.index(c) for c in TRACE_COLUMNS]
-        rows: list[list[float]] = []
+        flat = array("d")  # 8 bytes a number (a list of rows of floats held ~5x that)
+        n = 0
+        t_first = t_last = math.nan
         line = 1
         try:
             for line, rec in enumerate(reader, start=2):
                 if not rec:
                     continue
-                if len(rows) >= MAX_RECORDED_STEPS:
+                if n >= MAX_RECORDED_STEPS:
                     raise InputError(source, f"line {line}", f"more than {MAX_RECORDED_STEPS} rows",
                                      f"at most {MAX_RECORDED_STEPS} rows")  # fmt: skip
                 if len(rec) < len(header):
@@ -179,18 +182,22 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
                         raise InputError(source, f"line {line}, column {name}", cell[:40],
                                          f"a number in [{lo:g}, {hi:g}]")  # fmt: skip
                     vals.append(v)
-                if rows and vals[0] <= rows[-1][0]:
-                    raise InputError(source, f"line {line}, column t", f"{vals[0]!r} after {rows[-1][0]!r}",
+                if n and vals[0] <= t_last:
+                    raise InputError(source, f"line {line}, column t", f"{vals[0]!r} after {t_last!r}",
                                      "times that increase row by row")  # fmt: skip
-                if len(rows) == 1 and not _DT[0] <= vals[0] - rows[0][0] <= _DT[1]:
-                    raise InputError(source, f"line {line}, column t", f"a step of {vals[0] - rows[0][0]!r} s",
+                if n == 1 and not _DT[0] <= vals[0] - t_first <= _DT[1]:
+                    raise InputError(source, f"line {line}, column t", f"a step of {vals[0] - t_first!r} s",
                                      f"a step (the first two times) in [{_DT[0]:g}, {_DT[1]:g}] s")  # fmt: skip
-                rows.append(vals)
+                if not n:
+                    t_first = vals[0]
+                t_last = vals[0]
+                flat.extend(vals)
+                n += 1
         except (UnicodeDecodeError, csv.Error) as err:
             raise InputError(source, f"line {line}", f"unreadable text ({err})", "a UTF-8 CSV trace") from None
-    if not rows:
+    if not n:
         raise InputError(source, "", "a header and no rows", "at least one row")
-    data = np.asarray(rows, dtype=float).T
+    data = np.frombuffer(flat, dtype=float).reshape(n, len(TRACE_COLUMNS)).T.copy()
     cols = {name: data[i] for i, name in enumerate(TRACE_COLUMNS)}
     for name in RECORD_EXTRA:
         cols[name] = np.full(data.shape[1], np.nan)
