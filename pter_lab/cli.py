@@ -250,6 +250,7 @@ class _Interrupted(BaseException):
 def _inputs_of(scenarios) -> tuple[str, ...]:
     """The scenario files and the path and device files they name: no output may overwrite one."""
     from pter_lab.config import load_yaml, resolve
+    from pter_lab.physics.device import BUILT_IN_DEVICES
 
     out = []
     for f in scenarios:
@@ -261,7 +262,7 @@ def _inputs_of(scenarios) -> tuple[str, ...]:
         if isinstance(data, dict):
             for key in ("path", "device"):
                 v = data.get(key)
-                if isinstance(v, str) and v not in ("default", "decoupled"):
+                if isinstance(v, str) and v not in BUILT_IN_DEVICES:
                     out.append(str(resolve(v, source)))
     return tuple(out)
 

@@ -42,7 +42,7 @@ import yaml
 
 from pter_lab.config import MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml
 from pter_lab.errors import InputError
-from pter_lab.physics.device import Device
+from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
 from pter_lab.users import UserSpec
 
@@ -113,7 +113,7 @@ class Scenario:
         f.version()
         name = f.name("name", Path(f.source).stem[:100])
         device_spec = f.string("device", "default")
-        if device_spec not in ("default", "decoupled"):
+        if device_spec not in BUILT_IN_DEVICES:
             f.file("device")  # a missing file is named as this file's `device:` field
         device = Device.load(device_spec, relative_to=f.source)
         path = None

@@ -20,6 +20,8 @@ from pter_lab.errors import InputError
 ACTUATORS: tuple[str, ...] = ("brake1", "brake2", "clutch_direct", "clutch_inverting")
 DATA = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_DEVICE_FILE = DATA / "pter.yaml"
+BUILT_IN_DEVICES: tuple[str, ...] = ("default", "decoupled")
+"""Device names that are not files: the bundled devices :meth:`Device.load` knows."""
 MIN_INERTIA = bound("inertia").low
 """Smallest m11, m22 a device file may give or its bodies may add up to (kg·m²)."""
 MAX_COUPLING = 0.999
@@ -131,7 +133,7 @@ class Device:
     @classmethod
     def load(cls, spec: str | Path, relative_to: str | None = None) -> Device:
         """``"default"``, ``"decoupled"`` (bundled files) or a path to a device file."""
-        if str(spec) in ("default", "decoupled"):
+        if str(spec) in BUILT_IN_DEVICES:
             return cls.from_yaml(DATA / ("pter.yaml" if str(spec) == "default" else "pter_decoupled.yaml"))
         p = Path(spec)
         if relative_to is not None and not p.is_absolute():

@@ -29,11 +29,11 @@ import yaml
 
 from pter_lab.config import MAX_NAME_CHARS, check_string
 from pter_lab.errors import InputError
+from pter_lab.physics.device import BUILT_IN_DEVICES
 from pter_lab.study.outputs import iter_csv
 from pter_lab.study.trials import ID_COLUMNS, Trial, freeze
 from pter_lab.users import PARAM_NAMES, FollowerParams
 
-BUILT_IN_DEVICES: tuple[str, ...] = ("default", "decoupled")
 REQUIRED_COLUMNS: tuple[str, ...] = ID_COLUMNS + tuple(f"user.{n}" for n in PARAM_NAMES)
 """The columns an export reads (a results.csv of pter-lab study has them all)."""
 MAX_SEED = 2**63 - 1

@@ -168,8 +168,8 @@ class StudySpec:
     @classmethod
     def from_fields(cls, f: Fields) -> StudySpec:
         from pter_lab.paths import check_path_files
-        from pter_lab.physics.device import Device
-        from pter_lab.study.trials import BUILTIN_DEVICES, freeze
+        from pter_lab.physics.device import BUILT_IN_DEVICES, Device
+        from pter_lab.study.trials import freeze
 
         f.only("version", "name", "device", "paths", "users", "seed", "population", "duration", "dt", "sensors",
                "chunk", "conditions", "baseline", "sweep")  # fmt: skip
@@ -177,7 +177,7 @@ class StudySpec:
         name = f.string("name", Path(f.source).stem)
         device_spec = f.string("device", "default")
         device_data = None
-        if device_spec in BUILTIN_DEVICES:
+        if device_spec in BUILT_IN_DEVICES:
             device = Device.load(device_spec)
         else:
             data, dsource = load_yaml(resolve(device_spec, f.source))

@@ -23,9 +23,6 @@ import numpy as np
 
 from pter_lab.users import FollowerParams, UserSpec
 
-BUILTIN_DEVICES: tuple[str, ...] = ("default", "decoupled")
-"""Device names that are not files (the bundled devices)."""
-
 # Columns of the results CSV that say which trial a row is (then law params, user params, metrics).
 ID_COLUMNS: tuple[str, ...] = (
     "row", "phase", "user", "user_seed", "path", "path_file", "condition", "law", "translator",

@@ -39,7 +39,7 @@ from pter_lab.control import law_class
 from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
 from pter_lab.paths import load_path, workspace_problems
-from pter_lab.physics.device import Device
+from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, TargetKey
 from pter_lab.scenario import Controller, Scenario, Start
 from pter_lab.session import Session
@@ -237,7 +237,7 @@ class Lab:
     # -- construction helpers --------------------------------------------------------------------------
     def _live_from_scenario(self, sc: Scenario) -> LiveConfig:
         spec = sc.device_spec
-        if spec not in ("default", "decoupled"):
+        if spec not in BUILT_IN_DEVICES:
             spec = str((Path(sc.source).resolve().parent / spec).resolve())
         return LiveConfig(sc.device, spec, sc.dt, sc.hand, sc.sensors_ideal, sc.seed, sc.start)
 
@@ -392,7 +392,7 @@ class Lab:
                 self.panel.refresh_lists()
             path_spec = files.relative_to_file(pfile, folder / "x.yaml")
         spec = self.live.device_spec if s.device is self.live.device else "default"
-        if spec not in ("default", "decoupled"):
+        if spec not in BUILT_IN_DEVICES:
             spec = files.relative_to_file(Path(spec), folder / "x.yaml")
         uses_tr = law_class(rec.law).uses_translator
         sc = Scenario(
