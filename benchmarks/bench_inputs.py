@@ -3,6 +3,7 @@ and how fast it refuses the hostile ones. Prints figures; asserts nothing.
 
     .venv/bin/python benchmarks/bench_inputs.py          # the loader in use (libyaml's parser when present)
     .venv/bin/python benchmarks/bench_inputs.py --all    # also the pure-Python fallback (about 3x slower)
+    .venv/bin/python benchmarks/bench_inputs.py --trace-rows 1000000   # replay-trace memory at the row limit
 """
 
 from __future__ import annotations
@@ -79,6 +80,29 @@ def recorded_row_bytes() -> float:
     return (after - before) / 5000
 
 
+def replay_trace_memory(rows: int) -> str:
+    """Load time and memory (held, peak; tracemalloc) of a replay trace of ``rows`` rows."""
+    import tempfile
+
+    from pter_lab.replay import load_replay
+    from pter_lab.session import TRACE_COLUMNS
+
+    with tempfile.TemporaryDirectory() as tmp:
+        f = os.path.join(tmp, "trace.csv")
+        cells = ",".join(["0.123456789012345"] * (len(TRACE_COLUMNS) - 1))  # a number as --trace writes it
+        with open(f, "w", encoding="utf-8") as fh:
+            fh.write(",".join(TRACE_COLUMNS) + "\n")
+            fh.writelines(f"{k * 0.001:.6f},{cells}\n" for k in range(rows))
+        size = os.path.getsize(f)
+        secs = timed(lambda: load_replay(f), repeat=1)
+        tracemalloc.start()
+        rep = load_replay(f)
+        held, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+    return (f"replay trace: {rep.n} rows, {size / 1e6:.1f} MB file: read in {secs:.2f} s, "
+            f"holds {held / 1e6:.1f} MB, peak {peak / 1e6:.1f} MB while read")  # fmt: skip
+
+
 def _refused(text: str, loader: type) -> None:
     try:
         config.parse_yaml(text, "bench", loader=loader)
@@ -92,7 +116,11 @@ if __name__ == "__main__":
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--all", action="store_true", help="every YAML loader (the C one and the pure-Python one)")
-    main(ap.parse_args().all)
+    ap.add_argument("--trace-rows", type=int, default=100_000, metavar="N",
+                    help="rows of the replay trace whose memory is measured (default 100000)")  # fmt: skip
+    args = ap.parse_args()
+    main(args.all)
     row = recorded_row_bytes()
     print(f"recorded run: {row:.0f} bytes per row; {config.MAX_RECORDED_STEPS} rows (the limit) = "
           f"{row * config.MAX_RECORDED_STEPS / 1e9:.2f} GB")  # fmt: skip
+    print(replay_trace_memory(args.trace_rows))

@@ -12,10 +12,10 @@ with the workspace boundary; the console prints their ranges.
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from pter_lab.errors import InputError
+from pter_lab.output_files import Outputs
 
 
 def add_parser(sub) -> None:
@@ -28,7 +28,7 @@ def add_parser(sub) -> None:
 
 def cmd_capability(args: argparse.Namespace) -> int:
     from pter_lab.physics import capability
-    from pter_lab.physics.device import Device
+    from pter_lab.physics.device import BUILT_IN_DEVICES, Device
     from pter_lab.report import PLOT_FORMATS
 
     if not 2 <= args.grid <= 400:
@@ -41,20 +41,15 @@ def cmd_capability(args: argparse.Namespace) -> int:
     except ImportError:
         raise InputError("command line", "--out", str(out),
                          "matplotlib installed (pip install 'pter-lab[plot]')") from None  # fmt: skip
-    if not out.parent.is_dir():
-        raise InputError("command line", "--out", repr(str(out)), "a file in an existing folder")
-    device = Device.load(args.device)
-    xy, area, radius = capability.workspace_map(device, args.grid)
-    if len(xy) == 0:
-        raise InputError(args.device, "joint_limits_deg", "no pose inside the limits", "a non-empty workspace")
-    tmp = out.with_name(f".{out.name}.part{out.suffix}")  # renamed onto --out only when complete
-    try:
-        write_figure(device, xy, area, radius, tmp)
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise InputError("command line", "--out", repr(str(out)), f"a writable file ({exc.strerror})") from None
-    finally:
-        tmp.unlink(missing_ok=True)
+    inputs = {} if args.device in BUILT_IN_DEVICES else {args.device: f"the device file {args.device}"}
+    with Outputs(inputs) as written:
+        written.reserve("--out", out)
+        device = Device.load(args.device)
+        xy, area, radius = capability.workspace_map(device, args.grid)
+        if len(xy) == 0:
+            raise InputError(args.device, "joint_limits_deg", "no pose inside the limits", "a non-empty workspace")
+        written.write("--out", lambda f: write_figure(device, xy, area, radius, f))
+        written.commit()
     print(f"pter-lab capability: {len(xy)} poses; force-set area {area.min():.0f}–{area.max():.0f} N², "
           f"force held in every direction {radius.min():.1f}–{radius.max():.1f} N (all stuck at full capacity); "
           f"figure {out}")  # fmt: skip

@@ -18,7 +18,6 @@ import json
 import os
 import signal
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -26,6 +25,7 @@ from pathlib import Path
 
 from pter_lab import __version__
 from pter_lab.errors import InputError
+from pter_lab.output_files import Outputs
 
 REPO = Path(__file__).resolve().parent.parent
 # a source checkout's bundled paths (make serve, pip install -e); installed without the
@@ -66,91 +66,6 @@ def _sigterm_raises():
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
-
-
-class Outputs:
-    """The files a command writes, checked and reserved before the work starts.
-
-    :meth:`reserve` creates a temporary file next to each output (so an unwritable folder
-    is found at once); the command writes the temporary files; :meth:`commit` renames them
-    all onto their names (with SIGINT/SIGTERM held off meanwhile); :meth:`discard` (also on
-    leaving a ``with`` block by an exception) removes them, leaving existing files alone.
-    """
-
-    def __init__(self, inputs: tuple[str, ...] = ()) -> None:
-        self.inputs = [Path(i) for i in inputs]
-        self.items: dict[str, tuple[Path, Path]] = {}
-        """flag → (file asked for, temporary file)."""
-        self.committed = False
-
-    def reserve(self, flag: str, file: str | None) -> Path | None:
-        """Check ``file`` for ``flag`` and create its temporary file; returns it (None without a file)."""
-        if file is None:
-            return None
-        target = Path(file)
-        shown = repr(str(file))
-        if target.is_dir():
-            raise InputError("command line", flag, shown, "a file name, not a folder")
-        if target.exists() and not target.is_file():  # renaming onto /dev/null would replace the device
-            raise InputError("command line", flag, shown, "a regular file (this is a device, FIFO or socket)")
-        for other_flag, (other, _) in self.items.items():
-            if os.path.abspath(other) == os.path.abspath(target):
-                raise InputError("command line", flag, shown, f"a file other than the one {other_flag} writes")
-        for i in self.inputs:
-            if i.exists() and target.exists() and os.path.samefile(i, target):
-                raise InputError("command line", flag, shown, "a file other than an input of the run")
-        folder = target.parent
-        if not folder.is_dir():
-            raise InputError("command line", flag, f"{shown} (no folder {str(folder)!r})",
-                             "a file in an existing folder")  # fmt: skip
-        try:
-            fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".part")
-        except OSError as exc:
-            raise InputError("command line", flag, shown, f"a writable file ({exc.strerror})") from None
-        os.close(fd)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # the permissions a plain open() would give
-        self.items[flag] = (target, Path(tmp))
-        return Path(tmp)
-
-    def write(self, flag: str, writer) -> None:
-        """Call ``writer(temporary_file)``; an OSError becomes an :class:`InputError` for ``flag``."""
-        target, tmp = self.items[flag]
-        try:
-            writer(tmp)
-        except OSError as exc:
-            raise InputError("command line", flag, repr(str(target)), f"a writable file ({exc.strerror})") from None
-
-    def commit(self) -> None:
-        """Rename every temporary file onto its name, with SIGINT and SIGTERM held off."""
-        held = {signal.SIGINT, signal.SIGTERM}
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if hasattr(signal, "pthread_sigmask") else None
-        try:
-            for flag, (target, tmp) in self.items.items():
-                try:
-                    os.replace(tmp, target)
-                except OSError as exc:
-                    raise InputError("command line", flag, repr(str(target)),
-                                     f"a writable file ({exc.strerror})") from None  # fmt: skip
-            self.committed = True
-        finally:
-            if old is not None:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-    def discard(self) -> None:
-        for _, tmp in self.items.values():
-            try:
-                tmp.unlink()
-            except FileNotFoundError:
-                pass
-
-    def __enter__(self) -> Outputs:
-        return self
-
-    def __exit__(self, kind, exc, tb) -> None:
-        if not self.committed:
-            self.discard()
 
 
 def _write_json(data) -> Callable[[Path], None]:

@@ -29,16 +29,18 @@ Every number a file gives is checked against a physical range
 
 from __future__ import annotations
 
+import codecs
 import math
 import os
 import re
 import reprlib
 import stat
 import unicodedata
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import yaml
 from yaml.composer import Composer
@@ -201,35 +203,83 @@ def check_file(path: str | os.PathLike[str], source: str, field: str = "", *, sh
     return Path(path)
 
 
-def read_text(path: str | os.PathLike[str], source: str | None = None) -> str:
-    """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES`.
+@contextmanager
+def open_regular(path: str | os.PathLike[str], source: str, expected: str, limit: int) -> Iterator[BinaryIO]:
+    """Open ``path`` to read (binary) if it is a regular file of at most ``limit`` bytes.
 
     The file is checked with ``os.stat`` before it is opened (a FIFO or ``/dev/zero`` is
-    refused, never read) and opened non-blocking; at most one byte past the limit is read.
+    refused, never read), opened non-blocking, and checked again once open (a file replaced
+    between the two). ``expected`` says what the file should be ("a YAML file").
+
+    Raises:
+        InputError: ``source``: missing, unreadable, not a regular file or larger than ``limit``.
+    """
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise InputError(source, "", "no such file", expected) from None
+    except (OSError, ValueError) as exc:
+        raise InputError(source, "", f"a file that cannot be read ({getattr(exc, 'strerror', None) or exc})",
+                         expected) from None  # fmt: skip
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(source, "", _kind_of(st.st_mode), f"a regular file ({expected})")
+    if st.st_size > limit:
+        raise InputError(source, "", f"a file of {st.st_size} bytes", f"{expected} of at most {limit} bytes")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except OSError as exc:
+        raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", expected) from None
+    with os.fdopen(fd, "rb") as fh:
+        mode = os.fstat(fh.fileno()).st_mode
+        if not stat.S_ISREG(mode):
+            raise InputError(source, "", _kind_of(mode), f"a regular file ({expected})")
+        yield fh
+
+
+def text_lines(fh: BinaryIO, source: str, expected: str, limit: int, max_line: int | None = None) -> Iterator[str]:
+    """The UTF-8 lines of a binary file (a BOM before the first one dropped), read with a
+    bound on the whole (``limit`` bytes, for a file that grows while read) and on each line
+    (``max_line`` bytes), so a huge line or file is refused, never held.
+
+    Raises:
+        InputError: ``source`` and the line: too long, past ``limit``, unreadable or not UTF-8.
+    """
+    total = 0
+    n = 0
+    cap = limit if max_line is None else min(limit, max_line)
+    while True:
+        try:
+            raw = fh.readline(min(cap, limit - total) + 1)
+        except OSError as exc:
+            raise InputError(source, f"line {n + 1}", f"a file that cannot be read ({exc.strerror})", expected
+                             ) from None  # fmt: skip
+        if not raw:
+            return
+        n += 1
+        total += len(raw)
+        if total > limit:
+            raise InputError(source, "", f"a file of more than {limit} bytes", f"{expected} of at most {limit} bytes")
+        if max_line is not None and len(raw) > max_line:
+            raise InputError(source, f"line {n}", f"a line of more than {max_line} bytes",
+                             f"{expected}, lines of at most {max_line} bytes")  # fmt: skip
+        if n == 1 and raw.startswith(codecs.BOM_UTF8):
+            raw = raw[len(codecs.BOM_UTF8) :]
+        try:
+            yield raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputError(source, f"line {n}, byte {exc.start + 1}", "bytes that are not UTF-8 text",
+                             f"UTF-8 text ({expected})") from None  # fmt: skip
+
+
+def read_text(path: str | os.PathLike[str], source: str | None = None) -> str:
+    """The UTF-8 text of a regular YAML file of at most :data:`MAX_FILE_BYTES` (see
+    :func:`open_regular`); at most one byte past the limit is read.
 
     Raises:
         InputError: missing, not a regular file, too large, unreadable or not UTF-8.
     """
     source = str(path) if source is None else source
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise InputError(source, "", "no such file", "an existing YAML file") from None
-    except OSError as exc:
-        raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", "a readable YAML file") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise InputError(source, "", _kind_of(st.st_mode), "a regular file")
-    if st.st_size > MAX_FILE_BYTES:
-        raise InputError(source, "", f"a file of {st.st_size} bytes", f"a file of at most {MAX_FILE_BYTES} bytes")
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", "a readable YAML file") from None
-    with os.fdopen(fd, "rb") as fh:
-        mode = os.fstat(fh.fileno()).st_mode
-        if not stat.S_ISREG(mode):  # replaced between stat and open
-            raise InputError(source, "", _kind_of(mode), "a regular file")
+    with open_regular(path, source, "a YAML file", MAX_FILE_BYTES) as fh:
         try:
             data = fh.read(MAX_FILE_BYTES + 1)
         except OSError as exc:

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from pter_lab.config import MAX_RECORDED_STEPS
+from pter_lab.config import MAX_RECORDED_STEPS, open_regular, text_lines
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
 from pter_lab.session import RECORD_EXTRA, TRACE_COLUMNS
@@ -34,7 +34,7 @@ from pter_lab.session import RECORD_EXTRA, TRACE_COLUMNS
 MAX_TRACE_BYTES = 512 * 1024 * 1024
 """Largest trace file read (bytes): about MAX_RECORDED_STEPS rows."""
 MAX_TRACE_LINE = 65_536
-"""Longest line of a trace (characters): a row is ~400; one line of 150 MB of commas had taken
+"""Longest line of a trace (bytes): a row is ~400; one line of 150 MB of commas had taken
 1.45 GB before it was refused."""
 # what a trace's numbers can be (the rest: |v| ≤ _ANY): times of a run, handle coordinates
 # of the path files, joint angles of many turns; the slider and the scene are built from them
@@ -43,20 +43,7 @@ _RANGES = {"t": (0.0, 3600.0), "x": (-10.0, 10.0), "y": (-10.0, 10.0), "theta1":
 _ANY = 1e9
 _DT = (1e-6, 1.0)
 """Step of a replayed trace (s): its first two times."""
-
-
-def _bounded_lines(fh, source: str):
-    """The file's lines, each read with a bound on its length (so a huge line is refused, not held)."""
-    n = 0
-    while True:
-        line = fh.readline(MAX_TRACE_LINE + 1)
-        if not line:
-            return
-        n += 1
-        if len(line) > MAX_TRACE_LINE:
-            raise InputError(source, f"line {n}", f"a line of more than {MAX_TRACE_LINE} characters",
-                             f"lines of at most {MAX_TRACE_LINE} characters (rows of `pter-lab run --trace`)")
-        yield line
+_EXPECTED_TRACE = "a trace written by `pter-lab run --trace`"
 
 
 @dataclass(frozen=True)
@@ -133,20 +120,13 @@ def load_replay(file: str | Path, device: Device | None = None) -> Replay:
 
 
 def _load_trace(p: Path, source: str, device: Device) -> Replay:
-    size = p.stat().st_size
-    if size > MAX_TRACE_BYTES:
-        raise InputError(source, "", f"{size} bytes", f"a trace of at most {MAX_TRACE_BYTES // 2**20} MB")
-    try:
-        fh = open(p, newline="", encoding="utf-8")
-    except OSError as err:
-        raise InputError(source, "", f"an unreadable file ({err.strerror or err})", "a readable trace") from None
-    with fh:
-        reader = csv.reader(_bounded_lines(fh, source))
+    with open_regular(p, source, _EXPECTED_TRACE, MAX_TRACE_BYTES) as fh:
+        reader = csv.reader(text_lines(fh, source, _EXPECTED_TRACE, MAX_TRACE_BYTES, MAX_TRACE_LINE))
         try:
             header = next(reader)
         except StopIteration:
             raise InputError(source, "header", "an empty file", "a header row: " + ",".join(TRACE_COLUMNS)) from None
-        except (UnicodeDecodeError, csv.Error) as err:
+        except csv.Error as err:
             raise InputError(source, "header", f"unreadable text ({err})", "a UTF-8 CSV trace") from None
         header = [h.strip() for h in header]
         missing = [c for c in TRACE_COLUMNS if c not in header]
@@ -155,7 +135,9 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
             expected = "the columns of `pter-lab run --trace`: " + ",".join(TRACE_COLUMNS)
             raise InputError(source, "header", found, expected)
         idx = [header.index(c) for c in TRACE_COLUMNS]
-        flat = array("d")  # 8 bytes a number (a list of rows of floats held ~5x that)
+        # one array of doubles a column, 8 bytes a number (a list of rows of floats held ~5x
+        # that; one flat array then needed a transposed copy: twice the trace's numbers at once)
+        columns = [array("d") for _ in TRACE_COLUMNS]
         n = 0
         t_first = t_last = math.nan
         line = 1
@@ -191,17 +173,20 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
                 if not n:
                     t_first = vals[0]
                 t_last = vals[0]
-                flat.extend(vals)
+                for col, v in zip(columns, vals):
+                    col.append(v)
                 n += 1
-        except (UnicodeDecodeError, csv.Error) as err:
+        except csv.Error as err:
             raise InputError(source, f"line {line}", f"unreadable text ({err})", "a UTF-8 CSV trace") from None
     if not n:
         raise InputError(source, "", "a header and no rows", "at least one row")
-    data = np.frombuffer(flat, dtype=float).reshape(n, len(TRACE_COLUMNS)).T.copy()
-    cols = {name: data[i] for i, name in enumerate(TRACE_COLUMNS)}
+    cols = {name: np.frombuffer(col, dtype=float) for name, col in zip(TRACE_COLUMNS, columns)}
+    unknown = np.full(n, np.nan)  # what a trace does not hold: one array, read-only, for each
+    unknown.flags.writeable = False
     for name in RECORD_EXTRA:
-        cols[name] = np.full(data.shape[1], np.nan)
-    dt = float(data[0, 1] - data[0, 0]) if data.shape[1] > 1 else 0.001
+        cols[name] = unknown
+    t = cols["t"]
+    dt = float(t[1] - t[0]) if n > 1 else 0.001
     return Replay(source, "trace", cols, device, None, dt)
 
 

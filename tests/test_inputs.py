@@ -498,7 +498,7 @@ def _long_run(tmp_path: Path, signum: int) -> tuple[subprocess.CompletedProcess,
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=sigint_as_at_a_terminal)  # fmt: skip
     deadline = time.monotonic() + 60
-    while not any(n.endswith(".part") for n in os.listdir(tmp_path)):  # outputs reserved: the run starts
+    while not any(".part." in n for n in os.listdir(tmp_path)):  # outputs reserved: the run starts
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
     time.sleep(0.5)
@@ -687,3 +687,41 @@ def test_any_file_inside_the_ranges_runs_or_fails_with_one_line(tmp_path_factory
     else:
         assert err.count("\n") == 0 and "Traceback" not in err and not out.exists(), err
         assert ("simulation failed" in err) if code == 1 else ("workspace" in err), err
+
+
+def test_text_lines_bound_each_line_and_the_whole_and_drop_one_bom():
+    import io
+
+    from pter_lab.config import text_lines
+
+    def lines(data: bytes, limit: int = 100, max_line: int | None = None) -> list[str]:
+        return list(text_lines(io.BytesIO(data), "f.csv", "a table", limit, max_line))
+
+    assert lines(b"\xef\xbb\xbfa,b\r\n\xef\xbb\xbfc\n") == ["a,b\r\n", "\ufeffc\n"]  # only the first line's
+    assert lines(b"x" * 100) == ["x" * 100] and lines(b"") == []
+    with pytest.raises(InputError, match="more than 100 bytes, expected a table of at most 100 bytes"):
+        lines(b"x" * 60 + b"\n" + b"y" * 41)
+    assert lines(b"abc\n" * 3, max_line=4) == ["abc\n"] * 3
+    with pytest.raises(InputError) as info:
+        lines(b"abc\nabcde\n", max_line=4)
+    assert info.value.field == "line 2" and "a line of more than 4 bytes" in info.value.found
+    with pytest.raises(InputError) as info:
+        lines(b"ok\n\xff\xfe\n")
+    assert (info.value.field, info.value.found) == ("line 2, byte 1", "bytes that are not UTF-8 text")
+
+
+def test_open_regular_refuses_what_is_not_a_regular_file_unread(tmp_path):
+    from pter_lab.config import open_regular
+
+    fifo = tmp_path / "p"
+    os.mkfifo(fifo)  # opening it to read would block: it must be refused before
+    for f, found in ((fifo, "FIFO"), ("/dev/zero", "device"), (tmp_path, "folder"), (tmp_path / "none", "no such")):
+        with pytest.raises(InputError) as info:
+            with open_regular(f, str(f), "a table", 10):
+                pass
+        assert found in info.value.found, info.value
+    big = tmp_path / "big"
+    big.write_bytes(b"x" * 11)
+    with pytest.raises(InputError, match="a file of 11 bytes, expected a table of at most 10 bytes"):
+        with open_regular(big, str(big), "a table", 10):
+            pass

@@ -106,7 +106,7 @@ def test_out_may_not_be_a_folder_or_a_device(study, capsys, tmp_path):
     code, err = _export(capsys, results, 0, tmp_path)
     assert code == 2 and "a folder" in err
     code, err = _export(capsys, results, 0, "/dev/null")
-    assert code == 2 and "--out: found /dev/null (not a regular file)" in err
+    assert code == 2 and "--out: found '/dev/null' (not a regular file)" in err
 
 
 def test_a_row_that_does_not_load_leaves_an_existing_out_as_it_was(study, capsys, tmp_path):

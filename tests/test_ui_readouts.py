@@ -200,15 +200,25 @@ def test_replay_of_a_scenario_is_its_trace(tmp_path):
         (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 5 + ["11"] + ["0"] * 18) + "\n", "column x", "11"),
         (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 21 + ["-2e9", "0", "0"]) + "\n", "column kinetic", "-2e9"),
         (",".join(TRACE_COLUMNS) + "\n" + "," * 200_000 + "\n", "line 2", "a line of more than"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 24) + "\n0,\xe9\n", "line 3, byte 3", "not UTF-8"),
     ],
 )
 def test_bad_traces_are_refused_with_file_field_and_value(tmp_path, text, field, found):
     f = tmp_path / "bad.csv"
-    f.write_text(text)
+    f.write_bytes(text.encode("latin-1" if "\xe9" in text else "utf-8"))
     with pytest.raises(InputError) as info:
         load_replay(f)
     err = info.value
     assert err.source == str(f) and field in err.field and found in err.found
+
+
+def test_a_trace_saved_with_a_bom_reads_as_without(tmp_path):
+    _, out = _trace(tmp_path)
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + out.read_bytes().replace(b"\n", b"\r\n"))  # and Windows line ends
+    a, b = load_replay(out), load_replay(bom)
+    for c in TRACE_COLUMNS:
+        np.testing.assert_array_equal(a.columns[c], b.columns[c])
 
 
 def test_replay_file_must_be_a_trace_or_a_scenario(tmp_path):

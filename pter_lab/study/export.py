@@ -8,9 +8,9 @@ same metrics as its row.
 The results file is read like every input (a regular file of bounded size, streamed; see
 :func:`pter_lab.study.outputs.iter_csv`) and the row is checked before anything is written:
 every column it needs must be there, and the scenario is written to a temporary file beside
-``--out`` and read back exactly as ``pter-lab run`` reads it; only a scenario that loads
-replaces ``--out`` (atomically, ``os.replace``). Any bad value is an :class:`InputError`
-naming the results file, the row and the column. The device must be built in
+``--out`` and read back exactly as ``pter-lab run`` reads it; only a scenario that loads is
+renamed onto ``--out`` (as every output is: :mod:`pter_lab.output_files`). Any bad value is an
+:class:`InputError` naming the results file, the row and the column. The device must be built in
 (``default``, ``decoupled``) or the one absolute device file every row of the results names,
 and a device or path file that does not load is reported without its contents. ``--out``
 may not be the results file, a file the results name (a path or device file), a folder or
@@ -20,8 +20,6 @@ an existing non-regular file.
 from __future__ import annotations
 
 import os
-import stat
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +27,7 @@ import yaml
 
 from pter_lab.config import MAX_NAME_CHARS, check_string
 from pter_lab.errors import InputError
+from pter_lab.output_files import Outputs, check_target, same_file
 from pter_lab.physics.device import BUILT_IN_DEVICES
 from pter_lab.study.outputs import iter_csv
 from pter_lab.study.trials import ID_COLUMNS, Trial, freeze
@@ -118,34 +117,6 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
                  sensors == "ideal")  # fmt: skip
 
 
-def _same_file(a: str | Path, b: str | Path) -> bool:
-    """Whether ``a`` and ``b`` name one file: the same absolute path, or (both existing) the
-    same inode (a link, another spelling)."""
-    try:
-        if os.path.abspath(a) == os.path.abspath(b) or os.path.realpath(a) == os.path.realpath(b):
-            return True
-        return os.path.samefile(a, b)
-    except (OSError, ValueError):  # a missing file; a name with a NUL character
-        return False
-
-
-def _check_out(out: Path) -> os.stat_result | None:
-    """``--out`` must be a new file or an existing regular file (not a folder, FIFO, device)."""
-    try:
-        st = os.stat(out)
-    except FileNotFoundError:
-        return None
-    except OSError as exc:
-        raise InputError("command line", "--out", str(out), f"a scenario file that can be written ({exc.strerror})"
-                         ) from None  # fmt: skip
-    if stat.S_ISDIR(st.st_mode):
-        raise InputError("command line", "--out", f"{out} (a folder)", "the scenario file to write, not a folder")
-    if not stat.S_ISREG(st.st_mode):
-        raise InputError("command line", "--out", f"{out} (not a regular file)",
-                         "a new or regular scenario file (not a device, FIFO or socket)")  # fmt: skip
-    return st
-
-
 def _find_row(results: str | Path, row: int) -> tuple[dict[str, str], set[str], set[str]]:
     """The row whose ``row`` column is ``row``, every device and every path file the results name."""
     source = str(results)
@@ -189,7 +160,7 @@ def _validate(tmp: str, row: dict[str, str], source: str, device: str) -> None:
         Scenario.from_yaml(tmp)
     except InputError as exc:
         if exc.source != tmp:  # an error inside the device or path file the scenario names
-            is_device = device not in BUILT_IN_DEVICES and _same_file(exc.source, device)
+            is_device = device not in BUILT_IN_DEVICES and same_file(exc.source, device)
             column = "device" if is_device else "path_file"
             raise _file_error(exc, source, n, column, row[column], "a device file" if is_device else "a path file"
                               ) from None  # fmt: skip
@@ -209,9 +180,8 @@ def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]
     """
     source = str(results)
     out = Path(out)
-    old = _check_out(out)
-    if _same_file(out, results):
-        raise InputError("command line", "--out", str(out), f"a scenario file other than the results file {results}")
+    inputs = {str(results): f"the results file {results}"}
+    check_target("--out", out, inputs)  # before the results are read
     r, devices, files = _find_row(results, row)
     trial = trial_from_row(r, source)
     device = trial.device_spec
@@ -220,12 +190,9 @@ def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]
         raise InputError(source, _where(row, "device"), _cell(device),
                          f"the one device every row of a study names (other rows name {_cell(others[0])})")  # fmt: skip
     for named in sorted(files | ({device} - set(BUILT_IN_DEVICES))):
-        if _same_file(out, named):
-            what = "device file" if named == device else "path file"
-            raise InputError("command line", "--out", str(out), f"a scenario file other than the {what} {named} "
-                             f"(named by {results})")  # fmt: skip
-    folder = out.absolute().parent
-    base = folder.resolve()
+        what = "device file" if named == device else "path file"
+        inputs[named] = f"the {what} {named} (named by {results})"
+    base = out.absolute().parent.resolve()
     data = trial.scenario_dict(path_spec=os.path.relpath(trial.path_file, base))
     data["seed"] = _num(r, "sensor_seed", source, int)  # the row's own (the path index is not in the file)
     name = f"study trial {row}: user {trial.user}, {trial.condition}, {_text(r, 'path', source)}"
@@ -233,34 +200,9 @@ def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]
     if device not in BUILT_IN_DEVICES:
         data["device"] = os.path.relpath(device, base)
     text = HEADER + yaml.safe_dump(data, sort_keys=False)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise InputError("command line", "--out", str(out), f"a file in a writable folder ({exc.strerror})") from None
-    try:
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                if old is not None:  # an existing scenario keeps its permissions
-                    mode = stat.S_IMODE(old.st_mode)
-                else:  # what open() would give a new file
-                    umask = os.umask(0)
-                    os.umask(umask)
-                    mode = 0o666 & ~umask
-                os.fchmod(fh.fileno(), mode)
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-        except OSError as exc:
-            raise InputError("command line", "--out", str(out), f"a writable file ({exc.strerror})") from None
-        _validate(tmp, r, source, device)
-        try:
-            os.replace(tmp, out)
-        except OSError as exc:
-            raise InputError("command line", "--out", str(out), f"a writable file ({exc.strerror})") from None
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with Outputs(inputs) as written:
+        tmp = written.reserve("--out", out)
+        written.write("--out", lambda f: f.write_text(text, encoding="utf-8"))
+        _validate(str(tmp), r, source, device)
+        written.commit()
     return data

@@ -17,20 +17,18 @@ statistics by :func:`path_keys` (the path file's stem; ``folder/stem`` where ste
 
 from __future__ import annotations
 
-import codecs
 import csv
 import html
+import importlib.util
 import json
 import math
-import os
 import re
-import stat
 import unicodedata
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from pter_lab.config import _kind_of
+from pter_lab.config import open_regular, text_lines
 from pter_lab.errors import InputError
 from pter_lab.study.spec import METRICS
 from pter_lab.study.trials import ID_COLUMNS
@@ -78,30 +76,6 @@ refuse real ones; rows are streamed, never all held at once by :func:`iter_csv`.
 _EXPECTED_CSV = "a results.csv written by pter-lab study"
 
 
-def _lines(fh: Any, source: str) -> Iterator[str]:
-    """The file's lines (a BOM before the first one dropped), at most :data:`MAX_RESULTS_BYTES`."""
-    total = 0
-    first = True
-    while True:
-        try:
-            raw = fh.readline(MAX_RESULTS_BYTES + 1 - total)
-        except OSError as exc:
-            raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", "a readable file") from None
-        if not raw:
-            return
-        total += len(raw)
-        if total > MAX_RESULTS_BYTES:
-            raise InputError(source, "", f"a file of more than {MAX_RESULTS_BYTES} bytes",
-                             f"a results file of at most {MAX_RESULTS_BYTES} bytes")  # fmt: skip
-        if first and raw.startswith(codecs.BOM_UTF8):
-            raw = raw[len(codecs.BOM_UTF8) :]
-        first = False
-        try:
-            yield raw.decode("utf-8")
-        except UnicodeDecodeError:
-            raise InputError(source, "", "bytes that are not UTF-8 text", "a UTF-8 text file") from None
-
-
 def iter_csv(file: str | Path, required: Sequence[str] = ()) -> Iterator[dict[str, str]]:
     """The rows of a results CSV, one at a time.
 
@@ -114,26 +88,8 @@ def iter_csv(file: str | Path, required: Sequence[str] = ()) -> Iterator[dict[st
         InputError: naming the file and, for a bad row, its line.
     """
     source = str(file)
-    try:
-        st = os.stat(file)
-    except FileNotFoundError:
-        raise InputError(source, "", "no such file", _EXPECTED_CSV) from None
-    except OSError as exc:
-        raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", _EXPECTED_CSV) from None
-    if not stat.S_ISREG(st.st_mode):
-        raise InputError(source, "", _kind_of(st.st_mode), f"a regular file ({_EXPECTED_CSV})")
-    if st.st_size > MAX_RESULTS_BYTES:
-        raise InputError(source, "", f"a file of {st.st_size} bytes", f"a results file of at most "
-                         f"{MAX_RESULTS_BYTES} bytes")  # fmt: skip
-    try:
-        fd = os.open(file, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
-    except OSError as exc:
-        raise InputError(source, "", f"a file that cannot be read ({exc.strerror})", _EXPECTED_CSV) from None
-    with os.fdopen(fd, "rb") as fh:
-        mode = os.fstat(fh.fileno()).st_mode
-        if not stat.S_ISREG(mode):  # replaced between stat and open
-            raise InputError(source, "", _kind_of(mode), f"a regular file ({_EXPECTED_CSV})")
-        reader = csv.reader(_lines(fh, source))
+    with open_regular(file, source, _EXPECTED_CSV, MAX_RESULTS_BYTES) as fh:
+        reader = csv.reader(text_lines(fh, source, _EXPECTED_CSV, MAX_RESULTS_BYTES))
         try:
             header = next(reader, None)
             if header is None or not any(header):
@@ -340,8 +296,18 @@ def _per_path_lines(s: dict, conds: list[str]) -> list[str]:
     return lines
 
 
-def write_figures(summary: dict, out: Path) -> list[str]:
-    """``ci.png`` (means) and ``differences.png`` (paired differences); [] without matplotlib."""
+FIGURES: tuple[str, ...] = ("ci.png", "differences.png")
+"""The study's figures (written with the ``plot`` extra, matplotlib)."""
+
+
+def can_plot() -> bool:
+    """Whether matplotlib (the ``plot`` extra) is installed."""
+    return importlib.util.find_spec("matplotlib") is not None
+
+
+def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:
+    """:data:`FIGURES`: ``ci.png`` (means) and ``differences.png`` (paired differences), each to
+    ``files[name]`` (PNG whatever its suffix); returns their names ([] without matplotlib)."""
     try:
         import matplotlib
 
@@ -352,7 +318,7 @@ def write_figures(summary: dict, out: Path) -> list[str]:
     conds = [c["name"] for c in summary["conditions"]]
     base = summary["baseline"]
     written = []
-    for fname, diff in (("ci.png", False), ("differences.png", True)):
+    for fname, diff in zip(FIGURES, (False, True)):
         names = [c for c in conds if not (diff and c == base)]
         fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 0.45 * len(names) + 1.6), sharey=True)
         for ax, m in zip(axes, METRICS):
@@ -373,7 +339,7 @@ def write_figures(summary: dict, out: Path) -> list[str]:
         fig.suptitle(f"{summary['name']}: " + (f"paired difference against {base}" if diff else "mean") +
                      f", 95 % bootstrap CI, {summary['users_reported']} users")  # fmt: skip
         fig.tight_layout()
-        fig.savefig(out / fname, dpi=100)
+        fig.savefig(files[fname], dpi=100, format="png")
         plt.close(fig)
         written.append(fname)
     return written

@@ -7,8 +7,9 @@ import time
 from pathlib import Path
 
 from pter_lab.errors import InputError
+from pter_lab.output_files import Outputs, check_target, entry_kind
 from pter_lab.study import outputs, stats
-from pter_lab.study.runner import ChunkStore, Executor, entry_kind, make_trials, run_trials
+from pter_lab.study.runner import ChunkStore, Executor, make_trials, run_trials
 from pter_lab.study.spec import METRICS, StudySpec
 
 OUTPUT_FILES: tuple[str, ...] = ("results.csv", "summary.json", "report.md", "ci.png", "differences.png")
@@ -16,21 +17,16 @@ OUTPUT_FILES: tuple[str, ...] = ("results.csv", "summary.json", "report.md", "ci
 
 
 def check_outputs(out: Path) -> None:
-    """Before any work: each of :data:`OUTPUT_FILES` in ``out`` is absent or a writable regular
-    file (else an :class:`InputError` naming it; nothing is moved or removed)."""
+    """Before any work: ``out`` is a folder or absent, and each of :data:`OUTPUT_FILES` in it
+    absent or a writable regular file (else an :class:`InputError` naming it; nothing is
+    moved or removed)."""
     kind = entry_kind(out)
     if kind not in ("nothing", "a folder"):
         raise InputError("command line", "--out", f"{out} ({'a file' if kind == 'file' else kind})",
                          "a folder for the study's outputs")  # fmt: skip
-    for name in OUTPUT_FILES:
+    for name in OUTPUT_FILES if kind == "a folder" else ():
         f = out / name
-        kind = entry_kind(f)
-        if kind == "nothing":
-            continue
-        if kind != "file":
-            raise InputError("command line", "--out", f"{f} ({kind})",
-                             f"an output folder where {name} is a regular file or absent (move that away)")  # fmt: skip
-        if not os.access(f, os.W_OK):
+        if check_target("--out", f) is not None and not os.access(f, os.W_OK):
             raise InputError("command line", "--out", f"{f} (not writable)",
                              f"an output folder where {name} can be written")  # fmt: skip
 
@@ -81,7 +77,6 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     for r in train_rows + main_rows:
         r["_pi"] = pidx[r["path_file"]]
     rows = _sort_rows(train_rows + main_rows, order)
-    outputs.write_csv(rows, out / "results.csv")
     main = [r for r in rows if r["phase"] == "main"]
     names = [c.name for c in conditions]
     per_path = outputs.per_path_metrics(main, spec.paths, names, spec.baseline)  # keyed by outputs.path_keys
@@ -108,7 +103,17 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
         "metrics": metrics, "timing": timing,
         "population": {k: list(v) for k, v in spec.population.ranges.items()},
     }  # fmt: skip
-    outputs.write_json(summary, out / "summary.json")
-    (out / "report.md").write_text(outputs.report_markdown(summary), encoding="utf-8")
-    summary["figures"] = outputs.write_figures(summary, out)
+    # every output at once, renamed into place only when all are written (an interrupted or
+    # failed write leaves the previous run's outputs whole)
+    names = OUTPUT_FILES if outputs.can_plot() else tuple(n for n in OUTPUT_FILES if n not in outputs.FIGURES)
+    with Outputs() as written:
+        tmp = {name: written.reserve("--out", out / name, key=name) for name in names}
+        written.write("results.csv", lambda f: outputs.write_csv(rows, f))
+        written.write("summary.json", lambda f: outputs.write_json(summary, f))
+        written.write("report.md", lambda f: f.write_text(outputs.report_markdown(summary), encoding="utf-8"))
+        figures: list[str] = []
+        if outputs.can_plot():  # both figures (their OSError is named by --out as any output's)
+            written.write("ci.png", lambda _: figures.extend(outputs.write_figures(summary, tmp)))
+        written.commit()
+    summary["figures"] = figures
     return summary

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from pter_lab.errors import InputError
+from pter_lab.output_files import entry_kind
 from pter_lab.study.spec import Condition, StudySpec
 from pter_lab.study.trials import DeviceFileTrial, Trial, freeze, row_problem, run_chunk
 
@@ -247,19 +248,6 @@ class ChunkStore:
             os.replace(tmp, f)
         except OSError as exc:
             raise InputError("command line", "--out", str(f), f"a writable chunk file ({exc.strerror})") from None
-
-
-def entry_kind(p: Path) -> str:
-    """"file", "nothing" (no entry, or a link to nothing), "a folder" or "a special file"."""
-    try:
-        st = os.stat(p)
-    except FileNotFoundError:
-        return "nothing"
-    except OSError as exc:
-        return f"unreadable ({exc.strerror})"
-    if stat.S_ISREG(st.st_mode):
-        return "file"
-    return "a folder" if stat.S_ISDIR(st.st_mode) else "a special file"
 
 
 def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float]:

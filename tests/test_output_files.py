@@ -1,0 +1,125 @@
+"""Every output follows one rule (pter_lab.output_files): a new or regular file, never an
+input, written beside and renamed when complete; an existing file keeps its permissions; a
+failed write leaves what was there whole and no temporary file behind."""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+from pter_lab.cli import main
+from pter_lab.errors import InputError
+from pter_lab.output_files import Outputs, check_target, entry_kind, same_file
+from tests.test_study_hardening import tiny, write
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIO = REPO / "scenarios" / "lock_holds.yaml"
+
+
+def _short_scenario(tmp_path: Path) -> Path:
+    text = SCENARIO.read_text(encoding="utf-8")
+    sc = tmp_path / "s.yaml"
+    sc.write_text(text.replace("path: ../paths/", f"path: {REPO}/paths/"), encoding="utf-8")
+    return sc
+
+
+def _listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_kinds_of_entries(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    fifo = tmp_path / "p"
+    os.mkfifo(fifo)
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    assert entry_kind(f) == "file" and entry_kind(tmp_path) == "a folder" and entry_kind(fifo) == "a special file"
+    assert entry_kind(tmp_path / "nowhere") == "nothing" and entry_kind(tmp_path / "dangling") == "nothing"
+    assert entry_kind("/dev/null") == "a special file" and entry_kind("a\0b").startswith("unreadable")
+
+
+def test_same_file_sees_links_and_spellings(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "link").symlink_to(f)
+    os.link(f, tmp_path / "hard")
+    for other in (tmp_path / "sub" / ".." / "f", tmp_path / "link", tmp_path / "hard"):
+        assert same_file(f, other)
+    assert same_file(tmp_path / "new", tmp_path / "sub" / ".." / "new")  # neither exists yet
+    assert not same_file(f, tmp_path / "new") and not same_file(f, "a\0b")
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda d: d, ["(a folder)", "not a folder"]),
+    (lambda d: (os.mkfifo(d / "p"), d / "p")[1], ["(not a regular file)", "not a device, FIFO or socket"]),
+    (lambda d: d / "no" / "f.json", ["no folder", "a file in an existing folder"]),
+    (lambda d: d / "in.yaml", ["a file other than the scenario"]),
+])  # fmt: skip
+def test_check_target_refuses_what_may_not_be_written(tmp_path, make, words):
+    (tmp_path / "in.yaml").write_text("x")
+    target = make(tmp_path)
+    with pytest.raises(InputError) as exc:
+        check_target("--json", target, {str(tmp_path / "in.yaml"): "the scenario"})
+    text = str(exc.value)
+    assert "--json" in text and all(w in text for w in words), text
+
+
+def test_a_temporary_file_keeps_the_target_suffix_and_goes_on_discard(tmp_path):
+    with Outputs() as out:
+        tmp = out.reserve("--plot", tmp_path / "fig.svg")
+        assert tmp.parent == tmp_path and tmp.name.startswith(".fig.svg.") and tmp.suffix == ".svg"
+        with pytest.raises(InputError, match="other than the one --plot writes"):
+            out.reserve("--json", tmp_path / "fig.svg")
+    assert _listing(tmp_path) == []  # never committed: nothing left
+
+
+def test_an_existing_output_keeps_its_permissions_a_new_one_gets_plain_ones(tmp_path):
+    sc = _short_scenario(tmp_path)
+    mine = tmp_path / "mine.json"
+    mine.write_text("{}")
+    os.chmod(mine, 0o600)
+    assert main(["run", str(sc), "--json", str(mine)]) == 0
+    assert stat.S_IMODE(mine.stat().st_mode) == 0o600 and mine.read_text().startswith("{\n")
+    fresh, plain = tmp_path / "fresh.json", tmp_path / "plain"
+    plain.write_text("x")
+    assert main(["run", str(sc), "--json", str(fresh)]) == 0
+    assert stat.S_IMODE(fresh.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode)
+
+
+def test_a_study_whose_outputs_fail_to_write_keeps_the_previous_ones_whole(tmp_path, capsys, monkeypatch):
+    from pter_lab.study import outputs
+
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
+    before = {n: (out / n).read_bytes() for n in ("results.csv", "summary.json", "report.md")}
+    listing = _listing(out)
+    capsys.readouterr()
+
+    def full(summary):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(outputs, "report_markdown", full)
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "report.md" in err and "No space left on device" in err and "Traceback" not in err
+    assert {n: (out / n).read_bytes() for n in before} == before  # results.csv was written, not renamed
+    assert _listing(out) == listing  # no temporary file left
+
+
+def test_capability_writes_its_figure_through_a_temporary_file(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "map.svg"
+    out.write_text("old")
+    os.chmod(out, 0o640)
+    assert main(["capability", "--out", str(out), "--grid", "4"]) == 0
+    assert out.read_text(encoding="utf-8").lstrip().startswith("<?xml") and _listing(tmp_path) == ["map.svg"]
+    assert stat.S_IMODE(out.stat().st_mode) == 0o640
+    dev = tmp_path / "dev.svg"
+    dev.write_text((REPO / "pter_lab" / "data" / "pter.yaml").read_text())
+    assert main(["capability", "--out", str(dev), "--device", str(dev)]) == 2
+    assert "the device file" in capsys.readouterr().err
