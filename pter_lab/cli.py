@@ -216,6 +216,8 @@ def _names(text: str | None, flag: str, known) -> list[str] | None:
     if text is None:
         return None
     names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise InputError("command line", flag, repr(text), "one or more comma-separated names of: " + ", ".join(known))
     for n in names:
         if n not in known:
             raise InputError("command line", flag, repr(n), "one of: " + ", ".join(known))
@@ -278,6 +280,10 @@ def cmd_serve(args) -> int:
     _check_names(args.law, args.translator)
     if args.law is not None:
         _check_translator_for(args.law, args.translator)
+    elif args.scenario is not None and args.translator is not None:
+        from pter_lab.scenario import Scenario
+
+        _check_translator_for(Scenario.from_yaml(args.scenario).controller.law, args.translator)
     from pter_lab.ui.app import serve
 
     return serve(path=args.path, law=args.law, translator=args.translator, scenario=args.scenario, host=args.host,
@@ -341,6 +347,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _printable(text: str) -> str:
+    """``text`` printable on any stream: a file name's undecodable bytes (lone surrogates) as
+    \\udcff escapes, not a UnicodeEncodeError in place of the message."""
+    return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
     try:
@@ -350,10 +362,10 @@ def main(argv: list[str] | None = None) -> int:
                 return int(args.func(args) or 0)
         return int(args.func(args) or 0)
     except InputError as err:
-        print(f"pter-lab: error: {err}", file=sys.stderr)
+        print(_printable(f"pter-lab: error: {err}"), file=sys.stderr)
         return 2
     except _Stop as stop:
-        print(f"pter-lab: error: {stop}", file=sys.stderr)
+        print(_printable(f"pter-lab: error: {stop}"), file=sys.stderr)
         return stop.code
     except _Interrupted as stop:
         where = f" after {stop.done} of {stop.total} steps" if stop.done is not None else ""

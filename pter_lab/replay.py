@@ -29,6 +29,7 @@ import numpy as np
 from pter_lab.config import MAX_RECORDED_STEPS, open_regular, text_lines
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
+from pter_lab.physics.dynamics import StepError
 from pter_lab.session import RECORD_EXTRA, TRACE_COLUMNS
 
 MAX_TRACE_BYTES = 512 * 1024 * 1024
@@ -197,7 +198,11 @@ def _run_scenario(p: Path) -> Replay:
     sc = Scenario.from_yaml(p)
     sc.check_recordable("--replay")
     session = Session.from_scenario(sc, record=True)
-    session.run(sc.steps)
+    try:
+        session.run(sc.steps)
+    except StepError as exc:  # the run cannot be computed: nothing to replay (`run` exits 1 on it)
+        raise InputError(str(p), "", f"a run that fails at t = {session.k * sc.dt:.6g} s (step {session.k + 1} of "
+                         f"{sc.steps}: {exc})", "a scenario that runs (see pter-lab run)") from None  # fmt: skip
     if not session.rows:
         raise InputError(str(p), "duration", "a run of 0 steps", "a scenario of at least one step")
     data = np.asarray(session.rows, dtype=float).T

@@ -725,3 +725,32 @@ def test_open_regular_refuses_what_is_not_a_regular_file_unread(tmp_path):
     with pytest.raises(InputError, match="a file of 11 bytes, expected a table of at most 10 bytes"):
         with open_regular(big, str(big), "a table", 10):
             pass
+
+
+def test_a_replay_of_a_scenario_the_physics_cannot_compute_is_one_line(tmp_path, capsys):
+    """serve --replay runs a scenario before serving; a step it cannot compute is reported as
+    `run` reports it (the time and the step), not as a traceback; so in the browser's loader."""
+    from pter_lab.replay import load_replay
+
+    dev = device_with(**{"m12: 0.012": "m12: 0.0519", "joint_limits_deg: {theta1: [-60, 150], theta2: [30, 240], "
+                         "elbow: [25, 155]}": "joint_limits_deg: none"})  # fmt: skip
+    write(tmp_path, dev, "dev.yaml")
+    sc = write(tmp_path, "version: 1\ndevice: dev.yaml\ncontroller: {law: free}\nduration: 1.0\ndt: 0.05\n"
+                         "sensors: ideal\nstart: {joints_deg: [0, 90], joint_velocity_deg_s: [36000, -36000]}\n")
+    with pytest.raises(InputError) as info:
+        load_replay(sc)
+    assert "a run that fails at t = 0 s (step 1 of 20" in info.value.found
+    err = run_err(capsys, "serve", "--replay", str(sc), "--port", "0")
+    assert "a run that fails at t = 0 s" in err and "see pter-lab run" in err
+
+
+def test_serve_refuses_a_translator_the_scenario_law_does_not_take(capsys):
+    err = run_err(capsys, "serve", "--scenario", str(REPO / "scenarios" / "free_drag.yaml"), "--translator", "cone")
+    assert "--translator" in err and "law 'free' takes none" in err
+
+
+@pytest.mark.parametrize("flag", ["--laws", "--translators"])
+def test_compare_refuses_an_empty_list_of_names(tmp_path, capsys, flag):
+    sc = write(tmp_path, scenario_text())
+    err = run_err(capsys, "compare", str(sc), flag, " , ")
+    assert flag in err and "one or more comma-separated names" in err

@@ -234,7 +234,7 @@ def test_a_fifo_as_results_is_refused_without_waiting(tmp_path):
 # -- the report ------------------------------------------------------------------------------------------
 NAME = "<img src=x onerror=alert(1)> | pipe"
 BASE = "<script>x</script> | a"
-ODD = "two\nlines `code` [x](javascript:1) *b*"
+ODD = "two lines `code` [x](javascript:1) *b*"  # a newline is refused at load (one line of text)
 
 
 @pytest.fixture(scope="module")

@@ -238,6 +238,14 @@ def _damage(rows: list, how: str) -> list:
         r[metric] = None
     elif how == "one row less":
         rows.pop()
+    elif how == "absurd metric":
+        r[metric] = 1.7e308  # finite, but the study's sums would overflow
+    elif how == "negative count":
+        r["passivity.violations"] = -(10**30)
+    elif how == "huge energy":
+        r["energy_J.human_work"] = -1e13
+    elif how == "other steps":
+        r["steps"], r["sim_time_s"] = r["steps"] - 5, (r["steps"] - 5) * 0.001
     else:
         raise AssertionError(how)
     return rows
@@ -247,7 +255,7 @@ def _damage(rows: list, how: str) -> list:
     "how",
     ["empty row", "condition", "html metric", "nan metric", "inf metric", "bool metric", "float user", "extra key",
      "missing key", "not a mapping", "user param", "null where never null", "one row less", "not JSON",
-     "rows not a list"],
+     "rows not a list", "deep nesting", "absurd metric", "negative count", "huge energy", "other steps"],
 )  # fmt: skip
 def test_a_damaged_chunk_is_run_again_and_said_so(clean, tmp_path, capsys, how):
     f, src, want = clean
@@ -259,6 +267,8 @@ def test_a_damaged_chunk_is_run_again_and_said_so(clean, tmp_path, capsys, how):
         victim.write_text('{"rows": [', encoding="utf-8")
     elif how == "rows not a list":
         victim.write_text(json.dumps({"engine": "scalar", "rows": {"a": 1}}), encoding="utf-8")
+    elif how == "deep nesting":  # json.loads recurses: RecursionError, not ValueError
+        victim.write_text("[" * 100_000 + "]" * 100_000, encoding="utf-8")
     else:
         data["rows"] = _damage(data["rows"], how)
         victim.write_text(json.dumps(data), encoding="utf-8")  # NaN and Infinity as JSON allows them
@@ -372,3 +382,62 @@ def test_the_costliest_chunks_are_handed_out_first():
         rows, _ = run_trials(trials, ChunkStore(Path(tmp) / "out"), ex, 10, "study", show_progress=False)
     assert ex.order[0] == "predictive" and sorted(ex.order) == sorted({"free", "damping", "predictive"})
     assert [r["user"] for r in rows] == [t.user for t in trials]  # back in the trials' order
+
+
+# -- 8. outputs onto the study's own inputs; names; what a study file may name -------------------------
+def test_a_study_never_writes_onto_its_own_files(tmp_path, capsys):
+    """A path file named like an output, or an output that links to the study file: refused
+    before any work, and both files stay as they were."""
+    out = tmp_path / "o"
+    out.mkdir()
+    shutil.copy(PATHS / "straight_line.yaml", out / "report.md")
+    f = write(tmp_path, tiny(paths=["o/report.md"]))
+    saved = (out / "report.md").read_bytes()
+    bad([str(f), "--out", str(out), "--quiet"], capsys, "--out", "report.md", "the path file")
+    assert (out / "report.md").read_bytes() == saved and not (out / "chunks").exists()
+    g = write(tmp_path, tiny(), "g.yaml")
+    out2 = tmp_path / "o2"
+    out2.mkdir()
+    (out2 / "summary.json").symlink_to(g)
+    before = g.read_bytes()
+    bad([str(g), "--out", str(out2), "--quiet"], capsys, "--out", "summary.json", "the study file")
+    assert g.read_bytes() == before and (out2 / "summary.json").is_symlink()
+
+
+@pytest.mark.parametrize("over, field, needles", [
+    ({"name": "a\x07b"}, "name", ["U+0007", "visible text"]),
+    ({"name": "x" * 201}, "name", ["201 characters", "at most 200"]),
+    ({"name": " "}, "name", ["visible text"]),
+    ({"conditions": [{"law": "free", "name": "a\u202eb"}], "baseline": "a\u202eb"}, "conditions[0].name",
+     ["U+202E"]),
+    ({"conditions": [{"law": "free", "name": ""}], "baseline": ""}, "conditions[0].name", ["visible text"]),
+    ({"paths": ["a\0b"]}, "paths[0]", ["NUL"]),
+    ({"conditions": [{"law": "free"}, {"law": "impedance", "params": {"estimator": 0.5}}]},
+     "conditions[1].params.estimator", ["0.5", "'filter' or 'kalman'"]),
+    ({"conditions": [{"law": "free"}, {"law": "predictive", "params": {"plan_every": 1.5}}]},
+     "conditions[1].params.plan_every", ["1.5", "integer"]),
+    ({"conditions": [{"law": "free"}, {"law": "impedance", "params": {"lag_compensation": [0, 0.5]}}]},
+     "conditions[1].params.lag_compensation[1]", ["0.5"]),
+])  # fmt: skip
+def test_names_and_parameters_are_checked_as_in_a_scenario(tmp_path, capsys, over, field, needles):
+    f = write(tmp_path, tiny(**over))
+    bad([str(f), "--out", str(tmp_path / "o"), "--quiet"], capsys, f"{f}: {field}: found", *needles)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_parameter_by_name_is_read_as_in_a_scenario():
+    from pter_lab.study.spec import StudySpec
+    from pter_lab.config import Fields
+
+    d = tiny(conditions=[{"law": "free"}, {"law": "impedance", "params": {"estimator": ["filter", "kalman"]}}])
+    spec = StudySpec.from_fields(Fields(d, "s.yaml"))
+    assert [c.params_dict().get("estimator") for c in spec.conditions] == [None, 0.0, 1.0]
+
+
+def test_a_folder_whose_name_is_not_utf8_is_refused_before_the_work(tmp_path, capsys):
+    folder = Path(os.fsdecode(os.fsencode(tmp_path) + b"/bad\xffdir"))
+    folder.mkdir()
+    shutil.copy(PATHS / "straight_line.yaml", folder / "line.yaml")
+    f = write(folder, tiny(paths=["line.yaml"]))
+    bad([str(f), "--out", str(folder / "o"), "--quiet"], capsys, "paths[0]", "UTF-8", "rename the folder")
+    assert not (folder / "o").exists()

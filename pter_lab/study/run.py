@@ -16,17 +16,26 @@ OUTPUT_FILES: tuple[str, ...] = ("results.csv", "summary.json", "report.md", "ci
 """The files a study writes into its output folder (besides ``chunks/``)."""
 
 
-def check_outputs(out: Path) -> None:
+def inputs_of(spec: StudySpec) -> dict[str, str]:
+    """The files a study reads (its file, its path files, a device file): no output may be one."""
+    inputs = {spec.source: f"the study file {spec.source}"}
+    inputs.update({p: f"the path file {p} (of the study)" for p in spec.paths})
+    if spec.device_data is not None:
+        inputs[spec.device_spec] = f"the device file {spec.device_spec} (of the study)"
+    return inputs
+
+
+def check_outputs(out: Path, inputs: dict[str, str] | None = None) -> None:
     """Before any work: ``out`` is a folder or absent, and each of :data:`OUTPUT_FILES` in it
-    absent or a writable regular file (else an :class:`InputError` naming it; nothing is
-    moved or removed)."""
+    absent or a writable regular file and none of ``inputs`` (file → what it is), even through
+    a link (else an :class:`InputError` naming it; nothing is moved or removed)."""
     kind = entry_kind(out)
     if kind not in ("nothing", "a folder"):
         raise InputError("command line", "--out", f"{out} ({'a file' if kind == 'file' else kind})",
                          "a folder for the study's outputs")  # fmt: skip
     for name in OUTPUT_FILES if kind == "a folder" else ():
         f = out / name
-        if check_target("--out", f) is not None and not os.access(f, os.W_OK):
+        if check_target("--out", f, inputs or {}) is not None and not os.access(f, os.W_OK):
             raise InputError("command line", "--out", f"{f} (not writable)",
                              f"an output folder where {name} can be written")  # fmt: skip
 
@@ -43,7 +52,8 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
               progress: bool = True, engine: str = "scalar") -> dict:  # fmt: skip
     """Run (or resume) a study; writes the outputs into ``out`` and returns the summary."""
     out = Path(out)
-    check_outputs(out)
+    inputs = inputs_of(spec)
+    check_outputs(out, inputs)
     store = ChunkStore(out, verify=True)
     t0 = time.perf_counter()
     executor = Executor(workers, scheduler, engine)
@@ -106,7 +116,7 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     # every output at once, renamed into place only when all are written (an interrupted or
     # failed write leaves the previous run's outputs whole)
     names = OUTPUT_FILES if outputs.can_plot() else tuple(n for n in OUTPUT_FILES if n not in outputs.FIGURES)
-    with Outputs() as written:
+    with Outputs(inputs) as written:
         tmp = {name: written.reserve("--out", out / name, key=name) for name in names}
         written.write("results.csv", lambda f: outputs.write_csv(rows, f))
         written.write("summary.json", lambda f: outputs.write_json(summary, f))

@@ -219,7 +219,7 @@ class ChunkStore:
             return self._damaged(f, f"{st.st_size} bytes for {len(trials)} rows")
         try:
             data = json.loads(f.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, RecursionError) as exc:  # RecursionError: nesting too deep
             return self._damaged(f, f"not JSON ({str(exc)[:80]})")
         if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
             return self._damaged(f, "not a chunk file (no list of rows)")

@@ -40,13 +40,14 @@ from __future__ import annotations
 
 import itertools
 import math
+import unicodedata
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pter_lab.config import MAX_STEPS, Fields, check_number, load_yaml, resolve
+from pter_lab.config import MAX_NAME_CHARS, MAX_STEPS, Fields, check_number, check_string, load_yaml, resolve
 from pter_lab.errors import InputError
 from pter_lab.users import Population
 
@@ -174,7 +175,9 @@ class StudySpec:
         f.only("version", "name", "device", "paths", "users", "seed", "population", "duration", "dt", "sensors",
                "chunk", "conditions", "baseline", "sweep")  # fmt: skip
         f.version()
-        name = f.string("name", Path(f.source).stem)
+        name = f.name("name", _default_name(f.source))
+        if not name.strip():
+            raise f.error("name", name, "a name with visible text (or no `name:`: the file's)")
         device_spec = f.string("device", "default")
         device_data = None
         if device_spec in BUILT_IN_DEVICES:
@@ -182,7 +185,7 @@ class StudySpec:
         else:
             data, dsource = load_yaml(resolve(device_spec, f.source))
             device = Device.from_fields(Fields(data, dsource))
-            device_spec = str(resolve(device_spec, f.source))
+            device_spec = _results_name(resolve(device_spec, f.source), f.source, "device", device_spec)
             device_data = freeze(data)  # the trials carry the contents (and chunk ids hash them)
         raw_paths = f.raw("paths")
         if not isinstance(raw_paths, list) or not raw_paths or not all(isinstance(p, str) for p in raw_paths):
@@ -192,12 +195,13 @@ class StudySpec:
                              f"at most {MAX_PATHS} path files")  # fmt: skip
         paths = []
         for i, p in enumerate(raw_paths):
-            pfile = resolve(p, f.source)
-            code, lines = check_path_files([pfile], device)
+            check_string(p, f.source, f"paths[{i}]")
+            pfile = _results_name(resolve(p, f.source), f.source, f"paths[{i}]", p)
+            code, lines = check_path_files([Path(pfile)], device)
             if code != 0:
                 raise InputError(f.source, f"paths[{i}]", repr(p), "a path file inside the device workspace: "
                                  + "; ".join(lines))  # fmt: skip
-            paths.append(str(pfile))
+            paths.append(pfile)
         if len(set(paths)) != len(paths):
             raise f.error("paths", raw_paths, "each path file once")
         users = int(f.number("users", minimum=1, maximum=MAX_USERS, integer=True))
@@ -267,11 +271,33 @@ def _law_and_translators(f: Fields) -> tuple[str, list[str | None], Any]:
 
 
 def _check_param(cls: Any, name: str, value: Any, source: str, field: str) -> float:
+    """One value of a law parameter, checked as a scenario's ``params`` are (the law's own
+    ``validate``: ranges, whole numbers, ``estimator: kalman``), named by the study's field."""
     decl = {p.name: p for p in cls.params}
     if name not in decl:
         raise InputError(source, field, "an unknown parameter", f"one of: {', '.join(decl) or 'none'} (law {cls.name})")
-    q = decl[name]
-    return check_number(value, source, field, minimum=q.minimum, maximum=q.maximum)
+    try:
+        return float(cls.validate({name: value}, source, "params")[name])
+    except InputError as exc:
+        raise InputError(source, field, exc.found, exc.expected) from None
+
+
+def _default_name(source: str) -> str:
+    """The study's name when it gives none: its file's stem, made a valid name."""
+    stem = "".join(c for c in Path(source).stem if unicodedata.category(c) not in ("Cc", "Cf", "Zl", "Zp", "Cs"))
+    return stem[:MAX_NAME_CHARS] or "study"
+
+
+def _results_name(file: Path, source: str, field: str, written: str) -> str:
+    """``file`` as results.csv names it: UTF-8 text (a folder name of other bytes could not be
+    written into the results, after every trial had run)."""
+    name = str(file)
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        raise InputError(source, field, f"{written!r} ({ascii(name)})", "a file whose full name is UTF-8 text "
+                         "(results.csv names it; rename the folder)") from None  # fmt: skip
+    return name
 
 
 def _fmt_value(v: float) -> str:
@@ -309,7 +335,9 @@ def _expand(f: Fields, most: int = MAX_CONDITIONS) -> list[Condition]:
             name = law + (f"+{tr}" if tr else "") + "".join(f" {k}={_fmt_value(v)}" for k, v in ps)
             out.append(Condition(name, law, tr, ps))
     if f.has("name"):
-        given = f.string("name")
+        given = f.name("name")
+        if not given.strip():
+            raise f.error("name", given, "a condition name with visible text")
         if len(out) != 1:
             raise f.error("name", given, f"no `name:` on an entry that expands to {len(out)} conditions")
         out = [replace(out[0], name=given)]

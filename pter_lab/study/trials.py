@@ -245,7 +245,8 @@ def row_problem(t: Trial, row: Any) -> str | None:
 
     A row must have exactly the keys of a fresh row of ``t``; its identity columns
     (:func:`identity_row`) equal to ``t``'s, of the same types; each metric of the type of a
-    fresh row's (an integer, a float, or None where fresh rows may be None) and finite.
+    fresh row's (an integer, a float, or None where fresh rows may be None), finite and within
+    its range (:data:`_METRIC_RANGES`, else ±1e12); its steps and simulated time the trial's.
     """
     if not isinstance(row, dict):
         return f"a row that is {_short(row)}, not a mapping"
@@ -270,7 +271,25 @@ def row_problem(t: Trial, row: Any) -> str | None:
         if not ok:
             kind = "a finite number or nothing" if like is None else f"a finite {type(like).__name__}"
             return f"{k} = {_short(got)}, not {kind}"
+        lo, hi = _METRIC_RANGES.get(k, _ANY_METRIC)
+        if got is not None and not isinstance(got, bool) and isinstance(got, (int, float)) and not lo <= got <= hi:
+            return f"{k} = {_short(got)}, outside [{lo:g}, {hi:g}]"
+    steps = round(t.duration / t.dt)
+    if row["steps"] != steps or row["sim_time_s"] != steps * t.dt:
+        return f"steps = {_short(row['steps'])}, sim_time_s = {_short(row['sim_time_s'])} where the trial runs {steps}"
     return None
+
+
+_ANY_METRIC = (-1e12, 1e12)
+"""Where every number of a results row lies (a P-TER trial's energies, errors and powers are
+many orders of magnitude inside): a tampered 1e308 would overflow the study's sums."""
+_METRIC_RANGES = {
+    "path_error_m.rms": (0.0, 1e12), "path_error_m.max": (0.0, 1e12), "passivity.violations": (0, 10**12),
+    "torque_tracking.rms_error_Nm": (0.0, 1e12), "torque_tracking.fit_residual_rms": (0.0, 1e12),
+    "torque_tracking.fit_residual_max": (0.0, 1e12), "torque_tracking.exact_fraction": (0.0, 1.0),
+    "torque_tracking.region_found_fraction": (0.0, 1.0),
+}  # fmt: skip
+"""Tighter ranges of the metrics that cannot be negative (or are fractions)."""
 
 
 def _short(v: Any) -> str:
