@@ -29,6 +29,7 @@ import threading
 import time
 import traceback
 import warnings
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,7 +50,7 @@ from pter_lab.ui.guard import UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
 from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml
 from pter_lab.ui.physics_process import PhysicsError, PhysicsProcess, build_session, live_spec, scenario_spec
-from pter_lab.ui.realtime import Recording, raise_thread_priority
+from pter_lab.ui.realtime import MAX_RECORDING_SAMPLES, Recording, raise_thread_priority, recording_limit_s
 from pter_lab.ui.replay import ReplayPlayer
 from pter_lab.ui.scene import SceneView
 from pter_lab.ui.serve_args import check_address
@@ -233,6 +234,9 @@ class Lab:
         self._violations_seen = 0
         self._violation_notified = -1e9
         self._finished_seen = False
+        self._full_seen = False
+        self.notices: deque[tuple[str, str]] = deque(maxlen=20)
+        """The latest notifications shown to every browser, (title, body) (tests read them)."""
 
     # -- construction helpers --------------------------------------------------------------------------
     def _live_from_scenario(self, sc: Scenario) -> LiveConfig:
@@ -343,6 +347,7 @@ class Lab:
 
     def notify_all(self, title: str, body: str, color: str = "red") -> None:
         title, body = clean_text(title, 80), clean_text(body, 600)
+        self.notices.append((title, body))
         for c in list(self.server.get_clients().values()):
             try:
                 c.add_notification(title, body, color=color, with_close_button=True, auto_close_seconds=20.0)
@@ -373,12 +378,19 @@ class Lab:
         """Write ``rec`` as a scenario file in ``folder`` (default: the recordings folder), never
         overwriting; returns it.
 
+        A written file that does not read back is removed again (only that file: it was just
+        created under a free name), so no unloadable recording is left in the folder.
+
         Raises:
-            InputError: the recording is too short, or the written file does not read back.
+            InputError: the recording is too short or too long, or the written file does not
+                read back.
             OSError: the folder cannot be written.
         """
         if len(rec.samples) < 2 or rec.end_t <= 0.0:
             raise InputError("recording", "", f"{len(rec.samples)} samples", "a recording of at least 2 samples")
+        if len(rec.samples) > MAX_RECORDING_SAMPLES:  # (the runner stops there: not from the lab)
+            raise InputError("recording", "", f"{len(rec.samples)} samples",
+                             f"a recording of at most {MAX_RECORDING_SAMPLES} samples (so that its file loads)")
         s = rec.session
         folder = self.recordings_dir if folder is None else Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -407,7 +419,16 @@ class Lab:
                   f"hand targets sampled at 50 Hz.\nReplay: pter-lab run <this file>\n")  # fmt: skip
         text = "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(sc.to_dict(), sort_keys=False)
         file = files.write_new(folder, files.sanitize_name(name, "recording"), text)
-        Scenario.from_yaml(file)  # reads back (raises InputError if not)
+        try:
+            Scenario.from_yaml(file)  # reads back
+        except Exception as err:  # a file nothing can load: not left behind
+            file.unlink(missing_ok=True)
+            if isinstance(err, InputError):  # (its source is the file itself)
+                why = f"{err.field + ': ' if err.field else ''}found {err.found}, expected {err.expected}"
+            else:
+                why = f"{type(err).__name__}: {err}"
+            raise InputError(file.name, "", f"a file that does not read back ({why})",
+                             "a scenario file that loads again, so it was removed") from err  # fmt: skip
         return file
 
     def save_unsaved_recordings(self) -> list[str]:
@@ -525,6 +546,20 @@ class Lab:
         if snap.finished and not self._finished_seen:
             self.notify_all("Scenario finished", f"{self.mode} ended at t = {snap.t:.2f} s (Play replays it)", "blue")
         self._finished_seen = snap.finished
+        if snap.recording_full and not self._full_seen:
+            title, body = recording_full_notice(snap.session.dt)
+            self.notify_all(title, body, "yellow")
+            self.panel.rec_info.content = "**recording stopped at its limit** — press *Stop and save recording*"
+        self._full_seen = snap.recording_full
+
+
+def recording_full_notice(dt: float) -> tuple[str, str]:
+    """The notification of a recording that stopped on its own at its limit (session step ``dt``)."""
+    limit = recording_limit_s(dt)
+    return ("Recording stopped at its limit",
+            f"A recording holds at most {MAX_RECORDING_SAMPLES} samples ({limit / 60:.1f} min at this rate), so "
+            f"that its file stays loadable. Everything up to t = {limit:.1f} s is kept: press *Stop and save "
+            "recording* to save it, then *Start recording* to go on in a new one.")  # fmt: skip
 
 
 def serve(

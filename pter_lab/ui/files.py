@@ -66,6 +66,7 @@ def resolve_in(folder: Path, file_name: str) -> Path:
 
 def write_new(folder: Path, stem: str, text: str) -> Path:
     """Create ``folder/stem.yaml`` (or ``stem_2.yaml``, ... if taken) exclusively; returns it.
+    A write that fails removes the file it created.
 
     Raises:
         OSError: the folder cannot be created or written.
@@ -79,8 +80,12 @@ def write_new(folder: Path, stem: str, text: str) -> Path:
             fd = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except FileExistsError:
             continue
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        except BaseException:  # (a full disk): no half-written file is left, only the one just created
+            target.unlink(missing_ok=True)
+            raise
         return target
     raise FileExistsError(f"no free name for {stem}.yaml in {folder}")
 

@@ -41,6 +41,7 @@ from pter_lab.ui import files
 from pter_lab.ui.guard import clean_text, hand_target, is_clean, md
 from pter_lab.ui.keys import Transport
 from pter_lab.ui.plots import ACT_LABELS, Plots
+from pter_lab.ui.realtime import recording_limit_s
 from pter_lab.ui.scene import actuator_state, torque_words
 
 if TYPE_CHECKING:
@@ -683,11 +684,16 @@ class Panel:
 
     def _on_record(self, event) -> None:
         snap = self.lab.runner.snapshot
+        if snap.recording_full:
+            notify_error(event.client, "Recording at its limit", "the last recording stopped at its limit: press "
+                         "*Stop and save recording* to save it, then start a new one")  # fmt: skip
+            return
         if snap.recording or snap.recording_interrupted:
             notify_error(event.client, "Already recording", "stop and save the current recording first")
             return
         self.lab.runner.start_recording()
-        self.rec_info.content = "**● recording** the hand target at 50 Hz…"
+        limit = recording_limit_s(snap.session.dt) / 60
+        self.rec_info.content = f"**● recording** the hand target at 50 Hz (it stops by itself after {limit:.1f} min)…"
 
     def _on_record_stop(self, event) -> None:
         try:
@@ -715,7 +721,8 @@ class Panel:
         except (InputError, OSError) as err:
             self.btn_rec_retry.visible = True
             self.rec_info.content = "**recording kept, not saved** — fix the problem and retry"
-            notify_error(client, "Recording not saved", f"{err}. It is kept: press *Retry saving recording*.")
+            notify_error(client, "Recording not saved", f"{err}. The recording is kept: press *Retry saving "
+                         "recording*.")  # fmt: skip
             return
         self.pending_recording = None
         self.btn_rec_retry.visible = False
@@ -939,8 +946,12 @@ def status_lines(snap, *, holder: int | None, mode: str, errors=(), view: str = 
     else:
         lines.append("τ desired: — (this law sets capacities, not a torque)")
     diag = law_diagnostics(out)
-    rec = ("**recording interrupted** (reset or new session): press *Stop and save recording*"
-           if snap.recording_interrupted else ("**● recording** the live drag" if snap.recording else "not recording"))
+    if snap.recording_full:
+        rec = "**recording stopped at its limit**: press *Stop and save recording*, then start a new one"
+    elif snap.recording_interrupted:
+        rec = "**recording interrupted** (reset or new session): press *Stop and save recording*"
+    else:
+        rec = "**● recording** the live drag" if snap.recording else "not recording"
     lines.append(" · ".join(x for x in (diag, rec) if x))
     if fr.info is not None:
         info = fr.info

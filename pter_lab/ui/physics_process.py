@@ -202,7 +202,8 @@ def plain_snapshot(snap: Snapshot, key: int, errors: list[BaseException], pid: i
     if frame.out is not None and type(frame.out.extra) is not dict:  # e.g. a mappingproxy: not picklable
         frame = frame._replace(out=frame.out._replace(extra=dict(frame.out.extra)))
     return (snap.seq, key, snap.generation, frame, snap.ledger, dataclasses.astuple(snap.health), snap.paused,
-            snap.finished, snap.recording, snap.recording_interrupted, snap.t, len(errors), last, pid)  # fmt: skip
+            snap.finished, snap.recording, snap.recording_interrupted, snap.t, len(errors), last, pid,
+            snap.recording_full)  # fmt: skip
 
 
 def plain_recording(rec: Recording, key_of_session: int, path_key: int | None, first: int = 0) -> dict:
@@ -212,7 +213,7 @@ def plain_recording(rec: Recording, key_of_session: int, path_key: int | None, f
         "session_key": key_of_session, "start_k": rec.start_k, "start_theta": list(rec.start_theta),
         "start_omega": list(rec.start_omega), "every": rec.every, "law": rec.law, "translator": rec.translator,
         "params": dict(rec.params), "path_key": path_key, "samples": [[t, list(xy)] for t, xy in samples],
-        "end_t": samples[-1][0] if samples else rec.end_t, "first": first,
+        "end_t": samples[-1][0] if samples else rec.end_t, "first": first, "full": rec.full,
     }  # fmt: skip
 
 
@@ -719,6 +720,7 @@ class PhysicsProcess:
             elif d["first"] == len(c["samples"]):
                 c["samples"].extend(d["samples"])
                 c["end_t"] = d["end_t"]
+                c["full"] = d["full"]
 
     def _recording(self, d: dict) -> Recording:
         """A :class:`Recording` from its plain data, on the server's copies of session and path."""
@@ -728,7 +730,8 @@ class PhysicsProcess:
         return Recording(session=session, start_k=d["start_k"], start_theta=tuple(d["start_theta"]),
                          start_omega=tuple(d["start_omega"]), every=d["every"], law=d["law"],
                          translator=d["translator"], params=d["params"], path=path,
-                         samples=[(t, tuple(xy)) for t, xy in d["samples"]], end_t=d["end_t"])  # fmt: skip
+                         samples=[(t, tuple(xy)) for t, xy in d["samples"]], end_t=d["end_t"],
+                         full=bool(d.get("full", False)))  # fmt: skip
 
     def _salvage_recording(self, was_recording: bool) -> str:
         """Keep the server's copy of a recording the dead process held (lock held); the words
@@ -848,7 +851,7 @@ class PhysicsProcess:
 
     def _unpack(self, p: tuple) -> Snapshot:
         (seq, key, generation, frame, ledger, health, paused, finished, recording, interrupted, t, n_err, last,
-         pid) = p  # fmt: skip
+         pid, full) = p  # fmt: skip
         with self._lock:
             session = self._sessions.get(key) or self._sessions[self._current]
             if n_err < self._remote_errors:
@@ -861,9 +864,11 @@ class PhysicsProcess:
                 self._want_paused = True  # the script ended and the runner paused: a restart waits for Play too
             self._was_finished = finished
             interrupted = interrupted or bool(self._salvaged)  # a recording a restart cut short waits too
+            if self._salvaged:  # the one the next stop returns
+                full = self._salvaged[0].full
         return Snapshot(seq=seq, session=session, generation=generation, frame=frame, ledger=ledger,
                         health=Health(*health), paused=paused, finished=finished, recording=recording,
-                        recording_interrupted=interrupted, t=t)  # fmt: skip
+                        recording_interrupted=interrupted, t=t, recording_full=full)  # fmt: skip
 
     def _initial(self) -> Snapshot:
         s = self.session

@@ -34,6 +34,32 @@ from pter_lab.session import Frame, Session
 
 RECORD_RATE_HZ = 50.0
 """Sampling rate of the hand target while recording (Hz)."""
+RECORDING_SAMPLE_BYTES = 92
+"""Most bytes one sample takes in a saved recording (``Lab.save_recording``: ``yaml.safe_dump``
+of ``hand.targets``, one ``{t, at: [x, y]}`` per sample): ``"  - t: "`` + a time of at most 14
+characters (rounded to 9 decimals, under 10^4 s) + newline = 22, ``"    at:"`` + newline = 8,
+and twice ``"    - "`` + a coordinate of at most 24 characters (the longest ``repr`` of a
+double, e.g. ``-2.2250738585072014e-308``) + newline = 31."""
+RECORDING_HEADER_BYTES = 20_000
+"""A generous bound on the rest of a saved recording: its comment, name (80 characters, even
+escaped), device and path file names, law parameters, start pose and hand (~1 KB in practice)."""
+MAX_RECORDING_SAMPLES = 18_000
+"""Longest recording (samples; 6 minutes at 50 Hz): recording stops on its own there. Its
+file takes at most 18,000 × :data:`RECORDING_SAMPLE_BYTES` + :data:`RECORDING_HEADER_BYTES`
+= 1,676,000 bytes, within :data:`~pter_lab.config.MAX_FILE_BYTES` (2,000,000) with 16 % to
+spare, so it always loads again (it is also well within the 50,000 hand targets and the
+400,000 YAML values, 7 per sample, that a scenario file may hold)."""
+
+
+def recording_every(dt: float) -> int:
+    """Steps between two samples of a recording of a session stepping at ``dt``."""
+    return max(1, round(1.0 / (RECORD_RATE_HZ * dt)))
+
+
+def recording_limit_s(dt: float) -> float:
+    """How long a recording can last at ``dt``: :data:`MAX_RECORDING_SAMPLES` samples, the
+    first at t = 0 (359.98 s for dt = 1 ms)."""
+    return (MAX_RECORDING_SAMPLES - 1) * recording_every(dt) * dt
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,9 +110,12 @@ class Snapshot:
     recording: bool
     """A live drag is being recorded."""
     recording_interrupted: bool
-    """A recording was cut short by a reset or a session swap and waits to be saved."""
+    """A recording was cut short by a reset or a session swap, or stopped at its limit, and
+    waits to be saved."""
     t: float
     """Simulation time (s)."""
+    recording_full: bool = False
+    """The recording waiting to be saved stopped on its own at :data:`MAX_RECORDING_SAMPLES`."""
 
 
 @dataclass
@@ -94,7 +123,8 @@ class Recording:
     """A live drag being recorded: hand targets sampled at :data:`RECORD_RATE_HZ`.
 
     While the hand is released the handle's own position is recorded as the target, so a
-    replay's spring pulls with (almost) no force there.
+    replay's spring pulls with (almost) no force there. The runner stops a recording on its
+    own at :data:`MAX_RECORDING_SAMPLES` samples (``full``), so its file always loads again.
     """
 
     session: Session
@@ -109,6 +139,8 @@ class Recording:
     path: object
     samples: list[tuple[float, tuple[float, float]]] = field(default_factory=list)
     end_t: float = 0.0
+    full: bool = False
+    """Recording stopped on its own at :data:`MAX_RECORDING_SAMPLES` samples."""
 
     def sample(self, s: Session) -> None:
         f = s.frame
@@ -335,7 +367,7 @@ class RealtimeRunner:
             law = s.law
             r._recording = Recording(
                 session=s, start_k=s.k, start_theta=s.state.theta, start_omega=s.state.omega,
-                every=max(1, round(1.0 / (RECORD_RATE_HZ * s.dt))), law=law.name,
+                every=recording_every(s.dt), law=law.name,
                 translator=getattr(law.translator, "name", None), params=dict(law.p), path=s.path,
             )  # fmt: skip
             r._recording.sample(s)
@@ -413,6 +445,7 @@ class RealtimeRunner:
             seq=self._seq, session=s, generation=self._generation, frame=s.frame, ledger=s.ledger.snapshot(),
             health=health, paused=self._paused, finished=self._finished, recording=self._recording is not None,
             recording_interrupted=self._interrupted is not None, t=s.k * s.dt,
+            recording_full=self._interrupted is not None and self._interrupted.full,
         )  # fmt: skip
 
     def _publish(self) -> None:
@@ -429,6 +462,10 @@ class RealtimeRunner:
         rec = self._recording
         if rec is not None and rec.session is s and (s.k - rec.start_k) % rec.every == 0:
             rec.sample(s)
+            if len(rec.samples) >= MAX_RECORDING_SAMPLES:  # its file would grow past what loads
+                rec.full = True
+                self._interrupted = rec  # kept, whole, for stop_recording (the status says why)
+                self._recording = None
         if self._stop_at is not None and s.k >= self._stop_at:
             self._finished = True
             self._paused = True
