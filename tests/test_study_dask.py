@@ -1,8 +1,19 @@
 """pter-lab study on Dask: a real LocalCluster of 2 worker processes (and the same cluster
-reached by its scheduler address) gives a results CSV identical to the in-process run's."""
+reached by its scheduler address) gives a results CSV identical to the in-process run's; an
+address where no Dask scheduler answers (nothing listening, a server that never replies, one that
+sends garbage) is bad input: one line, exit 2, in bounded time, nothing left running."""
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import http.server
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -46,4 +57,133 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
     f.write_text(yaml.safe_dump({"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": 1,
                                  "duration": 0.01, "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
     assert main(["study", str(f), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--quiet"]) == 2
-    assert "--scheduler: found tcp://127.0.0.1:9" in capsys.readouterr().err
+    assert "--scheduler: found 'tcp://127.0.0.1:9' (" in capsys.readouterr().err
+
+
+# -- a server that is not a Dask scheduler ---------------------------------------------------------
+BOUND_S = 30.0
+"""Longest a refused connection may take, start to exit (the timeout is 10 s; a loaded machine)."""
+
+JUNK = struct.pack("Q", 1) + struct.pack("Q", 2**40) + b"x" * 1000
+"""What the garbage server sends: a frame count, an absurd frame length, filler."""
+
+
+def _study(tmp_path: Path) -> Path:
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": 1,
+                                 "duration": 0.01, "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
+    return f
+
+
+@contextlib.contextmanager
+def _tcp_server(greeting: bytes):
+    """A TCP server on 127.0.0.1 that accepts every connection, sends ``greeting`` (maybe
+    nothing) and then keeps it open, never answering; yields its port."""
+    lsock = socket.socket()
+    lsock.bind(("127.0.0.1", 0))
+    lsock.listen()
+    lsock.settimeout(0.1)
+    conns: list[socket.socket] = []
+    stop = threading.Event()
+
+    def serve() -> None:
+        while not stop.is_set():
+            try:
+                conn, _ = lsock.accept()
+            except OSError:  # the accept timeout: look at stop again
+                continue
+            conns.append(conn)
+            with contextlib.suppress(OSError):
+                conn.sendall(greeting)
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    try:
+        yield lsock.getsockname()[1]
+    finally:
+        stop.set()
+        t.join(5)
+        for c in [*conns, lsock]:
+            c.close()
+
+
+@contextlib.contextmanager
+def _http_server(root: Path):
+    """``python -m http.server`` in a thread: it reads Dask's handshake as an unfinished request."""
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(root))
+    srv = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    t = threading.Thread(target=srv.serve_forever, daemon=True)
+    t.start()
+    try:
+        yield srv.server_address[1]
+    finally:
+        srv.shutdown()
+        srv.server_close()
+        t.join(5)
+
+
+def _server(kind: str, tmp_path: Path):
+    if kind == "http":
+        return _http_server(tmp_path)
+    return _tcp_server(JUNK if kind == "garbage" else b"")
+
+
+def _one_scheduler_error(err: str, address: str) -> str:
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err, err
+    assert len(lines) == 1, err
+    line = lines[0]
+    assert line.startswith(f"pter-lab: error: command line: --scheduler: found {address!r} ("), line
+    assert line.endswith("expected the address of a running Dask scheduler (tcp://host:port)"), line
+    return line
+
+
+@pytest.mark.parametrize("kind", ["silent", "http", "garbage"])
+def test_a_server_that_is_not_a_dask_scheduler_is_bad_input_in_bounded_time(tmp_path, kind):
+    """In a child process, to check it exits (a hung connection kept it alive forever) and
+    within the bound: the handshake read after the TCP connect had no timeout of its own."""
+    f = _study(tmp_path)
+    with _server(kind, tmp_path) as port:
+        address = f"tcp://127.0.0.1:{port}"
+        cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(tmp_path / "o"),
+               "--scheduler", address, "--quiet"]  # fmt: skip
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=BOUND_S, cwd=REPO)
+        except subprocess.TimeoutExpired as exc:
+            pytest.fail(f"no exit within {BOUND_S:g} s; stderr so far: {exc.stderr!r}")
+    assert proc.returncode == 2, proc.stderr
+    line = _one_scheduler_error(proc.stderr, address)
+    if kind == "garbage":
+        assert "(struct.error: " in line, line
+    else:
+        assert "(no Dask scheduler answered within 10 s)" in line, line
+    assert not (tmp_path / "o" / "results.csv").exists()
+
+
+@pytest.mark.parametrize("kind", ["silent", "garbage"])
+def test_a_connection_given_up_on_leaves_nothing_running(tmp_path, capsys, monkeypatch, kind):
+    """In process, with a 1 s timeout: no thread of the attempt (its own, the Client's IO loop)
+    outlives the error."""
+    from pter_lab.study.runner import Executor
+
+    monkeypatch.setattr(Executor, "CONNECT_TIMEOUT_S", 1.0)
+    f = _study(tmp_path)
+    with _server(kind, tmp_path) as port:
+        before = set(threading.enumerate())
+        address = f"tcp://127.0.0.1:{port}"
+        assert main(["study", str(f), "--out", str(tmp_path / "o"), "--scheduler", address, "--quiet"]) == 2
+        line = _one_scheduler_error(capsys.readouterr().err, address)
+        assert ("within 1 s" in line) == (kind == "silent"), line
+        deadline = time.monotonic() + 10
+        while (left := [t for t in threading.enumerate() if t not in before and t.is_alive()]) and \
+                time.monotonic() < deadline:  # fmt: skip
+            time.sleep(0.05)
+        assert not left, left
+
+
+def test_an_address_with_a_newline_is_shown_quoted_on_one_line(tmp_path, capsys):
+    address = "tcp://127.0.0.1:1\nX"
+    f = _study(tmp_path)
+    assert main(["study", str(f), "--out", str(tmp_path / "o"), "--scheduler", address, "--quiet"]) == 2
+    line = _one_scheduler_error(capsys.readouterr().err, address)
+    assert "'tcp://127.0.0.1:1\\nX'" in line, line

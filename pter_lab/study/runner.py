@@ -272,16 +272,7 @@ class Executor:
                 raise InputError("command line", "--scheduler" if scheduler else "--workers", scheduler or workers,
                                  "dask.distributed installed (pip install 'pter-lab[dist]')")  # fmt: skip
             if scheduler is not None:
-                from dask.distributed import Client
-
-                expected = "the address of a running Dask scheduler (tcp://host:port)"
-                if not isinstance(scheduler, str) or not scheduler.strip():
-                    raise InputError("command line", "--scheduler", repr(scheduler), expected)
-                try:
-                    self.client = Client(scheduler, timeout="10s")
-                except (OSError, TimeoutError, ValueError, TypeError) as exc:
-                    raise InputError("command line", "--scheduler", scheduler,
-                                     f"{expected}; {type(exc).__name__}: {exc}") from None  # fmt: skip
+                self.client = self._connect(scheduler)
             else:
                 try:
                     self._start_cluster(int(workers))
@@ -291,6 +282,86 @@ class Executor:
                 except BaseException:  # Ctrl-C while the workers start: close what was started
                     self.close()
                     raise
+
+    CONNECT_TIMEOUT_S = 10.0
+    """Longest wait for a scheduler (s): TCP connect, the Dask handshake and its first reply."""
+
+    def _connect(self, scheduler: object) -> Any:
+        """A Client of the Dask scheduler at ``scheduler``, or :class:`InputError` (the address
+        shown with ``repr``, the cause on the same line) for anything that is not one: no answer
+        (refused, or a server that accepts and never speaks Dask: an HTTP server) within
+        :data:`CONNECT_TIMEOUT_S`, or any error on the way (garbage instead of the Dask protocol
+        raises ``struct.error``, ``CommClosedError``, ...). Distributed bounds the TCP connect
+        but not the handshake read after it, so the Client is made in a daemon thread that this
+        one waits for; one given up on is closed (which ends its IO loop), and a Client made
+        after all once given up on is closed by its thread: nothing keeps the process alive."""
+        import threading
+
+        expected = "the address of a running Dask scheduler (tcp://host:port)"
+
+        def bad(reason: str) -> InputError:
+            reason = " ".join(reason.split())  # one line, whatever the address or the error holds
+            reason = reason if len(reason) <= 200 else reason[:197] + "..."
+            return InputError("command line", "--scheduler", f"{scheduler!r} ({reason})", expected)
+
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise InputError("command line", "--scheduler", repr(scheduler), expected)
+        from dask.distributed import Client
+
+        made: list = []  # the Client being made, once its __init__ starts connecting
+        outcome: dict = {}
+        lock = threading.Lock()
+
+        class _Client(Client):  # records itself, to be closed if it is given up on
+            def start(self, **kwargs: Any) -> None:
+                made.append(self)
+                super().start(**kwargs)
+
+        def attempt() -> None:
+            try:
+                client = _Client(scheduler, timeout=f"{self.CONNECT_TIMEOUT_S:g}s")
+            except BaseException as exc:  # every failure is reported by the caller
+                with lock:
+                    outcome["error"] = exc
+                return
+            with lock:
+                if "gave up" not in outcome:
+                    outcome["client"] = client
+                    return
+            close_made()  # too late: given up on
+
+        def close_made() -> None:
+            for c in made:
+                try:
+                    c.close(timeout=2)
+                except BaseException:  # a half-made client: nothing to save
+                    pass
+
+        thread = threading.Thread(target=attempt, name="pter-lab: connect to the scheduler", daemon=True)
+        thread.start()
+        client = exc = None
+        try:
+            # a little beyond the Client's own timeout, so that its error (e.g. a refused
+            # port's "Timed out trying to connect") is the one shown when it has one
+            thread.join(self.CONNECT_TIMEOUT_S + 1.0)
+        finally:
+            with lock:
+                client = outcome.get("client")
+                if client is None:
+                    outcome["gave up"] = True
+                    exc = outcome.get("error")  # None: still connecting (or Ctrl-C); closing ends it
+            if client is None:  # failed, timed out or Ctrl-C: close what was made, bounded too
+                closer = threading.Thread(target=close_made, name="pter-lab: close the client", daemon=True)
+                closer.start()
+                closer.join(5.0)
+        if client is not None:
+            return client
+        if exc is None:
+            raise bad(f"no Dask scheduler answered within {self.CONNECT_TIMEOUT_S:g} s") from None
+        name = type(exc).__qualname__
+        module = type(exc).__module__
+        name = name if module == "builtins" else f"{module}.{name}"
+        raise bad(f"{name}: {exc}" if str(exc) else name) from None
 
     def _start_cluster(self, workers: int) -> None:
         """A LocalCluster of single-threaded worker processes that never see SIGINT: it is
