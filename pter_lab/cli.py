@@ -16,16 +16,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
 from pathlib import Path
 
 from pter_lab import __version__
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs
+from pter_lab.signals import Terminated, sigterm_raises
 
 REPO = Path(__file__).resolve().parent.parent
 # a source checkout's bundled paths (make serve, pip install -e); installed without the
@@ -45,27 +44,6 @@ class _Stop(Exception):
     def __init__(self, code: int, message: str) -> None:
         super().__init__(message)
         self.code = code
-
-
-class _Terminated(BaseException):
-    """SIGTERM, raised in the main thread like KeyboardInterrupt is for SIGINT."""
-
-
-@contextmanager
-def _sigterm_raises():
-    """While inside, SIGTERM raises :class:`_Terminated` (restored afterwards)."""
-    def on_term(signum, frame):
-        raise _Terminated()
-
-    try:
-        previous = signal.signal(signal.SIGTERM, on_term)
-    except ValueError:  # not the main thread: leave signals alone
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _write_json(data) -> Callable[[Path], None]:
@@ -145,7 +123,7 @@ def run_scenario(file: str, law: str | None = None, translator: str | None = Non
     except _step_error() as exc:
         raise _Stop(1, f"simulation failed at t = {session.k * sc.dt:.6g} s (step {session.k + 1} of {steps}): "
                        f"{exc}") from None  # fmt: skip
-    except (KeyboardInterrupt, _Terminated) as exc:
+    except (KeyboardInterrupt, Terminated) as exc:
         raise _Interrupted(exc, session.k, steps) from None
     finally:
         if cb is not None:
@@ -157,7 +135,7 @@ def run_scenario(file: str, law: str | None = None, translator: str | None = Non
 class _Interrupted(BaseException):
     def __init__(self, cause: BaseException, done: int | None = None, total: int | None = None) -> None:
         super().__init__()
-        self.sigterm = isinstance(cause, _Terminated)
+        self.sigterm = isinstance(cause, Terminated)
         self.done = done
         self.total = total
 
@@ -205,7 +183,7 @@ def cmd_run(args) -> int:
                 out.write("--trace", lambda f: report.write_trace(session, f))
             if args.plot:
                 out.write("--plot", lambda f: report.write_plot(session, f, report.title(m), fmt))
-        except (KeyboardInterrupt, _Terminated) as exc:  # while writing: the temporary files go
+        except (KeyboardInterrupt, Terminated) as exc:  # while writing: the temporary files go
             raise _Interrupted(exc, m["steps"], m["steps"]) from None
         out.commit()
     print(report.summary(m))
@@ -241,7 +219,7 @@ def cmd_compare(args) -> int:
             rows = compare(args.scenarios, laws, translators, progress=progress)
         except _step_error() as exc:
             raise _Stop(1, f"simulation failed in {running[-1] if running else 'a run'}: {exc}") from None
-        except (KeyboardInterrupt, _Terminated) as exc:
+        except (KeyboardInterrupt, Terminated) as exc:
             raise _Interrupted(exc) from None
         if args.json:
             out.write("--json", _write_json(rows))
@@ -357,8 +335,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
     try:
         args = build_parser().parse_args(argv)
-        if args.command in ("run", "compare"):
-            with _sigterm_raises():
+        if args.command in ("run", "compare", "study"):
+            with sigterm_raises():
                 return int(args.func(args) or 0)
         return int(args.func(args) or 0)
     except InputError as err:
@@ -373,8 +351,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pter-lab: interrupted by {name}{where}: no output written (existing files left as they were)",
               file=sys.stderr)  # fmt: skip
         return 143 if stop.sigterm else 130
-    except (KeyboardInterrupt, _Terminated) as exc:
-        sigterm = isinstance(exc, _Terminated)
+    except (KeyboardInterrupt, Terminated) as exc:
+        sigterm = isinstance(exc, Terminated)
         print(f"pter-lab: interrupted by {'SIGTERM' if sigterm else 'SIGINT'}", file=sys.stderr)
         return 143 if sigterm else 130
     except SystemExit as exc:  # --help, --version

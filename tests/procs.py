@@ -22,9 +22,10 @@ def own_group_sigint_default() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def interrupt_study(cmd: list[str], out, chunks: int, *, group: bool = False, timeout: float = 90.0):
+def interrupt_study(cmd: list[str], out, chunks: int, *, group: bool = False, timeout: float = 90.0,
+                    signum: int = signal.SIGINT):
     """Start ``pter-lab study`` (``cmd``), wait until ``out/chunks`` holds ``chunks`` files, send
-    SIGINT (to its whole process group with ``group``: its workers too), and return
+    ``signum`` (to its whole process group with ``group``: its workers too), and return
     ``(process, stderr)`` once it has ended (killed, and the test failed, if it does not)."""
     import os
     import subprocess
@@ -39,9 +40,9 @@ def interrupt_study(cmd: list[str], out, chunks: int, *, group: bool = False, ti
             time.sleep(0.05)
         assert proc.poll() is None, "the study finished before the interrupt"
         if group:
-            os.killpg(proc.pid, signal.SIGINT)
+            os.killpg(proc.pid, signum)
         else:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signum)
         _, err = proc.communicate(timeout=timeout)
     finally:
         if proc.poll() is None:

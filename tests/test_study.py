@@ -313,16 +313,19 @@ def test_trial_scenario_is_what_its_exported_file_reads_back_as():
     assert a.state == b.state and math.isfinite(a.state.theta[0])
 
 
-def test_ctrl_c_keeps_finished_chunks_and_a_rerun_resumes(tmp_path):
+@pytest.mark.parametrize("signame, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_ctrl_c_keeps_finished_chunks_and_a_rerun_resumes(tmp_path, signame, code):
+    """Ctrl-C, and SIGTERM as a batch scheduler or `kill` sends it: one line, chunks kept."""
+    import signal
     import sys
 
     f = tmp_path / "long.yaml"
     f.write_text(yaml.safe_dump(study_dict(users=10, chunk=1, duration=0.2)), encoding="utf-8")
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out)]
-    proc, err = interrupt_study(cmd, out, 3, timeout=60)
-    assert proc.returncode == 130, err
-    assert "interrupted; finished chunks are kept" in err
+    proc, err = interrupt_study(cmd, out, 3, timeout=60, signum=getattr(signal, signame))
+    assert proc.returncode == code, err
+    assert f"interrupted by {signame}; finished chunks are kept" in err and "Traceback" not in err
     kept = len(list((out / "chunks").glob("*.json")))
     assert 3 <= kept < 10 * 4 * 2 and not (out / "results.csv").exists()
     s = run_study(StudySpec.from_yaml(f), out, progress=False)

@@ -338,7 +338,7 @@ def test_ctrl_c_on_a_local_cluster_prints_one_line_and_no_worker_tracebacks(tmp_
     proc, err = interrupt_study(cmd, out, 2, group=True)
     assert proc.returncode == 130, err
     lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "interrupted; finished chunks are kept" in lines[0], err
+    assert len(lines) == 1 and "interrupted by SIGINT; finished chunks are kept" in lines[0], err
     deadline = time.monotonic() + 30  # and no worker is left behind
     while time.monotonic() < deadline:
         try:
@@ -426,8 +426,8 @@ def test_names_and_parameters_are_checked_as_in_a_scenario(tmp_path, capsys, ove
 
 
 def test_a_parameter_by_name_is_read_as_in_a_scenario():
-    from pter_lab.study.spec import StudySpec
     from pter_lab.config import Fields
+    from pter_lab.study.spec import StudySpec
 
     d = tiny(conditions=[{"law": "free"}, {"law": "impedance", "params": {"estimator": ["filter", "kalman"]}}])
     spec = StudySpec.from_fields(Fields(d, "s.yaml"))

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from pter_lab.errors import InputError
+from pter_lab.signals import Terminated
 
 MAX_WORKERS = 256
 """Most worker processes of ``--workers`` (a LocalCluster on this machine)."""
@@ -55,10 +56,11 @@ def cmd_study(args: argparse.Namespace) -> int:
     try:
         summary = run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                             engine=args.engine)  # fmt: skip
-    except KeyboardInterrupt:
-        print(f"\npter-lab study: interrupted; finished chunks are kept in {out / 'chunks'} — rerun the same command "
-              "to resume", file=sys.stderr)  # fmt: skip
-        return 130
+    except (KeyboardInterrupt, Terminated) as exc:
+        name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
+        print(f"\npter-lab study: interrupted by {name}; finished chunks are kept in {out / 'chunks'} — rerun the same "
+              "command to resume", file=sys.stderr)  # fmt: skip
+        return 143 if isinstance(exc, Terminated) else 130
     print((out / "report.md").read_text(encoding="utf-8"))
     figs = ", ".join(summary.get("figures") or []) or "none (matplotlib not installed)"
     print(f"wrote {out}/results.csv, summary.json, report.md; figures: {figs}")
