@@ -50,7 +50,7 @@ from pter_lab.session import Session
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "guided_square.yaml"
-CASES = (("manual", None), ("damping", "cone"), ("impedance", "cone"))
+CASES = (("manual", None), ("damping", None), ("impedance", "cone"))
 MOVING_FROM = 300
 """Steps run before any measurement: the guided square's handle rests for its first ~0.25 s
 (all four actuators stuck, the cheap cases of the translators and the friction step), and

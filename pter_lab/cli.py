@@ -305,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="one table of metrics, law by law")
     c.add_argument("scenarios", nargs="+")
     c.add_argument("--laws", help="comma-separated law names (default: the scenario's own)")
-    c.add_argument("--translators", help="comma-separated translator names (default: the scenario's own)")
+    c.add_argument("--translators", help="comma-separated translator names (default: the scenario's own, else cone)")
     c.add_argument("--json", metavar="OUT", help="write the rows as JSON")
     c.set_defaults(func=cmd_compare)
 

@@ -40,7 +40,7 @@ from typing import Any
 
 import yaml
 
-from pter_lab.config import MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml
+from pter_lab.config import MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml, show
 from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
@@ -207,8 +207,9 @@ class Scenario:
                     item["magnitude"] = sf.magnitude
                 forces.append(item)
             hand["forces"] = forces
-        out["hand"] = hand
-        if self.user is not None:
+        if self.user is None:  # a simulated user's arm is its own (user.params)
+            out["hand"] = hand
+        else:
             out["user"] = self.user.to_dict()
         return out
 
@@ -217,6 +218,10 @@ class Scenario:
 
 
 def _start(f: Fields, device: Device) -> Start:
+    if not f.has("start"):
+        raise InputError(f.source, f.where("start"), "nothing (missing key)", "a start pose: `start: {handle: "
+                         "[x, y]}` (m) or `start: {joints_deg: [θ1, θ2]}`, optionally with `joint_velocity_deg_s: "
+                         "[ω1, ω2]`")  # fmt: skip
     s = f.sub("start")
     s.only("handle", "joints_deg", "joint_velocity_deg_s")
     if s.has("handle") == s.has("joints_deg"):
@@ -245,6 +250,11 @@ def _user(f: Fields, path: Any, script: HandScript) -> UserSpec | None:
         raise f.error("user", f.data["user"], "a `path:` for the follower to follow")
     if script.targets or script.forces:
         raise f.error("user", f.data["user"], "either `user:` or `hand.targets`/`hand.forces`, not both")
+    hand = f.data.get("hand")
+    arm = [k for k in ("stiffness", "damping", "max_force") if isinstance(hand, dict) and k in hand]
+    if arm:  # the follower's arm is its own: a `hand:` value would be read and then do nothing
+        raise InputError(f.source, f"hand.{arm[0]}", show(hand[arm[0]]), f"no `hand.{arm[0]}` with `user:` (a "
+                         f"simulated user's arm is `user.params.{arm[0]}`)")  # fmt: skip
     return spec
 
 

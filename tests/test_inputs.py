@@ -754,3 +754,30 @@ def test_compare_refuses_an_empty_list_of_names(tmp_path, capsys, flag):
     sc = write(tmp_path, scenario_text())
     err = run_err(capsys, "compare", str(sc), flag, " , ")
     assert flag in err and "one or more comma-separated names" in err
+
+
+def test_a_missing_start_says_what_to_write(tmp_path, capsys):
+    sc = write(tmp_path, scenario_text(start="DROP"))
+    err = run_err(capsys, "run", str(sc))
+    assert "start: found nothing" in err and "start: {handle: [x, y]}" in err and "joints_deg" in err
+
+
+@pytest.mark.parametrize("key", ["stiffness", "damping", "max_force"])
+def test_a_hand_arm_value_beside_a_simulated_user_is_refused_not_ignored(tmp_path, capsys, key):
+    """A follower's arm is its own (user.params): a `hand:` value there had been read and then
+    had no effect on the run."""
+    sc = write(tmp_path, scenario_text(hand=f"{{{key}: 300}}", user="{model: follower, seed: 1}"))
+    err = run_err(capsys, "run", str(sc))
+    assert f"hand.{key}: found 300" in err and f"user.params.{key}" in err
+
+
+def test_a_scenario_with_a_user_writes_no_hand_block_and_reads_back_the_same(tmp_path):
+    from pter_lab.scenario import Scenario
+
+    sc = Scenario.from_yaml(write(tmp_path, scenario_text(hand="DROP", user="{model: follower, seed: 1}")))
+    data = sc.to_dict()
+    assert "hand" not in data and data["user"]["seed"] == 1
+    back = tmp_path / "back.yaml"
+    sc.save(back)
+    again = Scenario.from_yaml(back)
+    assert again.user == sc.user and again.hand == sc.hand
