@@ -93,3 +93,18 @@ def test_compare_results_finds_the_one_changed_cell_and_the_missing_row(ran, tmp
     assert tool.main([str(a), str(b)]) == 1  # the last row is missing from b
     assert "1 only in the first" in capsys.readouterr().out
     assert tool.main([str(a), str(tmp_path / "none.csv")]) == 2
+
+
+def test_a_report_over_few_users_says_the_smallest_p_its_test_can_give():
+    """The note's bound is scipy's own: n differences of one sign give exactly 2/2^n."""
+    import numpy as np
+
+    from pter_lab.study.outputs import FEW_USERS, _few_users_lines
+    from pter_lab.study.stats import wilcoxon_p
+
+    for n in range(3, FEW_USERS):
+        assert wilcoxon_p(np.arange(1.0, n + 1)) == 2.0 / 2**n
+        text = _few_users_lines(n, 4)[1]
+        assert f"n = {n}" in text and f"{2.0 / 2**n:.3g}" in text and f"{min(1.0, 4 * 2.0 / 2**n):.3g}" in text
+    assert "no difference can be significant" in _few_users_lines(3, 4)[1]
+    assert _few_users_lines(FEW_USERS, 4) == []

@@ -197,6 +197,25 @@ def _p(p: Any) -> str:
     return "< 1e-4" if p < 1e-4 else f"{p:.4f}"
 
 
+FEW_USERS = 10
+"""Below this many reported users a report says what its tests and intervals can resolve."""
+
+
+def _few_users_lines(n: int, k: int) -> list[str]:
+    """The caution of a report over ``n`` < :data:`FEW_USERS` users and ``k`` compared
+    conditions (none otherwise): the smallest p its tests can give, and how rough its intervals are."""
+    if n >= FEW_USERS:
+        return []
+    smallest = 2.0 / 2.0**n
+    holm = min(1.0, max(k, 1) * smallest)
+    verdict = "no difference can be significant at 0.05" if holm > 0.05 else "only the clearest can be significant"
+    return ["", f"**Few users (n = {n}).** The exact two-sided Wilcoxon signed-rank test cannot give a p below "
+            f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
+            f"{verdict}. A BCa interval over {n} values is rough: its ends can move by per cents with differences "
+            "in the rows as small as round-off (the scalar and batch engines agree to ~1e-13). For tests and "
+            f"intervals to read, run {FEW_USERS} users or more."]  # fmt: skip
+
+
 def report_markdown(summary: dict) -> str:
     s = summary
     conds = [c["name"] for c in s["conditions"]]
@@ -211,6 +230,7 @@ def report_markdown(summary: dict) -> str:
                   f"{s['n_resamples']} resamples, over users); p: two-sided Wilcoxon signed-rank against "
                   f"{_code(base)}, Holm-corrected across the {len(conds) - 1} other conditions, "
                   f"per metric.")  # fmt: skip
+    lines += _few_users_lines(s["users_reported"], len(conds) - 1)
     lines += ["", "## Per condition: mean [95 % CI]", ""]
     head = "| condition | " + " | ".join(METRICS[m][2] for m in METRICS) + " |"
     lines += [head, "|" + "---|" * (len(METRICS) + 1)]
