@@ -111,6 +111,10 @@ def test_status_block_has_the_same_line_count_for_every_law(law):
     shapes.append(status_lines(r._make_snapshot(), holder=3, mode="live hand", errors=[ValueError("x")]))
     assert [len(x) for x in shapes] == [STATUS_LINES, STATUS_LINES]
     assert all(line.strip() for x in shapes for line in x)  # no empty line padding
+    # before the first step nothing is known of the law's torque: said so, not "sets capacities"
+    assert "τ desired: — (no step yet)" in shapes[0]
+    if law in ("impedance", "force", "velocity_field"):  # laws that ask for a torque
+        assert not any("sets capacities" in line for line in shapes[1])
 
 
 def test_hand_text_tells_holder_loser_and_nobody():

@@ -498,7 +498,9 @@ class Lab:
                     if readout:
                         self.replay.readouts()
                         self.uploads.sweep_soon()
-                        self.panel.update_status(snap, holder=self.hand.holder, mode="replay (live paused)")
+                        name = Path(self.replay.replay.source).name if self.replay.replay is not None else "a run"
+                        self.panel.update_status(snap, holder=self.hand.holder,
+                                                 mode=f"replaying {name} (the live session below is paused)")
                 else:
                     shown = (id(snap.session), id(snap.session.path), snap.generation, snap.frame.k)
                     if shown != last_seq:  # only what changed: a paused session is not redrawn
@@ -601,8 +603,13 @@ def serve(
             print(f"  port {port} is busy{'' if addr.busy else ' (taken while starting)'}: serving on port {lab.port} "
                   f"instead", flush=True)  # fmt: skip
         tr = getattr(s.law.translator, "name", None)
-        print(f"  law {s.law.name}" + (f" ({tr})" if tr else "") + f", path {getattr(s.path, 'name', None)!r}, "
-              f"physics {1.0 / s.dt:.0f} Hz, paths folder {lab.paths_dir}", flush=True)  # fmt: skip
+        if lab.replay.active and lab.replay.replay is not None:
+            r = lab.replay.replay
+            print(f"  replaying {r.source} ({r.kind}, {r.n} rows, {r.duration - r.start:.2f} s); the live session "
+                  "below waits, paused, until Close replay", flush=True)  # fmt: skip
+        print(f"  {'live session: ' if lab.replay.active else ''}law {s.law.name}" + (f" ({tr})" if tr else "")
+              + f", path {getattr(s.path, 'name', None)!r}, physics {1.0 / s.dt:.0f} Hz, paths folder {lab.paths_dir}",
+              flush=True)  # fmt: skip
         if host not in ("127.0.0.1", "localhost", "::1"):
             print(f"  listening on {host}: reachable from other machines", flush=True)
         prio = f"raised (nice {nice}, physics {lab.runner.priority})" if nice is not None else "unchanged"

@@ -943,6 +943,8 @@ def status_lines(snap, *, holder: int | None, mode: str, errors=(), view: str = 
     ]
     if out is not None and out.tau_desired is not None and fr.info is not None:
         lines.append(torque_words(out, fr.info, snap.session.device))  # reachable or not, and why, in words
+    elif out is None:
+        lines.append("τ desired: — (no step yet)")
     else:
         lines.append("τ desired: — (this law sets capacities, not a torque)")
     diag = law_diagnostics(out)
