@@ -197,3 +197,19 @@ def test_a_stuck_brake_reports_zero_velocity_where_users_read_it():
     r = np.array(s.rows)
     assert np.all(r[:, COL["omega1"]] == 0.0) and np.max(np.abs(r[:, COL["omega2"]])) > 0.1
     assert s.metrics(scenario="x", wall_time=0.0)["final"]["joint_velocity_deg_s"][0] == 0.0
+
+
+@pytest.mark.parametrize("law", ["free", "damping", "impedance"])
+def test_the_metrics_close_on_their_own_from_a_moving_start(law):
+    """kinetic_final − kinetic_initial − (every work) = residual, read off the metrics alone,
+    also when the run starts moving (a coast: the start's energy is in kinetic_initial)."""
+    dev = Device.default()
+    theta = start_pose(dev)
+    s = Session(dev, None, make_law(law, dev, None, None, "cone" if law == "impedance" else None, 0.001),
+                sensors_ideal=True, start=Start(theta, (1.0, -0.5)))  # rad/s
+    s.run(400)
+    e = s.metrics(scenario="coast", wall_time=0.0)["energy_J"]
+    assert e["kinetic_initial"] > 1e-3 and e["impact_correction"] == 0.0
+    works = (e["human_work"] + e["motor_work"] + sum(e["dissipated"].values()) + e["stopping"]
+             + e["joint_stops"])  # fmt: skip
+    assert e["kinetic_final"] - e["kinetic_initial"] - works == pytest.approx(e["residual"], abs=1e-12)

@@ -20,8 +20,8 @@ METRIC_KEYS = {
     "scenario", "law", "translator", "steps", "sim_time_s", "wall_time_s", "path_error_m", "progress_m",
     "energy_J", "passivity", "torque_tracking", "final",
 }  # fmt: skip
-ENERGY_KEYS = {"kinetic_final", "human_work", "stopping", "joint_stops", "motor_work", "residual", "dissipated",
-               "clutch_transfer", "created_total", "created_max_step",
+ENERGY_KEYS = {"kinetic_initial", "kinetic_final", "human_work", "stopping", "joint_stops", "motor_work", "residual",
+               "dissipated", "clutch_transfer", "created_total", "created_max_step",
                "impact_correction"}  # fmt: skip
 
 

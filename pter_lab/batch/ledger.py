@@ -58,6 +58,7 @@ class BatchLedger:
         """Member i's ``energy_J`` block, the scalar ``EnergyLedger.as_dict()``."""
         d = self.dissipated[i]
         return {
+            "kinetic_initial": float(self.kinetic_initial[i]),
             "kinetic_final": float(self.kinetic[i]),
             "human_work": float(self.human_work[i]),
             "stopping": float(self.stopping[i]),

@@ -82,6 +82,7 @@ class EnergyLedger:
     def as_dict(self) -> dict:
         """The ``energy_J`` block of the metrics JSON (docs/cli.md)."""
         return {
+            "kinetic_initial": self.kinetic_initial,  # so ΔKE, and the books' closure, can be read off
             "kinetic_final": self.kinetic,
             "human_work": self.human_work,
             "stopping": self.stopping,
