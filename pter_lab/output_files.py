@@ -7,7 +7,8 @@ would replace it) — and never one of the command's inputs (the scenario, the p
 files it names, a study's results file). What is written goes to a temporary file beside the
 target first and is renamed onto it only when complete, so an interrupted, failed or refused
 write leaves an existing file as it was. An existing file keeps its permissions, as a plain
-``open(..., "w")`` would; a new one gets what ``open`` would give it.
+``open(..., "w")`` would, and one that ``open`` could not write (read-only) is refused; a new
+one gets what ``open`` would give it.
 """
 
 from __future__ import annotations
@@ -101,6 +102,8 @@ class Outputs:
         self.inputs = dict(inputs) if isinstance(inputs, Mapping) else {str(i): "an input of the run" for i in inputs}
         self.items: dict[str, tuple[str, Path, Path]] = {}
         """key → (flag, file asked for, temporary file)."""
+        self.modes: dict[str, int] = {}
+        """key → the permissions its file gets when renamed into place."""
         self.committed = False
 
     def reserve(self, flag: str, file: str | Path | None, key: str | None = None) -> Path | None:
@@ -112,15 +115,16 @@ class Outputs:
         target = Path(file)
         taken = {str(t): f"the one {f} writes" for f, t, _ in self.items.values()}
         old = check_target(flag, target, {**self.inputs, **taken})
+        if old is not None and not os.access(target, os.W_OK):  # as open(..., "w") would refuse it
+            raise InputError("command line", flag, f"{str(target)!r} (read-only)", "a file that can be written")
         try:
             fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part" + target.suffix)
         except OSError as exc:
             raise InputError("command line", flag, repr(str(target)), f"a writable file ({exc.strerror})") from None
-        try:
-            os.fchmod(fd, stat.S_IMODE(old.st_mode) if old is not None else _plain_mode())
-        finally:
-            os.close(fd)
-        self.items[flag if key is None else key] = (flag, target, Path(tmp))
+        os.close(fd)
+        key = flag if key is None else key
+        self.items[key] = (flag, target, Path(tmp))
+        self.modes[key] = stat.S_IMODE(old.st_mode) if old is not None else _plain_mode()
         return Path(tmp)
 
     def write(self, key: str, writer: Callable[[Path], object]) -> None:
@@ -137,8 +141,9 @@ class Outputs:
         held = {signal.SIGINT, signal.SIGTERM}
         old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if hasattr(signal, "pthread_sigmask") else None
         try:
-            for flag, target, tmp in self.items.values():
+            for key, (flag, target, tmp) in self.items.items():
                 try:
+                    os.chmod(tmp, self.modes[key])  # now: the writer wrote its temporary file as its own
                     os.replace(tmp, target)
                 except OSError as exc:
                     raise InputError("command line", flag, repr(str(target)),

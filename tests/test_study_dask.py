@@ -187,3 +187,29 @@ def test_an_address_with_a_newline_is_shown_quoted_on_one_line(tmp_path, capsys)
     assert main(["study", str(f), "--out", str(tmp_path / "o"), "--scheduler", address, "--quiet"]) == 2
     line = _one_scheduler_error(capsys.readouterr().err, address)
     assert "'tcp://127.0.0.1:1\\nX'" in line, line
+
+
+def test_work_given_up_on_a_cluster_is_not_logged_and_the_loggers_come_back():
+    """A Ctrl-C cancels the tasks still out; the scheduler then logs "Couldn't gather keys ...
+    forgotten" at ERROR (seen on a loaded machine, a second stderr line after the study's own).
+    Dask's loggers are silent from the interruption until the cluster is closed, then restored."""
+    import logging
+
+    from pter_lab.config import Fields
+    from pter_lab.study.runner import Executor, make_trials
+    from pter_lab.study.spec import StudySpec
+    from tests.test_study_hardening import tiny
+
+    spec = StudySpec.from_fields(Fields(tiny(users=4), "s.yaml"))
+    work = [[t] for t in make_trials(spec, "main", spec.conditions, range(4))]
+    watched = [logging.getLogger(n) for n in Executor._DASK_LOGGERS]
+    before = [lg.level for lg in watched]
+    ex = Executor(workers=1)
+    try:
+        results = ex.map(work, lambda n: None)
+        next(results)
+        results.close()  # the consumer stops, as on Ctrl-C: the rest is cancelled
+        assert all(lg.level == logging.CRITICAL for lg in watched)
+    finally:
+        ex.close()
+    assert [lg.level for lg in watched] == before

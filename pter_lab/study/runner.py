@@ -261,6 +261,8 @@ class Executor:
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, engine: str = "scalar") -> None:
         self.engine = engine
+        self._saved_levels: dict[str, int] = {}
+        """Dask logger → its level before :meth:`_hush` (restored by :meth:`close`)."""
         self.workers = workers
         self.scheduler = scheduler
         self.client: Any = None
@@ -419,27 +421,41 @@ class Executor:
                 i = futures[fut]
                 progress(len(work[i]))
                 yield i, rows, wall
+        except BaseException:  # Ctrl-C, SIGTERM or the caller stopping: the tasks are given up
+            self._hush()
+            raise
         finally:  # cancel what still runs and release what finished (nothing is left on the workers)
             for fut in futures:
                 fut.cancel()
 
+    # what Dask logs of work given up or of closing (a Ctrl-C's cancelled tasks: "Couldn't gather
+    # keys ... forgotten" at ERROR; on a busy machine a worker that took > 4 s to exit; a closing
+    # worker that held a result): the work is done or given up, and the study says which itself
+    _DASK_LOGGERS = ("distributed.scheduler", "distributed.nanny", "distributed.client", "distributed.worker",
+                     "distributed.core")  # fmt: skip
+
+    def _hush(self) -> None:
+        """Silence :data:`_DASK_LOGGERS` until :meth:`close` has closed the cluster."""
+        import logging
+
+        for name in self._DASK_LOGGERS:
+            lg = logging.getLogger(name)
+            self._saved_levels.setdefault(name, lg.level)
+            lg.setLevel(logging.CRITICAL)
+
     def close(self) -> None:
         import logging
 
-        # on a busy machine the nanny warns that a worker took > 4 s to exit, and after a Ctrl-C
-        # the scheduler may warn that a closing worker held a result: the work is done or given up
-        loggers = [logging.getLogger(n) for n in ("distributed.nanny", "distributed.scheduler")]
-        levels = [lg.level for lg in loggers]
-        for lg in loggers:
-            lg.setLevel(logging.ERROR)
+        self._hush()
         try:
             if self.client is not None:
                 self.client.close()
             if self.cluster is not None:
                 self.cluster.close()
         finally:
-            for lg, level in zip(loggers, levels):
-                lg.setLevel(level)
+            for name, level in self._saved_levels.items():
+                logging.getLogger(name).setLevel(level)
+            self._saved_levels.clear()
 
 
 def _cost(trials: Sequence[Trial]) -> float:
