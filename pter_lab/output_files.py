@@ -136,6 +136,13 @@ class Outputs:
         except OSError as exc:
             raise InputError("command line", flag, repr(str(target)), f"a writable file ({exc.strerror})") from None
 
+    def release(self, key: str) -> None:
+        """Give up output ``key`` (nothing was written for it): its temporary file goes, and an
+        existing file of that name stays as it was."""
+        _, _, tmp = self.items.pop(key)
+        self.modes.pop(key, None)
+        tmp.unlink(missing_ok=True)
+
     def commit(self) -> None:
         """Rename every temporary file onto its name, with SIGINT and SIGTERM held off."""
         held = {signal.SIGINT, signal.SIGTERM}

@@ -123,3 +123,16 @@ def test_capability_writes_its_figure_through_a_temporary_file(tmp_path, capsys)
     dev.write_text((REPO / "pter_lab" / "data" / "pter.yaml").read_text())
     assert main(["capability", "--out", str(dev), "--device", str(dev)]) == 2
     assert "the device file" in capsys.readouterr().err
+
+
+def test_a_released_output_leaves_no_file_and_the_old_one_alone(tmp_path):
+    old = tmp_path / "ci.png"
+    old.write_bytes(b"old")
+    with Outputs() as out:
+        out.reserve("--out", old, key="ci.png")
+        out.reserve("--out", tmp_path / "r.csv", key="r.csv")
+        out.write("r.csv", lambda f: f.write_text("x"))
+        out.release("ci.png")
+        out.commit()
+    assert old.read_bytes() == b"old" and (tmp_path / "r.csv").read_text() == "x"
+    assert _listing(tmp_path) == ["ci.png", "r.csv"]

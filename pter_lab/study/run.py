@@ -124,6 +124,8 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
         figures: list[str] = []
         if outputs.can_plot():  # both figures (their OSError is named by --out as any output's)
             written.write("ci.png", lambda _: figures.extend(outputs.write_figures(summary, tmp)))
+            for name in set(outputs.FIGURES) - set(figures):  # matplotlib found but not importable
+                written.release(name)
         written.commit()
     summary["figures"] = figures
     return summary
