@@ -19,8 +19,10 @@ run: $(STAMP)  ## one bundled scripted drag, headless
 	mkdir -p out
 	$(VENV)/bin/pter-lab run scenarios/guided_base_arc.yaml --json out/guided_base_arc.json --plot out/guided_base_arc.png
 
+# every core, a test file a worker (pytest-xdist); then the real-time browser tests alone, unloaded
 test: $(STAMP)  ## every test (browser tests need Debian's chromium: apt-get install chromium)
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist loadfile -m "not browser"
+	$(PY) -m pytest -m browser
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check pter_lab tests benchmarks tools
