@@ -56,8 +56,9 @@ def check_target(flag: str, file: str | Path, inputs: Mapping[str, str] = {}) ->
             ``file`` may not be one of them.
 
     Raises:
-        InputError: a folder, a special file, an unreadable entry, an input, or a file in a
-            folder that does not exist.
+        InputError: a folder, a special file, an unreadable entry, an input, an existing file
+            ``open(..., "w")`` could not write (read-only), or a file in a folder that does not
+            exist.
     """
     shown = repr(str(file))
     kind = entry_kind(file)
@@ -71,6 +72,8 @@ def check_target(flag: str, file: str | Path, inputs: Mapping[str, str] = {}) ->
     for i, what in inputs.items():
         if same_file(i, file):
             raise InputError("command line", flag, shown, f"a file other than {what}")
+    if kind == "file" and not os.access(file, os.W_OK):
+        raise InputError("command line", flag, f"{shown} (read-only)", "a file that can be written")
     folder = Path(file).parent
     if not folder.is_dir():
         raise InputError("command line", flag, f"{shown} (no folder {str(folder)!r})", "a file in an existing folder")
@@ -115,8 +118,6 @@ class Outputs:
         target = Path(file)
         taken = {str(t): f"the one {f} writes" for f, t, _ in self.items.values()}
         old = check_target(flag, target, {**self.inputs, **taken})
-        if old is not None and not os.access(target, os.W_OK):  # as open(..., "w") would refuse it
-            raise InputError("command line", flag, f"{str(target)!r} (read-only)", "a file that can be written")
         try:
             fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part" + target.suffix)
         except OSError as exc:

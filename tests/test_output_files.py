@@ -136,3 +136,18 @@ def test_a_released_output_leaves_no_file_and_the_old_one_alone(tmp_path):
         out.commit()
     assert old.read_bytes() == b"old" and (tmp_path / "r.csv").read_text() == "x"
     assert _listing(tmp_path) == ["ci.png", "r.csv"]
+
+
+def test_a_study_that_draws_no_figures_commits_none_and_keeps_old_ones(tmp_path, monkeypatch):
+    """Without matplotlib write_figures draws nothing: its reserved files are released, so no
+    empty ci.png is committed and an earlier run's figures stay as they were."""
+    from pter_lab.study import outputs
+
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "ci.png").write_bytes(b"earlier figure")
+    monkeypatch.setattr(outputs, "write_figures", lambda summary, files: [])
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
+    assert (out / "ci.png").read_bytes() == b"earlier figure" and not (out / "differences.png").exists()
+    assert _listing(out) == ["chunks", "ci.png", "report.md", "results.csv", "summary.json"]

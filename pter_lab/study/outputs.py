@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import csv
 import html
-import importlib.util
 import json
 import math
 import re
@@ -318,11 +317,6 @@ def _per_path_lines(s: dict, conds: list[str]) -> list[str]:
 
 FIGURES: tuple[str, ...] = ("ci.png", "differences.png")
 """The study's figures (written with the ``plot`` extra, matplotlib)."""
-
-
-def can_plot() -> bool:
-    """Whether matplotlib (the ``plot`` extra) is installed."""
-    return importlib.util.find_spec("matplotlib") is not None
 
 
 def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:

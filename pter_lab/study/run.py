@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -12,7 +11,7 @@ from pter_lab.study import outputs, stats
 from pter_lab.study.runner import ChunkStore, Executor, make_trials, run_trials
 from pter_lab.study.spec import METRICS, StudySpec
 
-OUTPUT_FILES: tuple[str, ...] = ("results.csv", "summary.json", "report.md", "ci.png", "differences.png")
+OUTPUT_FILES: tuple[str, ...] = ("results.csv", "summary.json", "report.md", *outputs.FIGURES)
 """The files a study writes into its output folder (besides ``chunks/``)."""
 
 
@@ -34,10 +33,7 @@ def check_outputs(out: Path, inputs: dict[str, str] | None = None) -> None:
         raise InputError("command line", "--out", f"{out} ({'a file' if kind == 'file' else kind})",
                          "a folder for the study's outputs")  # fmt: skip
     for name in OUTPUT_FILES if kind == "a folder" else ():
-        f = out / name
-        if check_target("--out", f, inputs or {}) is not None and not os.access(f, os.W_OK):
-            raise InputError("command line", "--out", f"{f} (not writable)",
-                             f"an output folder where {name} can be written")  # fmt: skip
+        check_target("--out", out / name, inputs or {})
 
 
 def _sort_rows(rows: list[dict], cond_order: dict[str, int]) -> list[dict]:
@@ -115,17 +111,16 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     }  # fmt: skip
     # every output at once, renamed into place only when all are written (an interrupted or
     # failed write leaves the previous run's outputs whole)
-    names = OUTPUT_FILES if outputs.can_plot() else tuple(n for n in OUTPUT_FILES if n not in outputs.FIGURES)
+    figures: list[str] = []
     with Outputs(inputs) as written:
-        tmp = {name: written.reserve("--out", out / name, key=name) for name in names}
+        tmp = {name: written.reserve("--out", out / name, key=name) for name in OUTPUT_FILES}
         written.write("results.csv", lambda f: outputs.write_csv(rows, f))
         written.write("summary.json", lambda f: outputs.write_json(summary, f))
         written.write("report.md", lambda f: f.write_text(outputs.report_markdown(summary), encoding="utf-8"))
-        figures: list[str] = []
-        if outputs.can_plot():  # both figures (their OSError is named by --out as any output's)
-            written.write("ci.png", lambda _: figures.extend(outputs.write_figures(summary, tmp)))
-            for name in set(outputs.FIGURES) - set(figures):  # matplotlib found but not importable
-                written.release(name)
+        # both figures under one key (an OSError is named by --out as any output's)
+        written.write("ci.png", lambda _: figures.extend(outputs.write_figures(summary, tmp)))
+        for name in set(outputs.FIGURES) - set(figures):  # no matplotlib: the figures there stay as they were
+            written.release(name)
         written.commit()
     summary["figures"] = figures
     return summary
