@@ -482,6 +482,11 @@ for _loader in LOADERS:
 
 
 # -- strings ------------------------------------------------------------------------------------------
+NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp")
+"""Unicode categories a name may not hold: control, format (U+202E reverses the text shown,
+U+200B is not seen), line and paragraph separators."""
+
+
 def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_STRING_CHARS, name: bool = False) -> str:
     """A string that is valid Unicode and at most ``max_chars`` long; with ``name`` also one
     line without control characters (names are shown in the terminal and the browser)."""
@@ -494,8 +499,7 @@ def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_ST
     if len(value) > max_chars:
         raise InputError(source, field, f"a string of {len(value)} characters", f"at most {max_chars} characters")
     if name:
-        # Cf: invisible format characters (U+202E reverses the text shown, U+200B is not seen)
-        bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")), None)
+        bad = next((c for c in value if unicodedata.category(c) in NOT_IN_NAMES), None)
         if bad is not None:
             found = f"{ascii(value)[:120]} (control or format character U+{ord(bad):04X})"
             raise InputError(source, field, found, "one line of visible text (no control, bidirectional or zero-width "

@@ -47,7 +47,16 @@ from typing import Any
 
 import numpy as np
 
-from pter_lab.config import MAX_NAME_CHARS, MAX_STEPS, Fields, check_number, check_string, load_yaml, resolve
+from pter_lab.config import (
+    MAX_NAME_CHARS,
+    MAX_STEPS,
+    NOT_IN_NAMES,
+    Fields,
+    check_number,
+    check_string,
+    load_yaml,
+    resolve,
+)
 from pter_lab.errors import InputError
 from pter_lab.users import Population
 
@@ -284,7 +293,7 @@ def _check_param(cls: Any, name: str, value: Any, source: str, field: str) -> fl
 
 def _default_name(source: str) -> str:
     """The study's name when it gives none: its file's stem, made a valid name."""
-    stem = "".join(c for c in Path(source).stem if unicodedata.category(c) not in ("Cc", "Cf", "Zl", "Zp", "Cs"))
+    stem = "".join(c for c in Path(source).stem if unicodedata.category(c) not in (*NOT_IN_NAMES, "Cs"))
     return stem[:MAX_NAME_CHARS] or "study"
 
 
