@@ -1,10 +1,11 @@
 # What passivity protects against: the hand lets go 1 cm off the line under a stiff, undamped
-# impedance (20,000 N/m, no damping). Run it with `--law active`: sampled, filtered sensors
-# make the motors' spring unstable; they pump energy in and, saturated at 6 N m, keep the
-# handle swinging 2-3 cm across the path. Under the passive law (the file's own) the device
-# has no energy to give: the handle does not move.
-# The sensors' own differentiated-and-filtered velocity (estimator: filter) is what makes the
-# twin unstable here; with the model-based estimate (the default) it swings about 1 cm.
+# impedance (20,000 N/m, no damping). Run it with `--law active`: closed through sampled
+# sensors, the motors' spring never settles; with no hand they put in ~1.6 J in 3 s, the
+# handle keeps crossing the line about +-1 cm and is pushed along it (with this seed past the
+# line's end: the 26 mm max error). Under the passive law (the file's own) the device has no
+# energy to give: the handle does not move.
+# estimator: filter keeps the published energy figures the file's; the default Kalman estimate
+# gives the same picture (benchmarks/bench_released.py, 12 seeds each).
 version: 1
 name: hand released 1 cm off the line, stiff undamped impedance
 device: default

@@ -103,22 +103,30 @@ def test_live_target_is_smoothed_without_force_spikes():
     assert s.step().hand_force == (0.0, 0.0)
 
 
-def test_passivity_protects_where_the_active_twin_goes_unstable():
-    """The hand lets go 1 cm off the path under a stiff undamped impedance: the active twin's
-    motors pump energy in (sampled, filtered velocity makes the spring unstable) and keep it
-    swinging across the path. (With the model-based estimate, the default, the filter's lag is
-    gone and the swing stays within ~1 cm: the story is the filter's.)"""
+@pytest.mark.parametrize("estimator", ["filter", "kalman"])
+def test_passivity_protects_where_the_active_twin_goes_unstable(estimator):
+    """The hand lets go 1 cm off the line y = 0.35 m under a stiff undamped impedance. The
+    active twin's motors put energy in with no hand at all (~1.6 J in 3 s) and the handle never
+    settles: it oscillates across the line, about as far as it was let go, and is pushed along
+    it. That holds for every sensor seed and either estimator (the file pins the filter; the
+    Kalman estimate changes none of it), so four seeds of each are run."""
     sc = Scenario.from_yaml(REPO / "scenarios" / "released_off_path.yaml")
     c = sc.controller
-    sc = dataclasses.replace(sc, controller=dataclasses.replace(c, params={**c.params, "estimator": "filter"}))
-    s = Session.from_scenario(sc, law="active")  # the twin keeps the file's gains
-    assert s.law.p["stiffness"] == 20000 and s.law.p["damping"] == 0
-    s.run(sc.steps)
-    m = s.metrics(scenario=sc.name, wall_time=0.0)
-    active = m["energy_J"]
-    # the motors (saturated at 6 N·m) pump energy in and sustain an oscillation across the path
-    assert active["motor_work"] > 0.05 and active["kinetic_final"] > 1e-3 and active["human_work"] == 0.0
-    assert m["path_error_m"]["max"] > 0.02
+    for seed in range(4):
+        ctrl = dataclasses.replace(c, params={**c.params, "estimator": estimator})
+        run = dataclasses.replace(sc, seed=seed, controller=ctrl)
+        s = Session.from_scenario(run, law="active")  # the twin keeps the file's gains
+        assert s.law.p["stiffness"] == 20000 and s.law.p["damping"] == 0
+        x, off = [], []
+        for _ in range(run.steps):
+            hx, hy = run.device.handle(*s.step().state.theta)
+            x.append(hx)
+            off.append(hy - 0.35)
+        off = np.array(off)
+        e = s.metrics(scenario=run.name, wall_time=0.0)["energy_J"]
+        assert e["motor_work"] > 0.5 and e["kinetic_final"] > 1e-3 and e["human_work"] == 0.0, seed
+        assert np.sum(np.sign(off[1:]) * np.sign(off[:-1]) < 0) >= 40, seed  # across the line, on and on
+        assert max(x) - x[0] > 0.05, seed  # and along it, with nobody pushing
 
 
 @pytest.mark.parametrize("v", [(0.0, 0.3), (0.3, 0.0), (0.2, -0.2)], ids=["across", "along", "diagonal"])
