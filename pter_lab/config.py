@@ -588,9 +588,13 @@ class Fields:
             raise self.error(key, value, "one of: " + ", ".join(choices))
         return value
 
-    def name(self, key: str = "name", default: Any = _MISSING) -> str:
-        """A display name: one line of at most :data:`MAX_NAME_CHARS` without control characters."""
-        return check_string(self.raw(key, default), self.source, self.where(key), max_chars=MAX_NAME_CHARS, name=True)
+    def name(self, key: str = "name", default: Any = _MISSING, *, blank: str | None = None) -> str:
+        """A display name: one line of at most :data:`MAX_NAME_CHARS` without control characters;
+        with ``blank`` (what the error says was expected) also not empty or all white space."""
+        value = check_string(self.raw(key, default), self.source, self.where(key), max_chars=MAX_NAME_CHARS, name=True)
+        if blank is not None and not value.strip():
+            raise self.error(key, value, blank)
+        return value
 
     def file(self, key: str) -> Path:
         """A file named by ``key``, relative to this file's folder, that exists and is a

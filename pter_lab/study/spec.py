@@ -184,9 +184,7 @@ class StudySpec:
         f.only("version", "name", "device", "paths", "users", "seed", "population", "duration", "dt", "sensors",
                "chunk", "conditions", "baseline", "sweep")  # fmt: skip
         f.version()
-        name = f.name("name", _default_name(f.source))
-        if not name.strip():
-            raise f.error("name", name, "a name with visible text (or no `name:`: the file's)")
+        name = f.name("name", _default_name(f.source), blank="a name with visible text (or no `name:`: the file's)")
         device_spec = f.string("device", "default")
         device_data = None
         if device_spec in BUILT_IN_DEVICES:
@@ -344,9 +342,7 @@ def _expand(f: Fields, most: int = MAX_CONDITIONS) -> list[Condition]:
             name = law + (f"+{tr}" if tr else "") + "".join(f" {k}={_fmt_value(v)}" for k, v in ps)
             out.append(Condition(name, law, tr, ps))
     if f.has("name"):
-        given = f.name("name")
-        if not given.strip():
-            raise f.error("name", given, "a condition name with visible text")
+        given = f.name("name", blank="a condition name with visible text")
         if len(out) != 1:
             raise f.error("name", given, f"no `name:` on an entry that expands to {len(out)} conditions")
         out = [replace(out[0], name=given)]
