@@ -36,6 +36,10 @@ class InputError(ValueError):
         super().__init__(self.message())
 
     def message(self) -> str:
-        where = f"{self.source}: {self.field}" if self.field else self.source
-        return f"{where}: found {self.found}, expected {self.expected}"
+        return f"{self.source}: {self.reason()}"
+
+    def reason(self) -> str:
+        """The message without its source: ``field: found …, expected …``."""
+        where = f"{self.field}: " if self.field else ""
+        return f"{where}found {self.found}, expected {self.expected}"
 

@@ -423,10 +423,8 @@ class Lab:
             Scenario.from_yaml(file)  # reads back
         except Exception as err:  # a file nothing can load: not left behind
             file.unlink(missing_ok=True)
-            if isinstance(err, InputError):  # (its source is the file itself)
-                why = f"{err.field + ': ' if err.field else ''}found {err.found}, expected {err.expected}"
-            else:
-                why = f"{type(err).__name__}: {err}"
+            # (an InputError's source is the file itself)
+            why = err.reason() if isinstance(err, InputError) else f"{type(err).__name__}: {err}"
             raise InputError(file.name, "", f"a file that does not read back ({why})",
                              "a scenario file that loads again, so it was removed") from err  # fmt: skip
         return file
