@@ -93,7 +93,7 @@ def test_cli_engines_write_the_same_csv_to_round_off(tmp_path):
 def test_batch_chunks_hold_a_condition_on_every_path():
     """Engine batch: a chunk is one (phase, condition) on every path for max(chunk,
     BATCH_MIN_USERS) consecutive users; every trial is in exactly one chunk; the scalar
-    chunking is unchanged (one path per chunk)."""
+    chunking is unchanged (one condition and one path per chunk)."""
     from pter_lab.study.runner import BATCH_MIN_USERS
 
     spec = StudySpec.from_yaml("studies/passive_laws.yaml").with_overrides(users=BATCH_MIN_USERS + 7, duration=0.1)
@@ -108,7 +108,64 @@ def test_batch_chunks_hold_a_condition_on_every_path():
         users = sorted({t.user for t in c})
         assert users == list(range(users[0], users[-1] + 1)) and len(c) == len(users) * len(spec.paths)
     assert len(work[0]) == BATCH_MIN_USERS * len(spec.paths)
-    assert all(len({t.path_index for t in c}) == 1 and len(c) <= 10 for c in chunks(trials, 10))
+    assert all(len({(t.path_index, t.condition) for t in c}) == 1 and len(c) <= 10 for c in chunks(trials, 10))
+
+
+def test_small_blocks_of_one_law_share_a_batch():
+    """A sweep's candidates (one law and translator) on few users are merged, in order, until a
+    chunk holds BATCH_MIN_USERS user-conditions: 9 candidates × 40 training users make two
+    chunks of 5 and 4 candidates (600 and 480 members on the 3 paths), not 9 of 120; blocks of
+    other laws never join them, and a full block stays alone."""
+    from pter_lab.study.runner import BATCH_MIN_USERS
+
+    spec = StudySpec.from_yaml("studies/passive_laws.yaml")
+    train = make_trials(spec, "train", spec.sweep.candidates, range(40))
+    work = chunks(train, 10, "batch")
+    assert [(len(c), len({t.condition for t in c})) for c in work] == [(600, 5), (480, 4)]
+    assert sorted(id(t) for c in work for t in c) == sorted(id(t) for t in train)
+    conds = list(spec.conditions[:2]) + list(spec.sweep.candidates[:3])  # free, damping, 3 of impedance+cone
+    main = make_trials(spec, "main", conds, range(40, 40 + BATCH_MIN_USERS + 7))
+    work = chunks(main, 10, "batch")
+    assert sorted(id(t) for c in work for t in c) == sorted(id(t) for t in main)
+    for c in work:
+        assert len({(t.phase, t.law, t.translator) for t in c}) == 1
+        assert {t.path_index for t in c} == set(range(len(spec.paths)))
+    imp = [c for c in work if c[0].law == "impedance"]  # 3 × 207 user-conditions: 200, 207, 207, 7
+    assert [len({(t.condition, t.user) for t in c}) for c in imp] == [200, 207, 207, 7]
+
+
+def test_batch_engine_resumes_from_its_one_condition_chunks(tmp_path):
+    """A study the batch engine began when a chunk held one condition (a sweep's candidates
+    apart) resumes from those chunk files where they cover one of today's chunks."""
+    from pter_lab.study.runner import BATCH_MIN_USERS, ChunkStore, Executor, _batch_chunks, chunk_id, run_trials
+
+    spec = StudySpec.from_yaml("studies/passive_laws.yaml").with_overrides(users=4, duration=0.01)
+    trials = make_trials(spec, "train", spec.sweep.candidates[:3], range(4))
+    store = ChunkStore(tmp_path)
+    old = _batch_chunks(trials, BATCH_MIN_USERS, by_law=False)
+    assert len(old) == 3 and len(chunks(trials, 2, "batch")) == 1
+    for c in old:
+        store.save(chunk_id(c, "batch"), [{"mark": f"{t.condition}/{t.path_index}/{t.user}"} for t in c], 0.0,
+                   "batch")  # fmt: skip
+    rows, timing = run_trials(trials, store, Executor(engine="batch"), 2, "test", show_progress=False)
+    assert timing["chunks_run"] == 0 and timing["chunks_reused"] == 1
+    assert [r["mark"] for r in rows] == [f"{t.condition}/{t.path_index}/{t.user}" for t in trials]
+
+
+def test_merged_batch_rows_equal_one_batch_per_condition():
+    """The rows of a chunk holding three sweep candidates are those of each candidate's own batch,
+    to the bit."""
+    from pter_lab.study.batch_engine import BatchEngine
+
+    spec = StudySpec.from_yaml("studies/passive_laws.yaml").with_overrides(users=3, duration=0.15)
+    trials = make_trials(spec, "train", spec.sweep.candidates[:3], range(3))
+    (chunk,) = chunks(trials, 10, "batch")
+    merged = BatchEngine().run_chunk(chunk)
+    apart = []
+    for name in dict.fromkeys(t.condition for t in chunk):
+        apart += BatchEngine().run_chunk([t for t in chunk if t.condition == name])
+    assert merged == apart
+    assert len({r["condition"] for r in merged}) == 3
 
 
 def test_chunk_files_are_not_shared_between_engines(tmp_path):

@@ -2,9 +2,11 @@
 
 The work is cut into chunks. On the scalar engine a chunk is one condition on one path for up
 to ``chunk`` consecutive users. On the batch engine a chunk is one condition on *every* path
-for at least :data:`BATCH_MIN_USERS` (or ``chunk``, if larger) consecutive users, so one
-``BatchSession`` steps them all (its cost per step is mostly fixed numpy overhead below a
-few hundred members). Rows never depend on the chunking: every seed belongs to a user, and a
+for :data:`BATCH_MIN_USERS` (or ``chunk``, if larger) consecutive users, or, where a condition
+has fewer users (a sweep's training users), several conditions of one law and translator
+until the chunk holds that many user-conditions, so one ``BatchSession`` steps them all, each
+member with its condition's parameters (its cost per step is mostly fixed numpy overhead
+below a few hundred members). Rows never depend on the chunking: every seed belongs to a user, and a
 batch member's numbers do not depend on the other members (``tests/batch/test_batch_membership.py``).
 
 Each finished chunk is written to ``OUT/chunks/<hash>.json`` (the hash is of the chunk's
@@ -82,10 +84,13 @@ def chunks(trials: Sequence[Trial], size: int, engine: str = "scalar") -> list[l
 
     Scalar engine: consecutive users of one (phase, condition, path), at most ``size`` per
     chunk. Batch engine: consecutive users of one (phase, condition), ``max(size,
-    BATCH_MIN_USERS)`` per chunk, each on every path they have trials on.
+    BATCH_MIN_USERS)`` per chunk, each on every path they have trials on; blocks of one law
+    and translator smaller than that (a sweep's candidates on its few training users) merged
+    until a chunk holds that many user-conditions (members of one batch, each with its own
+    parameters).
     """
     if engine == "batch":
-        return _batch_chunks(trials, max(size, BATCH_MIN_USERS))
+        return _batch_chunks(trials, max(size, BATCH_MIN_USERS), by_law=True)
     out: list[list[Trial]] = []
     for t in trials:
         if out and len(out[-1]) < size and (out[-1][0].phase, out[-1][0].condition, out[-1][0].path_index) == (
@@ -97,17 +102,34 @@ def chunks(trials: Sequence[Trial], size: int, engine: str = "scalar") -> list[l
     return out
 
 
-def _batch_chunks(trials: Sequence[Trial], users: int) -> list[list[Trial]]:
-    groups: dict[tuple, dict[int, list[Trial]]] = {}
+def _batch_chunks(trials: Sequence[Trial], users: int, *, by_law: bool) -> list[list[Trial]]:
+    """Blocks of ``users`` consecutive users of one (phase, condition) on every path; with
+    ``by_law``, the blocks of one (phase, law, translator) smaller than that are merged, in
+    order, until each holds ``users`` user-conditions (a sweep's 9 candidates × 40 training
+    users: two batches of 5 and 4 candidates, not 9 of 120 members nor one that leaves a
+    second worker idle). Without ``by_law``: the batch chunks before 2026-12-23."""
+    groups: dict[tuple, dict[str, dict[int, list[Trial]]]] = {}
+    cond_order: dict[str, int] = {}
     for t in trials:
-        groups.setdefault((t.phase, t.condition), {}).setdefault(t.user, []).append(t)
+        cond_order.setdefault(t.condition, len(cond_order))
+        key = (t.phase, t.law, t.translator) if by_law else (t.phase, t.condition)
+        groups.setdefault(key, {}).setdefault(t.condition, {}).setdefault(t.user, []).append(t)
     out: list[list[Trial]] = []
-    for per_user in groups.values():
-        order = list(per_user)
-        for k in range(0, len(order), users):
-            block = set(order[k : k + users])
-            out.append(sorted((t for u in block for t in per_user[u]), key=lambda t: (t.path_index, t.user)))
-    return out
+    for per_cond in groups.values():
+        merged: list[Trial] = []
+        pairs = 0  # user-conditions in ``merged``
+        for per_user in per_cond.values():
+            order = list(per_user)
+            for k in range(0, len(order), users):
+                block = order[k : k + users]
+                merged += [t for u in block for t in per_user[u]]
+                pairs += len(block)
+                if pairs >= users or not by_law:
+                    out.append(merged)
+                    merged, pairs = [], 0
+        if merged:
+            out.append(merged)
+    return [sorted(c, key=lambda t: (cond_order[t.condition], t.path_index, t.user)) for c in out]
 
 
 def chunk_id(trials: Sequence[Trial], engine: str = "scalar") -> str:
@@ -477,11 +499,14 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
         if rows is not None:
             done[i] = rows
     if engine == "batch" and len(done) < len(work):
-        # chunks the batch engine wrote when its chunks were the scalar engine's (one path,
-        # at most ``chunk`` users, ids without the engine): reused where they cover a chunk
+        # chunks the batch engine wrote before: when its chunks were the scalar engine's (one
+        # path, at most ``chunk`` users, ids without the engine), and when they held one
+        # condition (not every condition of a law): reused where they cover a chunk
         legacy: dict[int, dict] = {}
-        for c in chunks(trials, chunk):
-            rows = store.load(chunk_id(c), "batch", c)
+        before = [(c, chunk_id(c)) for c in chunks(trials, chunk)]
+        before += [(c, chunk_id(c, engine)) for c in _batch_chunks(trials, max(chunk, BATCH_MIN_USERS), by_law=False)]
+        for c, cid in before:
+            rows = store.load(cid, "batch", c)
             if rows is not None:
                 legacy.update(zip(map(id, c), rows))
         for i, c in enumerate(work):

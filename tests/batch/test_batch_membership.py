@@ -49,3 +49,44 @@ def test_member_is_the_same_alone_or_in_any_batch(key):
     assert np.array_equal(alone, few) and np.array_equal(alone, many)
     assert m_alone == m_few == m_many
     assert np.ptp(alone[:, 0]) > 0.0  # it did move
+
+
+def _other_params(law: str) -> list[tuple[tuple[str, float], ...]]:
+    """For each parameter of ``law``, its default moved by one slider step (down if up is out of
+    range), checked by the scalar law's own ``validate``: one parameter set per variant."""
+    from pter_lab.control import law_class
+    from pter_lab.errors import InputError
+
+    cls = law_class(law)
+    out = []
+    for q in cls.params:
+        v = q.default + q.step if q.default + q.step <= q.maximum else q.default - q.step
+        try:
+            cls.validate({q.name: v}, "test", "params")
+        except InputError:  # a value the law refuses (e.g. a combination): not a variant
+            continue
+        out.append(((q.name, float(v)),))
+    return out
+
+
+@pytest.mark.parametrize("key", sorted(CONDITIONS, key=str), ids=lambda k: f"{k[0]}+{k[1]}" if k[1] else k[0])
+def test_member_is_the_same_among_members_with_other_parameters(key):
+    """A study's batch holds every condition of one law and translator (a sweep's candidates):
+    a member's numbers must not depend on the parameters of the others, each parameter of the
+    law moved in turn on some of them."""
+    from dataclasses import replace
+
+    cond = CONDITIONS[key]
+    variants = _other_params(cond.law)
+    if not variants:
+        pytest.skip(f"{cond.law} has no parameters")
+    everyone = make_trials(SPEC, "main", [cond], range(51))
+    me = next(t for t in everyone if t.user == 7 and t.path_index == 1)
+    others = [t for t in everyone if t is not me]
+    mixed = [replace(others[3 * k + j], params=p, condition=f"variant {k}")
+             for k, p in enumerate(variants) for j in range(3)]  # fmt: skip
+    mixed.insert(len(mixed) // 2, me)
+    alone, m_alone = _run([me], 0)
+    among, m_among = _run(mixed, mixed.index(me))
+    assert np.array_equal(alone, among)
+    assert m_alone == m_among
