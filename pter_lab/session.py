@@ -16,6 +16,7 @@ from typing import Any, NamedTuple
 
 from pter_lab.control import Law, Observation, make_law
 from pter_lab.control.base import ControlOutput
+from pter_lab.paths.base import Nearest, progress_step
 from pter_lab.physics import dynamics
 from pter_lab.physics.device import Device
 from pter_lab.physics.dynamics import State, StepInfo
@@ -66,7 +67,8 @@ class Tracker:
         self.err_sq = 0.0
         self.err_max = 0.0
         self.progress = 0.0
-        self._s: float | None = None
+        self._near: Nearest | None = None
+        self._xy = (0.0, 0.0)
         self.torque_n = 0
         self.torque_sq = 0.0
         self.torque_exact = 0
@@ -79,10 +81,13 @@ class Tracker:
     def path(self, path: Any, x: float, y: float) -> float:
         if path is None:
             return math.nan
-        near = path.nearest(x, y, hint_s=self._s)
-        if self._s is not None:
-            self.progress += path.arc_delta(self._s, near.s)
-        self._s = near.s
+        last = self._near
+        near = path.nearest(x, y, hint_s=None if last is None else last.s)
+        if last is not None:
+            chord = math.hypot(near.point[0] - last.point[0], near.point[1] - last.point[1])
+            self.progress += progress_step(path.arc_delta(last.s, near.s), chord, last.tangent,
+                                           x - self._xy[0], y - self._xy[1])  # fmt: skip
+        self._near, self._xy = near, (x, y)
         d = near.distance
         self.n += 1
         self.err_sq += d * d
@@ -115,7 +120,8 @@ class Tracker:
             self.torque_exact += 1
 
     def reset_path(self) -> None:
-        self._s = None
+        """A new path: progress goes on from the next step's nearest point."""
+        self._near = None
 
 
 class Session:

@@ -33,6 +33,7 @@ from pter_lab.batch.dynamics import BatchStepInfo
 from pter_lab.batch.hand import BatchHand
 from pter_lab.batch.ledger import BatchLedger
 from pter_lab.batch.sensors import BatchSensors
+from pter_lab.paths.base import BRANCH_JUMP
 from pter_lab.physics.device import Device
 from pter_lab.physics.hand import HandParams, HandScript
 from pter_lab.physics.ledger import EnergyLedger
@@ -64,6 +65,9 @@ class BatchTracker:
         self.err_max = np.zeros(n)
         self.progress = np.zeros(n)
         self.hint = np.full(n, np.nan)
+        """(N,) arc length of the last nearest point (nan: none yet)."""
+        self.last = np.zeros((n, 6))
+        """(N, 6) the last nearest point, its unit tangent and the handle (m): x, y, tx, ty, hx, hy."""
         self.torque_n = np.zeros(n, dtype=np.int64)
         self.torque_sq = np.zeros(n)
         self.torque_exact = np.zeros(n, dtype=np.int64)
@@ -93,9 +97,9 @@ class BatchTracker:
             if idx is None:
                 hint = self.hint
                 near = bp.nearest(x, y, hint)
-                had = ~np.isnan(hint)
-                self.progress += np.where(had, bp.arc_delta(np.where(had, hint, 0.0), near.s), 0.0)
+                self.progress += self._steps(bp, hint, self.last, near, x, y)
                 self.hint = near.s.copy()
+                self.last = np.column_stack((near.point, near.tangent, x, y))
                 d = near.distance
                 err = d
                 self.n += 1
@@ -103,16 +107,27 @@ class BatchTracker:
                 np.maximum(self.err_max, d, out=self.err_max)
             else:
                 hint = self.hint[idx]
-                near = bp.nearest(x[idx], y[idx], hint)
-                had = ~np.isnan(hint)
-                self.progress[idx] += np.where(had, bp.arc_delta(np.where(had, hint, 0.0), near.s), 0.0)
+                xi, yi = x[idx], y[idx]
+                near = bp.nearest(xi, yi, hint)
+                self.progress[idx] += self._steps(bp, hint, self.last[idx], near, xi, yi)
                 self.hint[idx] = near.s
+                self.last[idx] = np.column_stack((near.point, near.tangent, xi, yi))
                 d = near.distance
                 err[idx] = d
                 self.n[idx] += 1
                 self.err_sq[idx] += d * d
                 self.err_max[idx] = np.maximum(self.err_max[idx], d)
         return err
+
+    @staticmethod
+    def _steps(bp: Any, hint: np.ndarray, last: np.ndarray, near: Any, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Each member's progress in this step (m): the scalar ``progress_step`` on arrays (0
+        where there was no nearest point before)."""
+        had = ~np.isnan(hint)
+        arc = bp.arc_delta(np.where(had, hint, 0.0), near.s)
+        chord = np.hypot(near.point[:, 0] - last[:, 0], near.point[:, 1] - last[:, 1])
+        along = last[:, 2] * (x - last[:, 4]) + last[:, 3] * (y - last[:, 5])
+        return np.where(had, np.where(np.abs(arc) > BRANCH_JUMP * chord, along, arc), 0.0)
 
     def torque(self, out: Any, info: BatchStepInfo) -> None:
         """Book the law's diagnostics (fit residual, region found) and its torque tracking."""

@@ -24,6 +24,26 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+BRANCH_JUMP = 4.0
+"""How much farther than it moves in the plane a step's nearest point may move along the path
+and still be following it. Beyond that it has changed branches: where a path crosses itself
+(the figure-eight) or comes back near itself, the nearest point flips from one pass to the
+other as the handle wanders, and the shorter way between the two arc lengths says nothing of
+how far the handle went along the path. Such a step's progress is the handle's move along the
+tangent it left (:func:`progress_step`). A corner cut moves the nearest point 1/sin(θ/2) times
+as far along the path as across it, so cuts of corners sharper than 29° count as branch
+changes too."""
+
+
+def progress_step(arc: float, chord: float, tangent: tuple[float, float], dx: float, dy: float) -> float:
+    """A step's progress along the path (m): ``arc``, the step's :meth:`Path.arc_delta` between
+    the previous and the new nearest point, unless that is more than :data:`BRANCH_JUMP` times
+    ``chord`` (the straight distance between the two points, m); then the handle's move
+    (``dx``, ``dy``, m) along the previous nearest point's unit ``tangent``."""
+    if abs(arc) > BRANCH_JUMP * chord:
+        return tangent[0] * dx + tangent[1] * dy
+    return arc
+
 
 class Nearest(NamedTuple):
     """The point of a path nearest to a query point (a light tuple: built every control step)."""
