@@ -334,6 +334,13 @@ def summary(rows: list[dict], drags: list[str], seeds: list[int], labels: list[s
     if "s_curve" in drags:
         v = [f"{s}: {1e3 * R.get('s_curve', s, 'impedance+cone', 'rms'):.2f}" for s in seeds]
         print(f"- s_curve under impedance+cone by seed (README: bimodal, near 6.8 or near 9.3 mm): {', '.join(v)} mm")
+    if "figure_eight" in drags:  # README: who was held, read from the progress column
+        follow = ("free", "damping", "velocity_field+cone", "direct", "active")
+        held = ("force+cone", "impedance+cone", "impedance+naive")
+        groups = ((follow, "0.77–0.83"), (held, "0.36–0.37"), (("predictive+cone",), "−0.09; +0.38 on seed 0"))
+        for group, quoted in groups:
+            v = [R.get("figure_eight", s, lab, "progress") for lab in group for s in seeds]
+            print(f"- figure-eight progress of {', '.join(group)} (README {quoted} m): {rng(v, '.3f')} m, every seed")
 
 
 def table_check(rows: list[dict]) -> None:
