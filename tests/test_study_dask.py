@@ -213,3 +213,30 @@ def test_work_given_up_on_a_cluster_is_not_logged_and_the_loggers_come_back():
     finally:
         ex.close()
     assert [lg.level for lg in watched] == before
+
+
+def test_tornados_record_of_distributeds_sync_cancel_is_dropped_while_a_client_is_open():
+    """Ctrl-C during distributed's ``sync`` wait, before its coroutine made the future, makes
+    the ``cancel`` it schedules raise NameError on the IO loop; tornado logs that at ERROR from
+    the loop's thread (seen once in CI as a 10-line traceback under the study's one line). The
+    record is dropped while a client is open, other tornado records pass, and closing removes
+    the filter."""
+    import logging
+
+    from pter_lab.study.runner import _SYNC_CANCEL, Executor
+
+    tornado = logging.getLogger("tornado.application")
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord("tornado.application", logging.ERROR, "ioloop.py", 756, msg, None, None)
+
+    ex = Executor(workers=1)
+    try:
+        assert _SYNC_CANCEL in tornado.filters
+        cancel = "Exception in callback functools.partial(<function sync.<locals>.cancel at 0x7fd77c477600>)"
+        assert not tornado.filter(record(cancel))
+        assert tornado.filter(record("Exception in callback functools.partial(<function other at 0x1>)"))
+    finally:
+        ex.close()
+    assert _SYNC_CANCEL not in tornado.filters
+    assert tornado.filter(record(cancel))

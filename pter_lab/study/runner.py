@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import stat
 import sys
@@ -278,6 +279,20 @@ def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float]:
     return rows, time.perf_counter() - t0
 
 
+class _SyncCancelFilter(logging.Filter):
+    """Drops tornado's ERROR record of distributed's ``sync.<locals>.cancel``. When Ctrl-C
+    interrupts ``sync``'s wait before its coroutine has made the future, the ``cancel`` it then
+    schedules on the IO loop raises ``NameError`` (a distributed bug; nothing had started) and
+    tornado logs it with a traceback, from the loop's thread, before this thread can hush
+    anything. Installed on ``tornado.application`` while a Dask client is open."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "sync.<locals>.cancel" not in record.getMessage()
+
+
+_SYNC_CANCEL = _SyncCancelFilter()
+
+
 class Executor:
     """Where chunks run. ``map`` yields ``(index, rows, wall_s)`` as chunks finish."""
 
@@ -295,6 +310,7 @@ class Executor:
             if importlib.util.find_spec("distributed") is None:  # not imported yet: see _start_cluster
                 raise InputError("command line", "--scheduler" if scheduler else "--workers", scheduler or workers,
                                  "dask.distributed installed (pip install 'pter-lab[dist]')")  # fmt: skip
+            logging.getLogger("tornado.application").addFilter(_SYNC_CANCEL)
             if scheduler is not None:
                 self.client = self._connect(scheduler)
             else:
@@ -458,16 +474,12 @@ class Executor:
 
     def _hush(self) -> None:
         """Silence :data:`_DASK_LOGGERS` until :meth:`close` has closed the cluster."""
-        import logging
-
         for name in self._DASK_LOGGERS:
             lg = logging.getLogger(name)
             self._saved_levels.setdefault(name, lg.level)
             lg.setLevel(logging.CRITICAL)
 
     def close(self) -> None:
-        import logging
-
         self._hush()
         try:
             if self.client is not None:
@@ -478,6 +490,7 @@ class Executor:
             for name, level in self._saved_levels.items():
                 logging.getLogger(name).setLevel(level)
             self._saved_levels.clear()
+            logging.getLogger("tornado.application").removeFilter(_SYNC_CANCEL)
 
 
 def _cost(trials: Sequence[Trial]) -> float:
