@@ -240,3 +240,19 @@ def test_tornados_record_of_distributeds_sync_cancel_is_dropped_while_a_client_i
         ex.close()
     assert _SYNC_CANCEL not in tornado.filters
     assert tornado.filter(record(cancel))
+
+
+def test_a_refused_scheduler_leaves_no_filter_behind():
+    """An Executor whose scheduler does not answer is bad input, and closes what it began: the
+    tornado filter it installed for the client's lifetime is taken off again."""
+    import logging
+
+    from pter_lab.errors import InputError
+    from pter_lab.study.runner import _SYNC_CANCEL, Executor
+
+    with contextlib.closing(socket.socket()) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # bound, not listening: refused
+        with pytest.raises(InputError):
+            Executor(scheduler=f"tcp://127.0.0.1:{port}")
+    assert _SYNC_CANCEL not in logging.getLogger("tornado.application").filters

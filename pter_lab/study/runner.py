@@ -311,17 +311,17 @@ class Executor:
                 raise InputError("command line", "--scheduler" if scheduler else "--workers", scheduler or workers,
                                  "dask.distributed installed (pip install 'pter-lab[dist]')")  # fmt: skip
             logging.getLogger("tornado.application").addFilter(_SYNC_CANCEL)
-            if scheduler is not None:
-                self.client = self._connect(scheduler)
-            else:
-                try:
+            try:
+                if scheduler is not None:
+                    self.client = self._connect(scheduler)
+                else:
                     self._start_cluster(int(workers))
                     from dask.distributed import Client
 
                     self.client = Client(self.cluster)
-                except BaseException:  # Ctrl-C while the workers start: close what was started
-                    self.close()
-                    raise
+            except BaseException:  # no scheduler, or Ctrl-C while the workers start: close what was
+                self.close()  # started (and take the filter off again)
+                raise
 
     CONNECT_TIMEOUT_S = 10.0
     """Longest wait for a scheduler (s): TCP connect, the Dask handshake and its first reply."""
