@@ -256,3 +256,20 @@ def test_a_refused_scheduler_leaves_no_filter_behind():
         with pytest.raises(InputError):
             Executor(scheduler=f"tcp://127.0.0.1:{port}")
     assert _SYNC_CANCEL not in logging.getLogger("tornado.application").filters
+
+
+def test_worker_preload_drops_the_closing_schedulers_heartbeat_error_only():
+    """A LocalCluster worker whose heartbeat meets the closing scheduler (after a Ctrl-C) logs
+    a 40-line traceback at ERROR, seen once in CI under the study's one line: the workers'
+    preload drops that record and no other of ``distributed.worker``."""
+    from pter_lab.study.runner import WORKER_PRELOAD
+
+    check = WORKER_PRELOAD + """
+lg = logging.getLogger("distributed.worker")
+rec = lambda m: logging.LogRecord("distributed.worker", logging.ERROR, "worker.py", 1, m, None, None)
+assert not lg.filter(rec("Failed to communicate with scheduler during heartbeat."))
+assert lg.filter(rec("Compute Failed"))
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
