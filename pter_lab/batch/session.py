@@ -26,7 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pter_lab.batch import dynamics
+from pter_lab.batch import dynamics, path_table
 from pter_lab.batch.control import make_batch_law
 from pter_lab.batch.device import BatchDevice
 from pter_lab.batch.dynamics import BatchStepInfo
@@ -89,9 +89,18 @@ class BatchTracker:
             for key, members in by_id.items():
                 idx = np.array(members)
                 self.groups.append((batch_path(keep[key]), None if len(idx) == n else idx))
+        self.table = path_table.table(paths) if by_id else None
+        """Compiled per-member path queries (None: the numpy groups above)."""
 
     def path(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Book the handle positions (N,) after a step; returns the path errors (N,) (nan: no path)."""
+        if self.table is not None:
+            tb = self.table
+            err = np.empty(len(x))
+            path_table.track(tb.shape, tb.segs, tb.verts, tb.row, np.ascontiguousarray(x, dtype=float),
+                             np.ascontiguousarray(y, dtype=float), self.hint, self.last, self.progress, self.n,
+                             self.err_sq, self.err_max, err)  # fmt: skip
+            return err
         err = np.full(len(x), np.nan)
         for bp, idx in self.groups:
             if idx is None:
@@ -157,7 +166,8 @@ class BatchTracker:
             self.torque_exact += np.asarray(out.reachable, dtype=bool)
 
     def nbytes(self) -> int:
-        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+        own = sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+        return own + (0 if self.table is None else self.table.nbytes())
 
 
 class BatchSession:

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from pter_lab.batch import compiled_step
+from pter_lab.batch import compiled_step, path_table
 from pter_lab.batch import users_compiled as uc
 from pter_lab.batch.paths import batch_path
 from pter_lab.users.follower import FollowerParams, _Normals
@@ -157,6 +157,7 @@ class BatchFollowers:
             else:
                 groups.append((p, [i]))
         self._groups = [(batch_path(q), slice(None) if len(idx) == n else np.array(idx)) for q, idx in groups]
+        self._table = path_table.table(paths)  # compiled per-member queries (None: the groups)
         self.dt = dt
         self.closed = np.array([p.closed for p in paths], dtype=bool)
         self.length = np.array([p.length for p in paths], dtype=float)
@@ -183,7 +184,7 @@ class BatchFollowers:
         self._s_hint = s0.copy()
         self._s_seen = s0.copy()
         self._s_ref = s0.copy()
-        ref0 = np.stack(self._point_at(s0), axis=1)
+        ref0 = np.stack(self._point_tangent(s0)[:2], axis=1)
         self._start = np.stack((hx, hy), axis=1)
         self._ref0 = np.concatenate((s0[:, None], ref0), axis=1)  # (s, x, y) before the line fills
         k = int(self._d.max(initial=0)) + 2
@@ -199,15 +200,34 @@ class BatchFollowers:
 
     def _nearest_s(self, x: np.ndarray, y: np.ndarray, hint: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)
+        if self._table is not None:
+            tb = self._table
+            path_table.nearest_s_members(tb.shape, tb.segs, tb.verts, tb.row, np.ascontiguousarray(x, dtype=float),
+                                         np.ascontiguousarray(y, dtype=float), out)  # fmt: skip
+            return out
         for bp, idx in self._groups:
             out[idx] = bp.nearest_s(x[idx], y[idx], hint[idx])
         return out
 
     def _arc_delta(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)
+        if self._table is not None:
+            path_table.arc_delta_members(self._table.shape, self._table.row, np.ascontiguousarray(a, dtype=float),
+                                         np.ascontiguousarray(b, dtype=float), out)  # fmt: skip
+            return out
         for bp, idx in self._groups:
             out[idx] = bp.arc_delta(a[idx], b[idx])
         return out
+
+    def _point_tangent(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, tx, ty) of every member's path at s: ``point_at`` and ``tangent_at``."""
+        if self._table is not None:
+            tb, n = self._table, self.n
+            out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+            path_table.point_tangent_members(tb.shape, tb.segs, tb.verts, tb.row, np.ascontiguousarray(s, dtype=float),
+                                             *out)  # fmt: skip
+            return out
+        return (*self._point_at(s), *self._tangent_at(s))
 
     def _point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         px, py = np.empty(self.n), np.empty(self.n)
@@ -257,8 +277,7 @@ class BatchFollowers:
         uc.reference(k, self._d, self._ref_line, self._ref0, float(t), dt, self.onset, self.speed, self.lead,
                      self._s_seen, self._s_ref, self.closed, self.length, s_ref, rate, ref_then)  # fmt: skip
         self._s_ref = s_ref
-        rx, ry = self._point_at(s_ref)
-        tx, ty = self._tangent_at(s_ref)
+        rx, ry, tx, ty = self._point_tangent(s_ref)
         n0, n1 = self._wander.pair()
         eq, fx, fy = np.empty((n, 2)), np.empty(n), np.empty(n)
         uc.arm(k, self._ref_line, s_ref, rx, ry, tx, ty, rate, ref_then, sx, sy, x, y, xd, yd, dt,
@@ -302,8 +321,7 @@ class BatchFollowers:
             s_ref = np.where(opn, clamped, s_ref)
             rate = np.where(opn & ((s_ref == self.length) | (s_ref == 0.0)), 0.0, rate)
         self._s_ref = s_ref
-        rx, ry = self._point_at(s_ref)
-        tx, ty = self._tangent_at(s_ref)
+        rx, ry, tx, ty = self._point_tangent(s_ref)
         self._ref_line[:, k % K, 0] = s_ref
         self._ref_line[:, k % K, 1] = rx
         self._ref_line[:, k % K, 2] = ry

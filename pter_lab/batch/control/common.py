@@ -9,7 +9,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pter_lab.batch import compiled_step
+from pter_lab.batch import compiled_step, path_table
 from pter_lab.batch.compiled_step import kernel
 from pter_lab.batch.control.base import BatchControlOutput, BatchLaw, DeviceArrays
 from pter_lab.batch.paths import BatchNearest, BatchPath, batch_path
@@ -159,6 +159,9 @@ class PathFrame:
             self.groups.append((batch_path(path), None))
         self.any = bool(self.has.any())
         self.state = PathHint(np.full(n, np.nan))
+        members = path if isinstance(path, Sequence) and not isinstance(path, str) else [path] * n
+        self.table = path_table.table(members) if self.any else None
+        """Compiled per-member path queries (None: the numpy groups above)."""
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         s = self.state.s.copy()
@@ -171,6 +174,15 @@ class PathFrame:
     def at(self, x: Pair) -> BatchNearest:
         """Nearest points of every member (NaN fields for members without a path)."""
         hint = self.state.s
+        if self.table is not None:
+            tb, n = self.table, self.n
+            near = BatchNearest(np.empty((n, 2)), np.empty(n), np.empty(n), np.empty((n, 2)), np.empty((n, 2)),
+                                np.empty(n), np.empty(n))  # fmt: skip
+            s = np.empty(n)
+            path_table.frame(tb.shape, tb.segs, tb.verts, tb.row, np.ascontiguousarray(x[0], dtype=float),
+                             np.ascontiguousarray(x[1], dtype=float), hint, *near, s)  # fmt: skip
+            self.state = PathHint(s)
+            return near
         if len(self.groups) == 1 and self.groups[0][1] is None:
             near = self.groups[0][0].nearest(x[0], x[1], hint)
         else:
