@@ -8,7 +8,7 @@ what a device is. The kinematics are the scalar formulas written on arrays.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -16,11 +16,31 @@ import numpy as np
 from pter_lab.physics.device import Device
 
 
+class Picked(Sequence):
+    """Members ``idx`` of a tuple of devices, without building the tuple: a step's
+    predictions take ~10 rows per member every step, and their scalar devices are read only
+    for the rare rows the scalar core steps."""
+
+    def __init__(self, devices: Sequence[Device], idx: np.ndarray) -> None:
+        self._devices, self._idx = devices, idx
+
+    def __len__(self) -> int:
+        return len(self._idx)
+
+    def __getitem__(self, i):  # an int (what the engine asks), or a slice
+        if isinstance(i, slice):
+            return tuple(self._devices[int(j)] for j in self._idx[i])
+        return self._devices[int(self._idx[i])]
+
+    def __iter__(self) -> Iterator[Device]:
+        return (self._devices[int(j)] for j in self._idx)
+
+
 @dataclass(frozen=True)
 class BatchDevice:
     """The devices of N batch members (arrays of shape (N,) unless said otherwise)."""
 
-    devices: tuple[Device, ...]
+    devices: Sequence[Device]
     """The scalar devices, one per member (for the rare cases solved member by member)."""
     dt: float
     """Step the coil table was computed for (s)."""
@@ -82,7 +102,7 @@ class BatchDevice:
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name == "devices":
-                v = tuple(v[i] for i in idx.tolist())
+                v = Picked(v, np.asarray(idx, dtype=np.int64).copy())
             elif isinstance(v, np.ndarray):
                 v = v[idx]
             vals[f.name] = v

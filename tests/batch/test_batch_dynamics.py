@@ -130,3 +130,22 @@ def test_a_locked_brake_pair_holds_exactly(engine):
     assert np.all(th1 == 0.6) and np.all(th2 == 2.0)
     assert np.all(info.stuck[:, :2])
     assert np.all(info.slip == 0.0)
+
+
+def test_take_picks_the_members_devices_and_arrays():
+    """``BatchDevice.take`` (the predictions' rows, repeats allowed, taken again from a take):
+    each row's scalar device and array values are its member's."""
+    devs = [Device.default(), replace(Device.default(), l1=0.31), replace(Device.default(), l2=0.29)]
+    bd = BatchDevice.from_devices(devs, 0.001)
+    idx = np.array([2, 0, 2, 1])
+    sub = bd.take(idx)
+    assert len(sub.devices) == sub.n == 4
+    assert [sub.devices[k] for k in range(4)] == [devs[i] for i in idx] == list(sub.devices)
+    assert list(sub.devices[1:3]) == [devs[0], devs[2]]
+    np.testing.assert_array_equal(sub.l1, bd.l1[idx])
+    np.testing.assert_array_equal(sub.stop_rows, bd.stop_rows[idx])
+    again = sub.take(np.array([3, 3, 0]))
+    assert list(again.devices) == [devs[1], devs[1], devs[2]]
+    np.testing.assert_array_equal(again.c_max, bd.c_max[[1, 1, 2]])
+    idx[0] = 1  # the take keeps its own rows
+    assert sub.devices[0] is devs[2]
