@@ -16,7 +16,7 @@ study's worker processes).
     .venv/bin/python benchmarks/bench_batch.py            # everything (~20 min on 2 cores)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
-    .venv/bin/python benchmarks/bench_batch.py --only rates|predictive|study|memory|profile   # one section
+    .venv/bin/python benchmarks/bench_batch.py --only rates|predictive|study|memory|profile|kernel   # one section
     .venv/bin/python benchmarks/bench_batch.py --engine numpy --only rates --sizes 10000   # one row, numpy step
 
 ``--equivalence`` is not about speed: it runs the seven bundled guided drags whole (their own
@@ -291,6 +291,41 @@ def profiles(quick: bool) -> None:
         print(f"profile {label}, N = {n:,}, steps {MOVING_FROM}+: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
 
 
+def kernel_call(n: int = 10_000, repeats: int = 7) -> None:
+    """The compiled physics kernel alone: the arguments of every ``step_members`` call of one
+    session step of N guided-square ``impedance``+``cone`` members at step MOVING_FROM (the
+    device's step and the Kalman estimator's prediction), replayed; best of ``repeats``."""
+    if not compiled_step.enabled():
+        print("kernel: numba is not installed (or --engine numpy)")
+        return
+    b = build(n, "impedance", "cone")
+    b.run(MOVING_FROM)
+    calls: list[list] = []
+    real = compiled_step.step_members
+
+    def capture(*a):
+        calls.append([x.copy() if isinstance(x, np.ndarray) else x for x in a])
+        return real(*a)
+
+    compiled_step.step_members = capture
+    try:
+        b.step()
+    finally:
+        compiled_step.step_members = real
+    best = []
+    for a in calls:
+        real(*a)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            real(*a)
+            times.append(time.perf_counter() - t0)
+        best.append(min(times))
+    per = ", ".join(f"{1e3 * t:.2f}" for t in best)
+    print(f"kernel, impedance+cone, N = {n:,}, step {MOVING_FROM}: {len(calls)} calls a session step, {per} ms "
+          f"each (best of {repeats}): {1e9 * sum(best) / n:.0f} ns per member and session step")
+
+
 def predictive_rates(sizes: tuple[int, ...]) -> None:
     """CPU time of ``predictive`` + ``cone`` (defaults: 10 candidates, H = 10, planning every
     step) vectorised against the loop of N scalar laws, on the same members, after 200 steps."""
@@ -380,7 +415,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 and fewer steps")
     ap.add_argument("--equivalence", action="store_true", help="the 7 guided drags against the scalar, full length")
-    ap.add_argument("--only", choices=("rates", "predictive", "study", "memory", "profile"), help="run one section")
+    ap.add_argument("--only", choices=("rates", "predictive", "study", "memory", "profile", "kernel"),
+                    help="run one section")
     ap.add_argument("--sizes", type=int, nargs="+", help="the N of the rate tables (default 1 … 100,000)")
     default = "compiled" if compiled_step.AVAILABLE else "numpy"
     ap.add_argument("--engine", choices=("compiled", "numpy"), default=default,
@@ -405,6 +441,9 @@ def main() -> None:
     if args.only == "profile":
         profiles(args.quick)
         return
+    if args.only == "kernel":
+        kernel_call()
+        return
     sizes = (1, 100, 1_000, 10_000) if args.quick else (1, 100, 1_000, 10_000, 100_000)
     if args.sizes:
         if min(args.sizes) < 1 or max(args.sizes) > 1_000_000:
@@ -427,6 +466,7 @@ def main() -> None:
         return
     memory()
     profiles(args.quick)
+    kernel_call()
     predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
     study_throughput(args.quick)
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")

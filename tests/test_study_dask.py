@@ -57,7 +57,32 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
     f.write_text(yaml.safe_dump({"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": 1,
                                  "duration": 0.01, "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
     assert main(["study", str(f), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--quiet"]) == 2
-    assert "--scheduler: found 'tcp://127.0.0.1:9' (" in capsys.readouterr().err
+    # refused: said at once (one TCP connect), not after the Dask Client's 10 s of retries
+    assert "--scheduler: found 'tcp://127.0.0.1:9' (connection refused: nothing listens at 127.0.0.1:9)" in (
+        capsys.readouterr().err)  # fmt: skip
+
+
+@pytest.mark.parametrize(("address", "reason"), [
+    ("127.0.0.1:9", "connection refused: nothing listens at 127.0.0.1:9"),
+    ("tcp://no-such-host.invalid:8786", "unknown host 'no-such-host.invalid'"),
+    ("tls://127.0.0.1:9", None),  # another scheme: the Client decides
+    ("tcp://127.0.0.1", None),  # no port (Dask's default): the Client decides
+    ("tcp://127.0.0.1:99999", None),  # a port out of range: the Client's own error
+])  # fmt: skip
+def test_unreachable_tells_refused_ports_and_unknown_hosts(address, reason):
+    from pter_lab.study.runner import _unreachable
+
+    got = _unreachable(address)
+    assert (got is None) if reason is None else (got is not None and got.startswith(reason)), got
+
+
+def test_unreachable_is_none_for_a_listening_port():
+    from pter_lab.study.runner import _unreachable
+
+    with contextlib.closing(socket.socket()) as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        assert _unreachable(f"tcp://127.0.0.1:{s.getsockname()[1]}") is None
 
 
 # -- a server that is not a Dask scheduler ---------------------------------------------------------

@@ -7,7 +7,7 @@ member and pick the same faces in the same order:
 - the coil lag and capacities;
 - the sines and cosines of the step's start once; each pass's midpoint angles from them by the
   sum formulas with the small turn's series (:func:`_small_sin_cos`), where the scalar calls
-  libm (round-off apart, the same numbers; ~8 % of the kernel's time);
+  libm (round-off apart, the same numbers; 7–11 % of the kernel's time);
 - the fixed-point passes of the implicit midpoint, each an exact friction step decided by
   optimality conditions (the home sector of v* and the two rays that bound it, then every
   face outward from v*'s sector, then the origin), never by iteration on the objective;

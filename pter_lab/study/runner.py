@@ -297,6 +297,33 @@ class _SyncCancelFilter(logging.Filter):
 _SYNC_CANCEL = _SyncCancelFilter()
 
 
+def _unreachable(address: str) -> str | None:
+    """Why a plain-TCP scheduler address (``tcp://host:port``, or ``host:port``) cannot be
+    reached at all, found by one TCP connect: a refused port or an unknown host. None when a
+    connection opens, or when the address is something else (another scheme, no port, a host
+    that does not answer at once): the Dask Client then decides, within its timeout."""
+    import socket
+    from urllib.parse import urlsplit
+
+    text = address.strip()
+    try:
+        u = urlsplit(text if "://" in text else "tcp://" + text)
+        host, port = u.hostname, u.port
+    except ValueError:  # e.g. a port out of range: the Client's own error says what
+        return None
+    if u.scheme != "tcp" or not host or port is None:
+        return None
+    try:
+        with socket.create_connection((host, port), timeout=2.0):
+            return None
+    except ConnectionRefusedError:
+        return f"connection refused: nothing listens at {host}:{port}"
+    except socket.gaierror as exc:
+        return f"unknown host {host!r}: {exc.strerror}"
+    except OSError:  # unreachable or slow: left to the Client's timeout
+        return None
+
+
 class Executor:
     """Where chunks run. ``map`` yields ``(index, rows, wall_s)`` as chunks finish."""
 
@@ -350,6 +377,9 @@ class Executor:
 
         if not isinstance(scheduler, str) or not scheduler.strip():
             raise InputError("command line", "--scheduler", repr(scheduler), expected)
+        unreachable = _unreachable(scheduler)
+        if unreachable is not None:  # at once, not after the Client's CONNECT_TIMEOUT_S of retries
+            raise bad(unreachable)
         from dask.distributed import Client
 
         made: list = []  # the Client being made, once its __init__ starts connecting
