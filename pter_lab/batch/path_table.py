@@ -9,7 +9,8 @@ arithmetic in the scalar's order (``math.atan2``, ``%``, ``hypot`` as Python's),
 member's answer is the scalar ``path.nearest``'s.
 
 Shapes: line, circle, arc and polyline. A batch with a spline (or without numba) keeps the
-numpy groups: :func:`table` returns None for it.
+numpy groups: :func:`table` returns None for it; its users also fall back to the groups
+whenever :func:`pter_lab.batch.compiled_step.set_enabled` has turned the kernels off since.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pter_lab.batch import dynamics, path_table
+from pter_lab.batch import compiled_step, dynamics, path_table
 from pter_lab.batch.control import make_batch_law
 from pter_lab.batch.device import BatchDevice
 from pter_lab.batch.dynamics import BatchStepInfo
@@ -94,7 +94,7 @@ class BatchTracker:
 
     def path(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Book the handle positions (N,) after a step; returns the path errors (N,) (nan: no path)."""
-        if self.table is not None:
+        if self.table is not None and compiled_step.enabled():
             tb = self.table
             err = np.empty(len(x))
             path_table.track(tb.shape, tb.segs, tb.verts, tb.row, np.ascontiguousarray(x, dtype=float),

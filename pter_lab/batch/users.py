@@ -200,7 +200,7 @@ class BatchFollowers:
 
     def _nearest_s(self, x: np.ndarray, y: np.ndarray, hint: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)
-        if self._table is not None:
+        if self._table is not None and compiled_step.enabled():
             tb = self._table
             path_table.nearest_s_members(tb.shape, tb.segs, tb.verts, tb.row, np.ascontiguousarray(x, dtype=float),
                                          np.ascontiguousarray(y, dtype=float), out)  # fmt: skip
@@ -211,7 +211,7 @@ class BatchFollowers:
 
     def _arc_delta(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)
-        if self._table is not None:
+        if self._table is not None and compiled_step.enabled():
             path_table.arc_delta_members(self._table.shape, self._table.row, np.ascontiguousarray(a, dtype=float),
                                          np.ascontiguousarray(b, dtype=float), out)  # fmt: skip
             return out
@@ -221,7 +221,7 @@ class BatchFollowers:
 
     def _point_tangent(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(x, y, tx, ty) of every member's path at s: ``point_at`` and ``tangent_at``."""
-        if self._table is not None:
+        if self._table is not None and compiled_step.enabled():
             tb, n = self._table, self.n
             out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n))
             path_table.point_tangent_members(tb.shape, tb.segs, tb.verts, tb.row, np.ascontiguousarray(s, dtype=float),

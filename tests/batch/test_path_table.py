@@ -114,3 +114,24 @@ def test_tracker_and_frame_equal_the_numpy_groups(seed):
     assert compiled_tr.n[-1] == 0 and math.isnan(compiled_tr.hint[-1])
     assert (compiled_tr.n[:-2] == 400).all()
     assert np.abs(compiled_tr.progress[:-2]).max() > 0.01  # the walks moved along their paths
+
+
+def test_a_study_batch_uses_the_table_and_falls_back_when_the_kernels_are_off():
+    """A bundled-study batch (simulated users, its 3 paths) answers its tracker, its law's frame
+    and its users from the table; with the kernels turned off after it is built, from the
+    numpy groups, and a step gives the same path errors both ways (1e-12)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_study_engines import study_session
+
+    a, b = study_session(30, "impedance", "cone"), study_session(30, "impedance", "cone")
+    assert a.tracker.table is not None and a.law.frame.table is not None and a.users._table is not None
+    a.run(300)
+    was = compiled_step.set_enabled(False)
+    try:
+        b.run(300)
+    finally:
+        compiled_step.set_enabled(was)
+    np.testing.assert_allclose(a.path_error, b.path_error, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(a.tracker.progress, b.tracker.progress, rtol=1e-9, atol=1e-12)

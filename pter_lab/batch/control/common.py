@@ -174,7 +174,7 @@ class PathFrame:
     def at(self, x: Pair) -> BatchNearest:
         """Nearest points of every member (NaN fields for members without a path)."""
         hint = self.state.s
-        if self.table is not None:
+        if self.table is not None and compiled_step.enabled():
             tb, n = self.table, self.n
             near = BatchNearest(np.empty((n, 2)), np.empty(n), np.empty(n), np.empty((n, 2)), np.empty((n, 2)),
                                 np.empty(n), np.empty(n))  # fmt: skip
