@@ -5,8 +5,9 @@ group with ~30 array operations; a batch of a study holds several paths, so at a
 hundred members a step's path queries (the tracker's, the path laws' frame) cost numpy's
 per-call overhead many times over. With the compiled kernels (the ``fast`` extra), a
 :class:`PathTable` instead answers every member in one loop, with the scalar shape's own
-arithmetic in the scalar's order (``math.atan2``, ``%``, ``hypot`` as Python's), so each
-member's answer is the scalar ``path.nearest``'s.
+arithmetic — the closed forms, ``wrap``, ``arc_delta`` and the progress rule are the scalar
+modules' own functions (:func:`pter_lab.paths.shapes.arc_nearest`, …) compiled — so each
+member's answer is the scalar ``path.nearest``'s (``hypot`` apart: numba's is libm's).
 
 Shapes: line, circle, arc and polyline. A batch with a spline (or without numba) keeps the
 numpy groups: :func:`table` returns None for it; its users also fall back to the groups
@@ -22,9 +23,15 @@ from typing import Any
 import numpy as np
 
 from pter_lab.batch import compiled_step
-from pter_lab.paths import Arc, Circle, Line, Polyline
-from pter_lab.paths.base import BRANCH_JUMP
-from pter_lab.paths.shapes import TAU
+from pter_lab.paths import Arc, Circle, Line, Polyline, base, shapes
+
+# the scalar shapes' own functions, compiled: one piece of code for both engines
+_line_nearest = compiled_step.kernel(shapes.line_nearest)
+_circle_nearest = compiled_step.kernel(shapes.circle_nearest)
+_arc_nearest = compiled_step.kernel(shapes.arc_nearest)
+_wrap_s = compiled_step.kernel(base.wrap_s)
+_arc_delta_s = compiled_step.kernel(base.arc_delta_s)
+_progress_step = compiled_step.kernel(base.progress_step)
 
 NONE, LINE, CIRCLE, ARC, POLYLINE = 0, 1, 2, 3, 4
 # a path's row of PathTable.shape: kind, closed, length, then the shape's numbers
@@ -106,45 +113,12 @@ def nearest(shape, segs, verts, r, x, y):
     kind = int(shape[r, _KIND])
     length = shape[r, _LENGTH]
     if kind == LINE:
-        x0, y0, x1, y1, tx, ty = shape[r, _A], shape[r, _B], shape[r, _C], shape[r, _D], shape[r, _E], shape[r, _F]
-        ux, uy = x - x0, y - y0
-        u = ux * tx + uy * ty
-        v = uy * tx - ux * ty
-        if u <= 0.0:
-            px, py, s, d = x0, y0, 0.0, math.hypot(ux, uy)
-        elif u >= length:
-            px, py, s, d = x1, y1, length, math.hypot(x - x1, y - y1)
-        else:
-            px, py, s, d = x0 + u * tx, y0 + u * ty, u, abs(v)
-        return px, py, d, s, tx, ty, 0.0, math.copysign(d, v)
+        return _line_nearest(shape[r, _A], shape[r, _B], shape[r, _C], shape[r, _D], shape[r, _E], shape[r, _F],
+                             length, x, y)  # fmt: skip
     if kind == CIRCLE:
-        cx, cy, rad = shape[r, _A], shape[r, _B], shape[r, _C]
-        dx, dy = x - cx, y - cy
-        rho = math.hypot(dx, dy)
-        a = math.atan2(dy, dx) % TAU
-        s = rad * a
-        if s >= length:
-            s = 0.0
-        ca, sa = math.cos(a), math.sin(a)
-        off = rad - rho
-        return cx + rad * ca, cy + rad * sa, abs(off), s, -sa, ca, 1.0 / rad, off
+        return _circle_nearest(shape[r, _A], shape[r, _B], shape[r, _C], length, x, y)
     if kind == ARC:
-        cx, cy, rad, a0, sweep = shape[r, _A], shape[r, _B], shape[r, _C], shape[r, _D], shape[r, _E]
-        dx, dy = x - cx, y - cy
-        rel = (math.atan2(dy, dx) - a0) % TAU
-        clamped = rel > sweep
-        if clamped:
-            rel = sweep if rel - sweep < TAU - rel else 0.0
-        a = a0 + rel
-        ca, sa = math.cos(a), math.sin(a)
-        px, py = cx + rad * ca, cy + rad * sa
-        if clamped:
-            d = math.hypot(x - px, y - py)
-            off = -((x - px) * ca + (y - py) * sa)
-        else:
-            off = rad - math.hypot(dx, dy)
-            d = abs(off)
-        return px, py, d, rad * rel, -sa, ca, 1.0 / rad, math.copysign(d, off)
+        return _arc_nearest(shape[r, _A], shape[r, _B], shape[r, _C], shape[r, _D], shape[r, _E], x, y)
     # polyline: the first nearest segment (the scalar's strict <)
     s_first, nseg, v_first, nv = int(shape[r, _A]), int(shape[r, _B]), int(shape[r, _C]), int(shape[r, _D])
     best, k, u = math.inf, s_first, 0.0
@@ -174,13 +148,7 @@ def nearest(shape, segs, verts, r, x, y):
 @compiled_step.kernel
 def arc_delta(shape, r, s_from, s_to):
     """The scalar ``Path.arc_delta`` of row r's path (m): the shorter way round when closed."""
-    d = s_to - s_from
-    if shape[r, _CLOSED] == 0.0:
-        return d
-    length = shape[r, _LENGTH]
-    half = 0.5 * length
-    d = (d + half) % length - half
-    return half if d <= -half else d
+    return _arc_delta_s(s_from, s_to, shape[r, _LENGTH], shape[r, _CLOSED] != 0.0)
 
 
 @compiled_step.kernel
@@ -217,10 +185,9 @@ def track(shape, segs, verts, rows, x, y, hint, last, progress, count, err_sq, e
         h = hint[i]
         step = 0.0
         if h == h:  # a nearest point before this one
-            arc = arc_delta(shape, r, h, s)
             chord = math.hypot(px - last[i, 0], py - last[i, 1])
-            along = last[i, 2] * (xi - last[i, 4]) + last[i, 3] * (yi - last[i, 5])
-            step = along if abs(arc) > BRANCH_JUMP * chord else arc
+            step = _progress_step(arc_delta(shape, r, h, s), chord, (last[i, 2], last[i, 3]), xi - last[i, 4],
+                                  yi - last[i, 5])  # fmt: skip
         progress[i] += step
         hint[i] = s
         last[i, 0], last[i, 1], last[i, 2], last[i, 3], last[i, 4], last[i, 5] = px, py, tx, ty, xi, yi
@@ -234,11 +201,7 @@ def track(shape, segs, verts, rows, x, y, hint, last, progress, count, err_sq, e
 @compiled_step.kernel
 def wrap(shape, r, s):
     """The scalar ``Path.wrap`` of row r's path: into [0, length) when closed, else clamped."""
-    length = shape[r, _LENGTH]
-    if shape[r, _CLOSED] != 0.0:
-        s = s % length
-        return 0.0 if s >= length else s
-    return 0.0 if s < 0.0 else (length if s > length else s)
+    return _wrap_s(s, shape[r, _LENGTH], shape[r, _CLOSED] != 0.0)
 
 
 @compiled_step.kernel

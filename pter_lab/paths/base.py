@@ -45,6 +45,25 @@ def progress_step(arc: float, chord: float, tangent: tuple[float, float], dx: fl
     return arc
 
 
+def wrap_s(s: float, length: float, closed: bool) -> float:
+    """:meth:`Path.wrap` of a path of ``length`` (m), closed or not (plain floats: the batch
+    engine compiles this function itself)."""
+    if closed:
+        s = s % length
+        return 0.0 if s >= length else s
+    return 0.0 if s < 0.0 else (length if s > length else s)
+
+
+def arc_delta_s(s_from: float, s_to: float, length: float, closed: bool) -> float:
+    """:meth:`Path.arc_delta` of a path of ``length`` (m), closed or not (plain floats)."""
+    d = s_to - s_from
+    if not closed:
+        return d
+    half = 0.5 * length
+    d = (d + half) % length - half
+    return half if d <= -half else d
+
+
 class Nearest(NamedTuple):
     """The point of a path nearest to a query point (a light tuple: built every control step)."""
 
@@ -124,23 +143,14 @@ class Path(ABC):
 
     def wrap(self, s: float) -> float:
         """``s`` wrapped into ``[0, length)`` for a closed path, clamped to ``[0, length]`` otherwise."""
-        length = self.length
-        if self.closed:
-            s = s % length
-            return 0.0 if s >= length else s
-        return 0.0 if s < 0.0 else (length if s > length else s)
+        return wrap_s(s, self.length, self.closed)
 
     def arc_delta(self, s_from: float, s_to: float) -> float:
         """Signed arc-length change from ``s_from`` to ``s_to`` (m).
 
         For a closed path the shorter way round, in ``(−length/2, length/2]``.
         """
-        d = s_to - s_from
-        if not self.closed:
-            return d
-        half = 0.5 * self.length
-        d = (d + half) % self.length - half
-        return half if d <= -half else d
+        return arc_delta_s(s_from, s_to, self.length, self.closed)
 
     def sample(self, n: int) -> np.ndarray:
         """``n`` points evenly spaced in arc length from ``s = 0`` to ``s = length``, shape (n, 2) (m).

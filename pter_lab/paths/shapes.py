@@ -26,6 +26,65 @@ def _xy(p: Sequence[float]) -> tuple[float, float]:
     return (float(p[0]), float(p[1]))
 
 
+# The closed forms on plain floats, so that one piece of code serves the shapes below and the
+# batch engine's compiled path table (pter_lab.batch.path_table compiles these functions).
+# Each returns (px, py, distance, s, tx, ty, curvature, signed offset); the normal is (−ty, tx).
+def line_nearest(x0, y0, x1, y1, tx, ty, length, x, y):
+    """Nearest point of the segment (x0, y0)–(x1, y1) of unit tangent (tx, ty) to (x, y)."""
+    ux, uy = x - x0, y - y0
+    u = ux * tx + uy * ty
+    v = uy * tx - ux * ty  # (q − start)·normal
+    if u <= 0.0:
+        px, py, s = x0, y0, 0.0
+        d = math.hypot(ux, uy)
+    elif u >= length:
+        px, py, s = x1, y1, length
+        d = math.hypot(x - px, y - py)
+    else:
+        px, py, s = x0 + u * tx, y0 + u * ty, u
+        d = abs(v)
+    return px, py, d, s, tx, ty, 0.0, math.copysign(d, v)
+
+
+def circle_nearest(cx, cy, r, length, x, y):
+    """Nearest point of the circle about (cx, cy) of radius r (s from polar angle 0, CCW)."""
+    dx, dy = x - cx, y - cy
+    rho = math.hypot(dx, dy)
+    a = math.atan2(dy, dx) % TAU
+    s = r * a
+    if s >= length:
+        s = 0.0
+    ca, sa = math.cos(a), math.sin(a)
+    off = r - rho  # positive inside: the normal points at the centre
+    return cx + r * ca, cy + r * sa, abs(off), s, -sa, ca, 1.0 / r, off
+
+
+def arc_nearest(cx, cy, r, a0, sweep, x, y):
+    """Nearest point of the arc about (cx, cy) of radius r from polar angle a0 over ``sweep``
+    (rad, CCW), clamped at its ends."""
+    dx, dy = x - cx, y - cy
+    rel = (math.atan2(dy, dx) - a0) % TAU
+    # Distance to the point at polar angle a grows with the angular gap |a − φ| (wrapped),
+    # so outside the sweep the nearest point is the end closer in angle.
+    clamped = rel > sweep
+    if clamped:
+        rel = sweep if rel - sweep < TAU - rel else 0.0
+    a = a0 + rel
+    ca, sa = math.cos(a), math.sin(a)
+    px, py = cx + r * ca, cy + r * sa
+    if clamped:
+        d = math.hypot(x - px, y - py)
+        off = -((x - px) * ca + (y - py) * sa)
+    else:
+        off = r - math.hypot(dx, dy)
+        d = abs(off)
+    return px, py, d, r * rel, -sa, ca, 1.0 / r, math.copysign(d, off)
+
+
+def _nearest(px, py, d, s, tx, ty, c, off) -> Nearest:
+    return Nearest((px, py), d, s, (tx, ty), (-ty, tx), c, off)
+
+
 class Line(Path):
     """The straight segment from ``start`` to ``end`` (m); ``s = 0`` at ``start``."""
 
@@ -45,21 +104,8 @@ class Line(Path):
         self._t = (dx / self.length, dy / self.length)
 
     def nearest(self, x: float, y: float, hint_s: float | None = None) -> Nearest:
-        x0, y0 = self.start
-        tx, ty = self._t
-        ux, uy = x - x0, y - y0
-        u = ux * tx + uy * ty
-        v = uy * tx - ux * ty  # (q − start)·normal
-        if u <= 0.0:
-            px, py, s = x0, y0, 0.0
-            d = math.hypot(ux, uy)
-        elif u >= self.length:
-            px, py, s = self.end[0], self.end[1], self.length
-            d = math.hypot(x - px, y - py)
-        else:
-            px, py, s = x0 + u * tx, y0 + u * ty, u
-            d = abs(v)
-        return Nearest((px, py), d, s, (tx, ty), (-ty, tx), 0.0, math.copysign(d, v))
+        (x0, y0), (x1, y1), (tx, ty) = self.start, self.end, self._t
+        return _nearest(*line_nearest(x0, y0, x1, y1, tx, ty, self.length, x, y))
 
     def point_at(self, s: float) -> tuple[float, float]:
         s = self.wrap(s)
@@ -95,17 +141,7 @@ class Circle(Path):
         self.closed = True
 
     def nearest(self, x: float, y: float, hint_s: float | None = None) -> Nearest:
-        cx, cy = self.center
-        r = self.radius
-        dx, dy = x - cx, y - cy
-        rho = math.hypot(dx, dy)
-        a = math.atan2(dy, dx) % TAU
-        s = r * a
-        if s >= self.length:
-            s = 0.0
-        ca, sa = math.cos(a), math.sin(a)
-        off = r - rho  # positive inside: the normal points at the centre
-        return Nearest((cx + r * ca, cy + r * sa), abs(off), s, (-sa, ca), (-ca, -sa), 1.0 / r, off)
+        return _nearest(*circle_nearest(self.center[0], self.center[1], self.radius, self.length, x, y))
 
     def point_at(self, s: float) -> tuple[float, float]:
         a = self.wrap(s) / self.radius
@@ -159,26 +195,7 @@ class Arc(Path):
         self.closed = False
 
     def nearest(self, x: float, y: float, hint_s: float | None = None) -> Nearest:
-        cx, cy = self.center
-        r = self.radius
-        dx, dy = x - cx, y - cy
-        rel = (math.atan2(dy, dx) - self._a0) % TAU
-        sweep = self.sweep
-        # Distance to the point at polar angle a grows with the angular gap |a − φ| (wrapped),
-        # so outside the sweep the nearest point is the end closer in angle.
-        clamped = rel > sweep
-        if clamped:
-            rel = sweep if rel - sweep < TAU - rel else 0.0
-        a = self._a0 + rel
-        ca, sa = math.cos(a), math.sin(a)
-        px, py = cx + r * ca, cy + r * sa
-        if clamped:
-            d = math.hypot(x - px, y - py)
-            off = -((x - px) * ca + (y - py) * sa)
-        else:
-            off = r - math.hypot(dx, dy)
-            d = abs(off)
-        return Nearest((px, py), d, r * rel, (-sa, ca), (-ca, -sa), 1.0 / r, math.copysign(d, off))
+        return _nearest(*arc_nearest(self.center[0], self.center[1], self.radius, self._a0, self.sweep, x, y))
 
     def point_at(self, s: float) -> tuple[float, float]:
         a = self._a0 + self.wrap(s) / self.radius
