@@ -5,9 +5,6 @@ this kernel; without it, the numpy code. Both are the scalar ``dynamics.step`` m
 member and pick the same faces in the same order:
 
 - the coil lag and capacities;
-- the sines and cosines of the step's start once; each pass's midpoint angles from them by the
-  sum formulas with the small turn's series (:func:`_small_sin_cos`), where the scalar calls
-  libm (round-off apart, the same numbers; 7–11 % of the kernel's time);
 - the fixed-point passes of the implicit midpoint, each an exact friction step decided by
   optimality conditions (the home sector of v* and the two rays that bound it, then every
   face outward from v*'s sector, then the origin), never by iteration on the objective;
@@ -30,6 +27,7 @@ from __future__ import annotations
 
 import math
 import os
+import types
 
 import numpy as np
 
@@ -74,11 +72,17 @@ _EIGHTHS = scalar._EIGHTHS
 _TINY_DET = 1e-12
 
 
-def kernel(fn):
+def kernel(fn, **names):
     """Compile ``fn`` for the batch engine's kernels (numba, cached next to its module); without
-    numba, ``fn`` itself (plain Python, for the tests' sake: the engine then runs numpy)."""
+    numba, ``fn`` itself (plain Python, for the tests' sake: the engine then runs numpy).
+    ``names`` replace globals of ``fn``'s module in the compiled copy only (e.g. ``hypot`` by
+    :func:`pter_lab.batch.pymath.hypot`, CPython's algorithm, where numba would call libm's)."""
+    if numba is None:
+        return fn
+    if names:
+        fn = types.FunctionType(fn.__code__, {**fn.__globals__, **names}, fn.__name__, fn.__defaults__, fn.__closure__)
     # error_model="numpy": a division by zero gives inf/NaN as in numpy (then flagged), not an exception
-    return numba.njit(cache=True, error_model="numpy", nogil=True)(fn) if numba is not None else fn
+    return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
 
 
 @kernel
@@ -275,24 +279,9 @@ def impulses(m11, m12, m22, vs1, vs2, w, v1, v2, lam, stuck, scratch):
     return True
 
 
-SMALL_ANGLE = 0.1
-"""|x| (rad) up to which :func:`_small_sin_cos` sums its series; beyond, libm. A step turns a
-joint by h·v: 0.1 rad is 100 rad/s at 1 ms."""
-_I6, _I12, _I20, _I30, _I42, _I56, _I72, _I90 = (1.0 / k for k in (6, 12, 20, 30, 42, 56, 72, 90))
-
-
 @kernel
-def _small_sin_cos(x):
-    """(sin x, cos x − 1, sin x / x) of a small angle x (rad): the Taylor series (to x⁹, x¹⁰,
-    x⁸) for |x| ≤ SMALL_ANGLE, where the first term left out is below 3e-18 of the value (a
-    double's round-off is 1.1e-16); libm beyond."""
-    if abs(x) > SMALL_ANGLE:
-        s = math.sin(x)
-        return s, math.cos(x) - 1.0, s / x
-    x2 = x * x
-    sc = 1.0 - x2 * _I6 * (1.0 - x2 * _I20 * (1.0 - x2 * _I42 * (1.0 - x2 * _I72)))
-    cm1 = -x2 * 0.5 * (1.0 - x2 * _I12 * (1.0 - x2 * _I30 * (1.0 - x2 * _I56 * (1.0 - x2 * _I90))))
-    return x * sc, cm1, sc
+def _sinc(x):
+    return 1.0 - x * x / 6.0 if abs(x) < 1e-4 else math.sin(x) / x
 
 
 @kernel
@@ -354,11 +343,7 @@ def step_members(
             cap = c if c > residual[i, j] else residual[i, j]
             o_cap[i, j] = cap
             w[j] = h * cap
-        # sines and cosines of the step's start; every pass and the end of the step turn them
-        # by their small angle (h·v/2, h·v) with the sum formulas, no libm call
-        s1, k1, s2, k2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
-        sd, kd = math.sin(th1 - th2), math.cos(th1 - th2)
-        c0 = m12 * kd
+        c0 = m12 * math.cos(th1 - th2)
         p1 = m11 * w1 + c0 * w2
         p2 = c0 * w1 + m22 * w2
         ke0 = 0.5 * (w1 * p1 + w2 * p2)
@@ -386,7 +371,7 @@ def step_members(
                 bad = True
                 break
             mc, _, _, _, _, _, _, _, _, _, vs1, vs2 = _quantities(
-                s1, k1, s2, k2, sd, kd, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
+                th1, th2, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
                 coupled, hand, i11_d, i22_d, vt1_d, vt2_d,
             )  # fmt: skip
             if not (_finite(vs1) and _finite(vs2)):
@@ -402,7 +387,7 @@ def step_members(
             to_scalar[i] = True
             continue
         mc, g1, g2, i11, i12, i22, th_1, th_2, f1, f2, vs1, vs2 = _quantities(
-            s1, k1, s2, k2, sd, kd, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
+            th1, th2, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
             coupled, hand, i11_d, i22_d, vt1_d, vt2_d,
         )  # fmt: skip
         if not (_finite(vs1) and _finite(vs2)):
@@ -418,8 +403,8 @@ def step_members(
         nth1, nth2 = th1 + h * v1, th2 + h * v2
         np1 = m11 * v1 + mc * v2 + 0.5 * h * g1
         np2 = mc * v1 + m22 * v2 + 0.5 * h * g2
-        dx = l1 * (math.cos(nth1) - k1) + l2 * (math.cos(nth2) - k2)
-        dy = l1 * (math.sin(nth1) - s1) + l2 * (math.sin(nth2) - s2)
+        dx = l1 * (math.cos(nth1) - math.cos(th1)) + l2 * (math.cos(nth2) - math.cos(th2))
+        dy = l1 * (math.sin(nth1) - math.sin(th1)) + l2 * (math.sin(nth2) - math.sin(th2))
         human = fx * dx + fy * dy
         chord = human - h * (th_1 * v1 + th_2 * v2)
         al1 = f1 + lam[0] + lam[2] + lam[3]
@@ -435,18 +420,19 @@ def step_members(
             continue
         o_th1[i], o_th2[i], o_w1[i], o_w2[i] = nth1, nth2, nw1, nw2
         slips = scratch[0][4]  # as impulses left them
+        # the books as the scalar sums its one sub-step into 0.0 (so a −0.0 reads 0.0 as there)
         for j in range(4):
-            sw = lam[j] * slips[j]
-            o_torque[i, j] = lam[j] / h
+            sw = 0.0 + lam[j] * slips[j]
+            o_torque[i, j] = (0.0 + lam[j]) / h
             o_slip[i, j] = slips[j]
             o_stuck[i, j] = stuck[j]
             o_slip_work[i, j] = sw
             o_power[i, j] = sw / h
-        o_human[i] = human
-        o_motor[i] = h * (tm1 * v1 + tm2 * v2)
-        o_stopping[i] = own - chord
-        o_transfer[i, 0] = -lam[2] * v2
-        o_transfer[i, 1] = lam[3] * v2
+        o_human[i] = 0.0 + human
+        o_motor[i] = 0.0 + h * (tm1 * v1 + tm2 * v2)
+        o_stopping[i] = 0.0 + (own - chord)
+        o_transfer[i, 0] = 0.0 - lam[2] * v2
+        o_transfer[i, 1] = 0.0 + lam[3] * v2
         o_ke0[i], o_ke1[i] = ke0, ke1
         o_hand_torque[i, 0], o_hand_torque[i, 1] = th_1, th_2
         o_velocity[i, 0], o_velocity[i, 1] = v1, v2
@@ -454,17 +440,14 @@ def step_members(
 
 
 @kernel
-def _quantities(s1, k1, s2, k2, sd, kd, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
+def _quantities(th1, th2, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
                 coupled, hand, i11_d, i22_d, vt1_d, vt2_d):  # fmt: skip
-    """The pass quantities at the velocity guess v: the scalar pass's arithmetic, with the
-    sines and cosines of the midpoint angles θ + h·v/2 and θ1 − θ2 + h·(v1 − v2)/2 from those
-    of the step's start (s1, k1: sin θ1, cos θ1; s2, k2; sd, kd: of θ1 − θ2) by the sum
-    formulas (round-off apart, the scalar's values)."""
-    d1, d2 = 0.5 * h * v1, 0.5 * h * v2
+    """The pass quantities at the velocity guess v (the scalar pass's arithmetic)."""
+    q1 = th1 + 0.5 * h * v1
+    q2 = th2 + 0.5 * h * v2
     if coupled:
-        e, f, _ = _small_sin_cos(d1 - d2)
-        mc = m12 * (kd + (kd * f - sd * e))
-        gs = -m12 * (sd + (sd * f + kd * e)) * v1 * v2
+        mc = m12 * math.cos(q1 - q2)
+        gs = -m12 * math.sin(q1 - q2) * v1 * v2
         det = m11 * m22 - mc * mc
         i11, i12, i22 = m22 / det, -mc / det, m11 / det
         pp1 = p1 + 0.5 * h * gs
@@ -476,12 +459,10 @@ def _quantities(s1, k1, s2, k2, sd, kd, v1, v2, p1, p2, m11, m22, m12, l1, l2, f
         i11, i12, i22 = i11_d, 0.0, i22_d
         vt1, vt2 = vt1_d, vt2_d
     if hand:
-        e1, f1m, c1 = _small_sin_cos(d1)
-        e2, f2m, c2 = _small_sin_cos(d2)
-        sa1, ka1 = s1 + (s1 * f1m + k1 * e1), k1 + (k1 * f1m - s1 * e1)  # sin, cos of θ1 + d1
-        sa2, ka2 = s2 + (s2 * f2m + k2 * e2), k2 + (k2 * f2m - s2 * e2)
-        th_1 = l1 * (-sa1 * fx + ka1 * fy) * c1
-        th_2 = l2 * (-sa2 * fx + ka2 * fy) * c2
+        d1, d2 = 0.5 * h * v1, 0.5 * h * v2
+        a1, a2 = th1 + d1, th2 + d2
+        th_1 = l1 * (-math.sin(a1) * fx + math.cos(a1) * fy) * _sinc(d1)
+        th_2 = l2 * (-math.sin(a2) * fx + math.cos(a2) * fy) * _sinc(d2)
     else:
         th_1, th_2 = 0.0, 0.0
     f1, f2 = h * (th_1 + tm1), h * (th_2 + tm2)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from pter_lab.batch import pymath
 from pter_lab.physics.device import Device
 
 
@@ -111,13 +112,13 @@ class BatchDevice:
     def handle(self, theta1: np.ndarray, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Handle positions x, y (N,) (m) of joint angles θ1, θ2 (N,) (rad)."""
         return (
-            self.l1 * np.cos(theta1) + self.l2 * np.cos(theta2),
-            self.l1 * np.sin(theta1) + self.l2 * np.sin(theta2),
+            self.l1 * pymath.cos(theta1) + self.l2 * pymath.cos(theta2),
+            self.l1 * pymath.sin(theta1) + self.l2 * pymath.sin(theta2),
         )
 
     def kinetic_energy(self, theta1, theta2, omega1, omega2) -> np.ndarray:
         """½ θ̇ᵀ M(θ) θ̇ (N,) (J), the scalar ``Device.kinetic_energy`` on arrays."""
-        c = self.m12 * np.cos(theta1 - theta2)
+        c = self.m12 * pymath.cos(theta1 - theta2)
         return 0.5 * (self.m11 * omega1 * omega1 + 2.0 * c * omega1 * omega2 + self.m22 * omega2 * omega2)
 
     def nbytes(self) -> int:

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pter_lab.batch.pymath import hypot_array
 from pter_lab.physics.hand import HandParams, HandScript
 
 
@@ -140,7 +141,7 @@ class BatchHand:
         tx, ty, vx, vy = self.target(t)
         fx = self.stiffness * (tx - x) + self.damping * (vx - xd)
         fy = self.stiffness * (ty - y) + self.damping * (vy - yd)
-        mag = np.hypot(fx, fy)
+        mag = hypot_array(fx, fy)
         lim = self.max_force
         over = mag > lim
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -157,7 +158,7 @@ class BatchHand:
             if not on.any():
                 continue
             dx, dy = self.f_px[:, j] - x, self.f_py[:, j] - y
-            nrm = np.hypot(dx, dy)
+            nrm = hypot_array(dx, dy)
             with np.errstate(divide="ignore", invalid="ignore"):
                 push = nrm >= 1e-12
                 gx = np.where(push, self.f_mag[:, j] * dx / nrm, 0.0)

@@ -47,10 +47,15 @@ class BatchLedger:
         r = info.residual
         self.residual += r
         self.created_total += np.where(r > 0.0, r, 0.0)
-        np.maximum(self.created_max_step, r, out=self.created_max_step)
+        # the scalar's comparisons exactly (ties keep the value held, the row's first maximum
+        # wins): np.maximum may return −0.0 for 0.0, and the metrics keep the sign of a zero
+        self.created_max_step = np.where((r > 0.0) & (r > self.created_max_step), r, self.created_max_step)
         self.impact_correction += info.impact_fix
-        pmax = info.power.max(axis=1)
-        np.maximum(self.max_actuator_power, pmax, out=self.max_actuator_power)
+        p = info.power
+        pmax = p[:, 0]
+        for j in range(1, p.shape[1]):
+            pmax = np.where(p[:, j] > pmax, p[:, j], pmax)
+        self.max_actuator_power = np.where(pmax > self.max_actuator_power, pmax, self.max_actuator_power)
         self.violations += pmax > PASSIVITY_TOLERANCE_W
         self.steps += 1
 

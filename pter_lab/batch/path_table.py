@@ -7,7 +7,8 @@ per-call overhead many times over. With the compiled kernels (the ``fast`` extra
 :class:`PathTable` instead answers every member in one loop, with the scalar shape's own
 arithmetic — the closed forms, ``wrap``, ``arc_delta`` and the progress rule are the scalar
 modules' own functions (:func:`pter_lab.paths.shapes.arc_nearest`, …) compiled — so each
-member's answer is the scalar ``path.nearest``'s (``hypot`` apart: numba's is libm's).
+member's answer is the scalar ``path.nearest``'s, bit for bit (``hypot`` is CPython's:
+:mod:`pter_lab.batch.pymath`).
 
 Shapes: line, circle, arc and polyline. A batch with a spline (or without numba) keeps the
 numpy groups: :func:`table` returns None for it; its users also fall back to the groups
@@ -22,13 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from pter_lab.batch import compiled_step
+from pter_lab.batch import compiled_step, pymath
 from pter_lab.paths import Arc, Circle, Line, Polyline, base, shapes
 
 # the scalar shapes' own functions, compiled: one piece of code for both engines
-_line_nearest = compiled_step.kernel(shapes.line_nearest)
-_circle_nearest = compiled_step.kernel(shapes.circle_nearest)
-_arc_nearest = compiled_step.kernel(shapes.arc_nearest)
+_line_nearest = compiled_step.kernel(shapes.line_nearest, hypot=pymath.hypot)
+_circle_nearest = compiled_step.kernel(shapes.circle_nearest, hypot=pymath.hypot)
+_arc_nearest = compiled_step.kernel(shapes.arc_nearest, hypot=pymath.hypot)
 _wrap_s = compiled_step.kernel(base.wrap_s)
 _arc_delta_s = compiled_step.kernel(base.arc_delta_s)
 _progress_step = compiled_step.kernel(base.progress_step)
@@ -141,7 +142,7 @@ def nearest(shape, segs, verts, r, x, y):
     if shape[r, _CLOSED] != 0.0 and s >= length:
         s = 0.0
     ex, ey = x - px, y - py
-    d = math.hypot(ex, ey)
+    d = pymath.hypot(ex, ey)
     return px, py, d, s, vtx, vty, 0.0, math.copysign(d, ey * vtx - ex * vty)
 
 
@@ -185,7 +186,7 @@ def track(shape, segs, verts, rows, x, y, hint, last, progress, count, err_sq, e
         h = hint[i]
         step = 0.0
         if h == h:  # a nearest point before this one
-            chord = math.hypot(px - last[i, 0], py - last[i, 1])
+            chord = pymath.hypot(px - last[i, 0], py - last[i, 1])
             step = _progress_step(arc_delta(shape, r, h, s), chord, (last[i, 2], last[i, 3]), xi - last[i, 4],
                                   yi - last[i, 5])  # fmt: skip
         progress[i] += step

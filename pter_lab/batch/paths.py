@@ -40,7 +40,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pter_lab.batch import compiled_step
+from pter_lab.batch import compiled_step, pymath
+from pter_lab.batch.pymath import hypot_array
 from pter_lab.paths import Arc, Circle, Line, Path, Polyline, Spline
 from pter_lab.paths.shapes import TAU
 from pter_lab.paths.spline import _BLOCK, _GL_W, _GL_X
@@ -156,7 +157,7 @@ class BatchLine(BatchPath):
         px = np.where(before, x0, np.where(after, self._x1, x0 + u * tx))
         py = np.where(before, y0, np.where(after, self._y1, y0 + u * ty))
         s = np.where(before, 0.0, np.where(after, length, u))
-        d = np.where(before, np.hypot(ux, uy), np.where(after, np.hypot(x - self._x1, y - self._y1), np.abs(v)))
+        d = np.where(before, hypot_array(ux, uy), np.where(after, hypot_array(x - self._x1, y - self._y1), np.abs(v)))
         n = x.shape[0]
         tang = np.broadcast_to(np.array([tx, ty]), (n, 2))
         norm = np.broadcast_to(np.array([-ty, tx]), (n, 2))
@@ -182,11 +183,11 @@ class BatchCircle(BatchPath):
         y = np.asarray(y, dtype=float)
         cx, cy, r = self._cx, self._cy, self._r
         dx, dy = x - cx, y - cy
-        rho = np.hypot(dx, dy)
+        rho = hypot_array(dx, dy)
         a = np.mod(np.arctan2(dy, dx), TAU)
         s = r * a
         s = np.where(s >= self.length, 0.0, s)
-        ca, sa = np.cos(a), np.sin(a)
+        ca, sa = pymath.cos(a), pymath.sin(a)
         off = r - rho
         return BatchNearest(
             _pair(cx + r * ca, cy + r * sa),
@@ -206,11 +207,11 @@ class BatchCircle(BatchPath):
 
     def point_at(self, s):
         a = self.wrap(s) / self._r
-        return self._cx + self._r * np.cos(a), self._cy + self._r * np.sin(a)
+        return self._cx + self._r * pymath.cos(a), self._cy + self._r * pymath.sin(a)
 
     def tangent_at(self, s):
         a = self.wrap(s) / self._r
-        return -np.sin(a), np.cos(a)
+        return -pymath.sin(a), pymath.cos(a)
 
 
 class BatchArc(BatchPath):
@@ -230,11 +231,11 @@ class BatchArc(BatchPath):
         clamped = rel > sweep
         rel = np.where(clamped, np.where(rel - sweep < TAU - rel, sweep, 0.0), rel)
         a = self._a0 + rel
-        ca, sa = np.cos(a), np.sin(a)
+        ca, sa = pymath.cos(a), pymath.sin(a)
         px, py = cx + r * ca, cy + r * sa
         off_end = -((x - px) * ca + (y - py) * sa)
-        off_in = r - np.hypot(dx, dy)
-        d = np.where(clamped, np.hypot(x - px, y - py), np.abs(off_in))
+        off_in = r - hypot_array(dx, dy)
+        d = np.where(clamped, hypot_array(x - px, y - py), np.abs(off_in))
         off = np.where(clamped, off_end, off_in)
         curv = np.full(x.shape[0], 1.0 / r)
         return BatchNearest(_pair(px, py), d, r * rel, _pair(-sa, ca), _pair(-ca, -sa), curv, np.copysign(d, off))
@@ -249,11 +250,11 @@ class BatchArc(BatchPath):
 
     def point_at(self, s):
         a = self._a0 + self.wrap(s) / self._r
-        return self._cx + self._r * np.cos(a), self._cy + self._r * np.sin(a)
+        return self._cx + self._r * pymath.cos(a), self._cy + self._r * pymath.sin(a)
 
     def tangent_at(self, s):
         a = self._a0 + self.wrap(s) / self._r
-        return -np.sin(a), np.cos(a)
+        return -pymath.sin(a), pymath.cos(a)
 
 
 class BatchPolyline(BatchPath):
@@ -293,7 +294,7 @@ class BatchPolyline(BatchPath):
             s_v = np.where(s_v >= self.length, 0.0, s_v)
         vtx, vty = self._vtx[vertex], self._vty[vertex]
         exv, eyv = x - px, y - py
-        d_v = np.hypot(exv, eyv)
+        d_v = hypot_array(exv, eyv)
         d = np.where(inner, d_in, d_v)
         ttx = np.where(inner, tx, vtx)
         tty = np.where(inner, ty, vty)
@@ -372,7 +373,7 @@ def _polyline_nearest(x, y, ax, ay, atx, aty, alen, as0, vx, vy, vtx, vty, close
                 s_v = 0.0
             ttx, tty = vtx[vertex], vty[vertex]
             exv, eyv = xi - px, yi - py
-            d_v = math.hypot(exv, eyv)
+            d_v = pymath.hypot(exv, eyv)
             o_point[i, 0], o_point[i, 1] = px, py
             o_d[i], o_s[i] = d_v, s_v
             o_off[i] = math.copysign(d_v, eyv * ttx - exv * tty)

@@ -26,12 +26,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pter_lab.batch import compiled_step, dynamics, path_table
+from pter_lab.batch import compiled_step, dynamics, path_table, pymath
 from pter_lab.batch.control import make_batch_law
 from pter_lab.batch.device import BatchDevice
 from pter_lab.batch.dynamics import BatchStepInfo
 from pter_lab.batch.hand import BatchHand
 from pter_lab.batch.ledger import BatchLedger
+from pter_lab.batch.pymath import hypot_array
 from pter_lab.batch.sensors import BatchSensors
 from pter_lab.paths.base import BRANCH_JUMP
 from pter_lab.physics.device import Device
@@ -134,7 +135,7 @@ class BatchTracker:
         where there was no nearest point before)."""
         had = ~np.isnan(hint)
         arc = bp.arc_delta(np.where(had, hint, 0.0), near.s)
-        chord = np.hypot(near.point[:, 0] - last[:, 0], near.point[:, 1] - last[:, 1])
+        chord = hypot_array(near.point[:, 0] - last[:, 0], near.point[:, 1] - last[:, 1])
         along = last[:, 2] * (x - last[:, 4]) + last[:, 3] * (y - last[:, 5])
         return np.where(had, np.where(np.abs(arc) > BRANCH_JUMP * chord, along, arc), 0.0)
 
@@ -296,8 +297,8 @@ class BatchSession:
         self.hand_force = (np.zeros(n), np.zeros(n))
         self.path_error = np.full(n, np.nan)
         if self.users is not None:
-            c1, c2 = np.cos(self.theta1), np.cos(self.theta2)
-            s1, s2 = np.sin(self.theta1), np.sin(self.theta2)
+            c1, c2 = pymath.cos(self.theta1), pymath.cos(self.theta2)
+            s1, s2 = pymath.sin(self.theta1), pymath.sin(self.theta2)
             l1, l2 = self.device.l1, self.device.l2
             self.users.reset(self.paths, self.dt, l1 * c1 + l2 * c2, l1 * s1 + l2 * s2)
 
@@ -321,7 +322,7 @@ class BatchSession:
         dev = self.device
         t = self.k * self.dt
         th1, th2, w1, w2 = self.theta1, self.theta2, self.omega1, self.omega2
-        s1, c1, s2, c2 = np.sin(th1), np.cos(th1), np.sin(th2), np.cos(th2)
+        s1, c1, s2, c2 = pymath.sin(th1), pymath.cos(th1), pymath.sin(th2), pymath.cos(th2)
         l1, l2 = dev.l1, dev.l2
         x, y = l1 * c1 + l2 * c2, l1 * s1 + l2 * s2
         j11, j12, j21, j22 = -l1 * s1, -l2 * s2, l1 * c1, l2 * c2
@@ -346,8 +347,8 @@ class BatchSession:
         )  # fmt: skip
         self.theta1, self.theta2, self.omega1, self.omega2 = th1, th2, w1, w2
         self.ledger.add(info)
-        nx = l1 * np.cos(th1) + l2 * np.cos(th2)
-        ny = l1 * np.sin(th1) + l2 * np.sin(th2)
+        nx = l1 * pymath.cos(th1) + l2 * pymath.cos(th2)
+        ny = l1 * pymath.sin(th1) + l2 * pymath.sin(th2)
         self.path_error = self.tracker.path(nx, ny)
         self.tracker.torque(out, info)
         self.k += 1

@@ -22,7 +22,7 @@ Not vectorised, and why:
   a spline's ``point_at``/``tangent_at`` still ask the scalar spline member by member, and
   its projection agrees to 1e-12, not to the bit.
 * **Magnitudes.** ``hypot`` is Python's ``math.hypot``, bit for bit: numpy's ``hypot``
-  differs from it in the last bit for about 0.6 % of arguments, so :func:`_hyp` runs
+  differs from it in the last bit for about 0.6 % of arguments, so :func:`pter_lab.batch.pymath.hypot_array` runs
   CPython's own algorithm on arrays (and ``math.hypot`` itself on zero, subnormal, huge and
   non-finite arguments).
 """
@@ -38,63 +38,18 @@ import numpy as np
 from pter_lab.batch import compiled_step, path_table
 from pter_lab.batch import users_compiled as uc
 from pter_lab.batch.paths import batch_path
+from pter_lab.batch.pymath import hypot_array
 from pter_lab.users.follower import FollowerParams, _Normals
 
 # normals drawn per member and stream at a time (the stream does not depend on it): 256 keeps
 # the buffers at 4 KB a member (4096 held 64 KB) for one Python call per member every 128 steps
 _BLOCK = 256
 _INTENT_BLOCK = 16  # intent draws are a few per trial (the scalar's 4096 held 131 KB a member)
-_hypot = np.frompyfunc(math.hypot, 2, 1)
-
-
-def _dekker_square(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """x·x as an exact sum hi + lo (Dekker's split and product, as CPython's ``dl_mul``)."""
-    t = x * 134217729.0  # Veltkamp's 2**27 + 1
-    hi = t - (t - x)
-    lo = x - hi
-    p = hi * hi
-    q = hi * lo + lo * hi
-    z = p + q
-    return z, p - z + q + lo * lo
-
-
-def _hyp(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Python's ``math.hypot`` elementwise, bit for bit: CPython's (3.11) algorithm on arrays —
-    scale by the power of two of the larger magnitude, exact squares, compensated sum, one
-    correction of the square root — and Python's own ``math.hypot`` for the rare arguments
-    outside the normal range (zero, subnormal, huge, inf, NaN). Tested against ``math.hypot``."""
-    ax, ay = np.abs(x), np.abs(y)
-    mx = np.maximum(ax, ay)
-    with np.errstate(all="ignore"):
-        scale = np.ldexp(1.0, -np.frexp(mx)[1])
-        csum = np.ones_like(mx)
-        frac1 = np.zeros_like(mx)
-        frac2 = np.zeros_like(mx)
-        for v in (ax, ay):
-            hi, lo = _dekker_square(v * scale)
-            s = csum + hi
-            frac2 = frac2 + ((csum - s) + hi)
-            frac1 = frac1 + lo
-            csum = s
-        h = np.sqrt(csum - 1.0 + (frac1 + frac2))
-        hi, lo = _dekker_square(h)
-        s = csum - hi
-        frac2 = frac2 + ((csum - s) - hi)
-        frac1 = frac1 - lo
-        csum = s
-        h = h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
-        out = h / scale
-    odd = ~((mx >= 2.0**-1022) & (mx <= 1e300))
-    if odd.any():
-        i = np.flatnonzero(odd)
-        with np.errstate(all="ignore"):
-            out[i] = _hypot(x[i], y[i]).astype(float)
-    return out
 
 
 def _saturate(fx: np.ndarray, fy: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`pter_lab.physics.hand.saturate` elementwise."""
-    n = _hyp(fx, fy)
+    n = hypot_array(fx, fy)
     over = n > limit
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(over, fx * limit / n, fx), np.where(over, fy * limit / n, fy)
@@ -350,7 +305,7 @@ class BatchFollowers:
         on = (t < self._intent_end) & (self.intent_force > 0.0)
         if on.any():
             dx, dy = self._intent_point[:, 0] - x, self._intent_point[:, 1] - y
-            nrm = _hyp(dx, dy)
+            nrm = hypot_array(dx, dy)
             push = on & (nrm > 1e-12)
             with np.errstate(divide="ignore", invalid="ignore"):
                 fx = np.where(push, fx + self.intent_force * dx / nrm, fx)
@@ -360,7 +315,7 @@ class BatchFollowers:
         m0, m1 = self._motor.pair()
         eta = (an * self._eta[0] + bn * m0, an * self._eta[1] + bn * m1)
         self._eta = eta
-        sd = self.noise * _hyp(fx, fy)
+        sd = self.noise * hypot_array(fx, fy)
         self._k = k + 1
         return _saturate(fx + sd * eta[0], fy + sd * eta[1], self.max_force)
 

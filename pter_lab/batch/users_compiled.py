@@ -6,10 +6,8 @@ scalar ``Follower``).
 :meth:`BatchFollowers.force <pter_lab.batch.users.BatchFollowers.force>` runs these when
 :func:`pter_lab.batch.compiled_step.enabled`; the path queries between them, the random
 draws and the start of intent episodes stay where they are (batched per path, block draws,
-one member at a time). ``hypot`` is CPython's ``math.hypot`` (its ``vector_norm`` for two
-coordinates: lossless scaling by a power of two, Dekker's exact squares, compensated sums, one
-correction of the root), not the C library's, with which it disagrees in the last bit for
-~0.6 % of arguments.
+one member at a time). ``hypot`` is CPython's ``math.hypot``
+(:mod:`pter_lab.batch.pymath`), not the C library's.
 
 Why compiled: at a study's batch sizes (200–600 members) the numpy version's ~150 operations
 a step are mostly call overhead; its hypot alone (four a step, ~25 operations each) was ~40 %
@@ -18,12 +16,8 @@ of the users' stage.
 
 from __future__ import annotations
 
-import math
-
 from pter_lab.batch.compiled_step import kernel
-
-_DBL_MIN = 2.2250738585072014e-308
-_SPLIT = 134217729.0  # Veltkamp's 2**27 + 1
+from pter_lab.batch.pymath import hypot
 
 
 @kernel
@@ -36,64 +30,6 @@ def _npmin(a, b):
 def _npmax(a, b):
     """``numpy.maximum`` of two floats (NaN propagates; of equal values, b)."""
     return a if (a > b or a != a) else b
-
-
-@kernel
-def _norm(ax, ay, mx):
-    """CPython's ``vector_norm`` of two finite magnitudes ≥ 0 whose larger is mx > 0."""
-    fac = 1.0
-    _, e = math.frexp(mx)
-    if e < -1023:  # ldexp(1, -e) would overflow: subnormals to normals first (exact), as CPython
-        ax, ay, mx, fac = ax / _DBL_MIN, ay / _DBL_MIN, mx / _DBL_MIN, _DBL_MIN
-        _, e = math.frexp(mx)
-    scale = math.ldexp(1.0, -e)
-    csum, frac1, frac2 = 1.0, 0.0, 0.0
-    for v in (ax, ay):
-        x = v * scale
-        t = x * _SPLIT  # Dekker: x·x = z + (p − z + q + lo·lo) exactly
-        hi = t - (t - x)
-        lo = x - hi
-        p = hi * hi
-        q = hi * lo + lo * hi
-        z = p + q
-        s = csum + z
-        frac2 = frac2 + ((csum - s) + z)
-        frac1 = frac1 + (p - z + q + lo * lo)
-        csum = s
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    t = h * _SPLIT
-    hi = t - (t - h)
-    lo = h - hi
-    p = hi * hi
-    q = hi * lo + lo * hi
-    z = p + q
-    s = csum - z
-    frac2 = frac2 + ((csum - s) - z)
-    frac1 = frac1 - (p - z + q + lo * lo)
-    csum = s
-    h = h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
-    return fac * (h / scale)
-
-
-@kernel
-def hypot(x, y):
-    """Python's ``math.hypot(x, y)``, bit for bit (zeros, subnormals, huge, inf and NaN too)."""
-    ax, ay = abs(x), abs(y)
-    if math.isinf(ax) or math.isinf(ay):
-        return math.inf
-    if ax != ax or ay != ay:
-        return math.nan
-    mx = ax if ax > ay else ay
-    if mx == 0.0:
-        return mx
-    return _norm(ax, ay, mx)
-
-
-@kernel
-def hypot_members(x, y, out):
-    """out[i] = math.hypot(x[i], y[i]) for every member."""
-    for i in range(len(x)):
-        out[i] = hypot(x[i], y[i])
 
 
 @kernel

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from collections.abc import Sequence
+from math import hypot
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,8 @@ def _xy(p: Sequence[float]) -> tuple[float, float]:
 # The closed forms on plain floats, so that one piece of code serves the shapes below and the
 # batch engine's compiled path table (pter_lab.batch.path_table compiles these functions).
 # Each returns (px, py, distance, s, tx, ty, curvature, signed offset); the normal is (−ty, tx).
+# ``hypot`` is a module name so that the compiled copies can take CPython's algorithm for it
+# (pter_lab.batch.pymath.hypot; numba's math.hypot is the C library's).
 def line_nearest(x0, y0, x1, y1, tx, ty, length, x, y):
     """Nearest point of the segment (x0, y0)–(x1, y1) of unit tangent (tx, ty) to (x, y)."""
     ux, uy = x - x0, y - y0
@@ -36,10 +39,10 @@ def line_nearest(x0, y0, x1, y1, tx, ty, length, x, y):
     v = uy * tx - ux * ty  # (q − start)·normal
     if u <= 0.0:
         px, py, s = x0, y0, 0.0
-        d = math.hypot(ux, uy)
+        d = hypot(ux, uy)
     elif u >= length:
         px, py, s = x1, y1, length
-        d = math.hypot(x - px, y - py)
+        d = hypot(x - px, y - py)
     else:
         px, py, s = x0 + u * tx, y0 + u * ty, u
         d = abs(v)
@@ -49,7 +52,7 @@ def line_nearest(x0, y0, x1, y1, tx, ty, length, x, y):
 def circle_nearest(cx, cy, r, length, x, y):
     """Nearest point of the circle about (cx, cy) of radius r (s from polar angle 0, CCW)."""
     dx, dy = x - cx, y - cy
-    rho = math.hypot(dx, dy)
+    rho = hypot(dx, dy)
     a = math.atan2(dy, dx) % TAU
     s = r * a
     if s >= length:
@@ -73,10 +76,10 @@ def arc_nearest(cx, cy, r, a0, sweep, x, y):
     ca, sa = math.cos(a), math.sin(a)
     px, py = cx + r * ca, cy + r * sa
     if clamped:
-        d = math.hypot(x - px, y - py)
+        d = hypot(x - px, y - py)
         off = -((x - px) * ca + (y - py) * sa)
     else:
-        off = r - math.hypot(dx, dy)
+        off = r - hypot(dx, dy)
         d = abs(off)
     return px, py, d, r * rel, -sa, ca, 1.0 / r, math.copysign(d, off)
 

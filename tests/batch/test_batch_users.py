@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pter_lab.batch import compiled_step
-from pter_lab.batch.users import BatchFollowers, _hyp
+from pter_lab.batch.pymath import hypot_numpy as _hyp
+from pter_lab.batch.users import BatchFollowers
 from pter_lab.paths import load_path
 from pter_lab.users import FollowerParams
 from pter_lab.users.follower import Follower
@@ -36,7 +37,7 @@ _ANY = st.floats(allow_nan=True, allow_infinity=True)
 def _compiled_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     if not compiled_step.AVAILABLE:
         pytest.skip("numba is not installed (the `fast` and `test` extras have it)")
-    from pter_lab.batch.users_compiled import hypot_members
+    from pter_lab.batch.pymath import hypot_members
 
     out = np.empty(x.shape[0])
     hypot_members(x, y, out)

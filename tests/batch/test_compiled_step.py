@@ -209,21 +209,3 @@ def test_kernel_sends_every_stop_a_member_runs_into_to_the_scalar_core():
     inside = (info.stop_torque[:n] != 0.0).any(axis=1)
     assert inside.sum() >= 4, f"only {inside.sum()} of the limits hit"  # θ2 rows may be outside the others
     assert np.all(info.stop_torque[n] == 0.0)
-
-
-@settings(max_examples=400, deadline=None)
-@given(x=st.one_of(st.floats(-0.3, 0.3, allow_nan=False), st.floats(-1e-6, 1e-6, allow_nan=False)))
-def test_small_angle_series_is_libm_to_round_off(x):
-    """The kernel's sin, cos − 1 and sinc of a pass's small turn (its series inside
-    SMALL_ANGLE, libm beyond) against the math module: within 2 ulps of each value."""
-    import math
-
-    s, cm1, sc = cs._small_sin_cos(x)
-    want_s, want_c = math.sin(x), math.cos(x)
-    assert abs(s - want_s) <= 2 * math.ulp(want_s)
-    assert abs((1.0 + cm1) - want_c) <= 2 * math.ulp(want_c)
-    want_cm1 = -2.0 * math.sin(0.5 * x) ** 2  # cos x − 1 without cos x − 1's cancellation
-    # the series keeps it to its own ulps; beyond SMALL_ANGLE libm's cos x − 1 is good to ulp(1)
-    assert abs(cm1 - want_cm1) <= (4 * math.ulp(want_cm1) if abs(x) <= cs.SMALL_ANGLE else math.ulp(1.0))
-    want_sc = 1.0 if x == 0.0 else want_s / x
-    assert abs(sc - want_sc) <= 2 * math.ulp(want_sc)

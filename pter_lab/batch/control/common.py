@@ -9,7 +9,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pter_lab.batch import compiled_step, path_table
+from pter_lab.batch import compiled_step, path_table, pymath
 from pter_lab.batch.compiled_step import kernel
 from pter_lab.batch.control.base import BatchControlOutput, BatchLaw, DeviceArrays
 from pter_lab.batch.paths import BatchNearest, BatchPath, batch_path
@@ -43,8 +43,9 @@ class Kinematics(NamedTuple):
 def kinematics(dev: DeviceArrays, theta: np.ndarray, omega: np.ndarray, force: np.ndarray) -> Kinematics:
     """The scalar ``kinematics`` for (N, 2) sensed angles, velocities and forces (the same
     arithmetic: :func:`pter_lab.control.common.kinematics_of` on arrays)."""
-    return Kinematics(*kinematics_of(dev.l1, dev.l2, dev.m11, dev.m12, dev.m22, theta[:, 0], theta[:, 1],
-                                     omega[:, 0], omega[:, 1], force[:, 0], force[:, 1], np.sin, np.cos))  # fmt: skip
+    return Kinematics(*kinematics_of(dev.l1, dev.l2, dev.m11, dev.m12, dev.m22,
+                                     theta[:, 0], theta[:, 1], omega[:, 0], omega[:, 1],
+                                     force[:, 0], force[:, 1], pymath.sin, pymath.cos))  # fmt: skip
 
 
 def solve2(a: tuple[Pair, Pair], b: Pair) -> Pair:

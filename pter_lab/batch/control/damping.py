@@ -20,6 +20,7 @@ from pter_lab.batch import compiled_step
 from pter_lab.batch.compiled_step import kernel
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw, kinematics
+from pter_lab.batch.pymath import hypot_array
 from pter_lab.control.damping import _FIT, Damping, joint_damping
 
 # the scalar fit's weighted columns: the off-diagonal row counted √2 (Frobenius residual)
@@ -151,6 +152,6 @@ class BatchDamping(BatchPathLaw):
             ),
             axis=1,
         )
-        err = np.hypot(tau_a[:, 0] - tau_d[:, 0], tau_a[:, 1] - tau_d[:, 1])
-        reachable = err <= 1e-9 * (1.0 + np.hypot(tau_d[:, 0], tau_d[:, 1]))
+        err = hypot_array(tau_a[:, 0] - tau_d[:, 0], tau_a[:, 1] - tau_d[:, 1])
+        reachable = err <= 1e-9 * (1.0 + hypot_array(tau_d[:, 0], tau_d[:, 1]))
         return BatchControlOutput(caps, tau_d, tau_a, reachable, extra={"fit_residual": residual})

@@ -32,7 +32,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pter_lab.batch import compiled_step
+from pter_lab.batch import compiled_step, pymath
 from pter_lab.batch import dynamics as bdynamics
 from pter_lab.batch.device import BatchDevice
 from pter_lab.control.estimators import kalman
@@ -189,8 +189,8 @@ class BatchKalman:
             _propagate(self.cov, idx, th1, th2, bd.l1, bd.l2, bd.m11, bd.m22, bd.m12, h, self.force_var, self.model_var)
             return
         l1, l2 = bd.l1[idx], bd.l2[idx]
-        jac = (-l1 * np.sin(th1), -l2 * np.sin(th2), l1 * np.cos(th1), l2 * np.cos(th2))
-        mc = bd.m12[idx] * np.cos(th1 - th2)
+        jac = (-l1 * pymath.sin(th1), -l2 * pymath.sin(th2), l1 * pymath.cos(th1), l2 * pymath.cos(th2))
+        mc = bd.m12[idx] * pymath.cos(th1 - th2)
         self.cov[idx] = np.stack(kalman.predicted_cov(
             self.cov[idx].T, jac, mc, bd.m11[idx], bd.m22[idx], h, self.force_var[idx], self.model_var
         ), axis=1)  # fmt: skip

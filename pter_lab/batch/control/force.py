@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pter_lab.batch import pymath
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw, kinematics, solve2, translate
 from pter_lab.control.force import ForceControl
@@ -31,7 +32,7 @@ class BatchForceControl(BatchPathLaw):
         # members without a path have no tangent: v0 = 0
         speed = np.where(self.frame.has, self.nominal_speed(), 0.0)
         beta = p["nominal_follows_push"]
-        v0 = speed * ((1.0 - beta) + beta * np.tanh(ft / 2.0))
+        v0 = speed * ((1.0 - beta) + beta * pymath.tanh(ft / 2.0))
         vt = p["tangent_accommodation"] * ft + v0
         vn = p["normal_accommodation"] * fn - p["return_gain"] * e
         wd = solve2(kin.jac, (vt * tx + vn * nx, vt * ty + vn * ny))

@@ -19,10 +19,12 @@ from __future__ import annotations
 import numpy as np
 
 from pter_lab.batch import dynamics as bdyn
+from pter_lab.batch import pymath
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw
 from pter_lab.batch.control.impedance import BatchImpedance, motor_torque
 from pter_lab.batch.device import BatchDevice
+from pter_lab.batch.pymath import hypot_array
 from pter_lab.control.base import Observation
 from pter_lab.control.predictive import CANDIDATES, SAME_COMMAND, SET_SIZE, Predictive
 from pter_lab.control.translators import TRANSLATORS
@@ -182,7 +184,7 @@ class BatchPredictive(BatchPathLaw):
         ux, uy, ref = sign * tx, sign * ty, np.abs(vt_off)
         if twin.any():
             tw, tw_passes = self._twin(np.flatnonzero(twin), theta, omega, force, tau)
-            speed = np.hypot(tw[:, 0], tw[:, 1])
+            speed = hypot_array(tw[:, 0], tw[:, 1])
             pos = speed > 0.0
             with np.errstate(divide="ignore", invalid="ignore"):
                 ux[twin] = np.where(pos, tw[:, 0] / speed, 0.0)
@@ -260,7 +262,7 @@ def _handle(l1: np.ndarray, l2: np.ndarray, theta: np.ndarray, omega: np.ndarray
     """Handle positions (x, y) and velocities J·ω (vx, vy) (m, m/s; each (R,)) of angles
     ``theta`` and node velocities ``omega`` (R, 2) (the scalar ``Device.handle`` and
     ``jacobian``); velocities None without ``omega``."""
-    s1, c1, s2, c2 = np.sin(theta[:, 0]), np.cos(theta[:, 0]), np.sin(theta[:, 1]), np.cos(theta[:, 1])
+    s1, c1, s2, c2 = pymath.sin(theta[:, 0]), pymath.cos(theta[:, 0]), pymath.sin(theta[:, 1]), pymath.cos(theta[:, 1])
     x = (l1 * c1 + l2 * c2, l1 * s1 + l2 * s2)
     if omega is None:
         return x, None
