@@ -62,7 +62,8 @@ def study_file(seed: int, sensors: str) -> dict:
                 ps[p.name] = round(r.uniform(p.minimum, hi), 4)
         if ps:
             c["params"] = ps
-        conds.append(c)
+        if c not in conds:  # two equal entries would be one condition named twice
+            conds.append(c)
     pop: dict = {"model": "follower"}
     if r.random() < 0.5:
         pop["params"] = {"speed": [0.03, 0.25], "delay": [0.05, 0.3], "stiffness": [100, 900], "noise": [0.0, 0.15]}

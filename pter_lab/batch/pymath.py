@@ -4,8 +4,9 @@ The scalar core measures lengths with ``math.hypot``, which in CPython (3.10+) i
 algorithm (``vector_norm``: lossless scaling by a power of two, Dekker's exact squares,
 compensated sums, one correction of the root), not the C library's ``hypot`` that numpy and
 numba call; the two disagree in the last bit for ~0.6 % of arguments. One ulp of a distance
-is enough to move a trial whose closed loop amplifies round-off (see the README's "Same
-numbers on both engines"), so the batch engine measures with these instead.
+is enough to move a trial whose closed loop amplifies round-off (docs/studies.md, "Same numbers
+on both engines"), so the batch engine measures with these instead; and with :func:`sin`,
+:func:`cos`, :func:`tanh`, the C library's, where numpy's own SIMD versions may differ.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ _SPLIT = 134217729.0  # Veltkamp's 2**27 + 1
 _python_hypot = np.frompyfunc(math.hypot, 2, 1)
 
 
-def _dekker_square(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """x·x as an exact sum hi + lo (Dekker's split and product, as CPython's ``dl_mul``)."""
+def _dekker_square(x):
+    """x·x as an exact sum hi + lo (Dekker's split and product, as CPython's ``dl_mul``), of a
+    float or elementwise of an array."""
     t = x * _SPLIT
     hi = t - (t - x)
     lo = x - hi
@@ -52,22 +54,7 @@ def hypot_numpy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     mx = np.maximum(ax, ay)
     with np.errstate(all="ignore"):
         scale = np.ldexp(1.0, -np.frexp(mx)[1])
-        csum = np.ones_like(mx)
-        frac1 = np.zeros_like(mx)
-        frac2 = np.zeros_like(mx)
-        for v in (ax, ay):
-            hi, lo = _dekker_square(v * scale)
-            s = csum + hi
-            frac2 = frac2 + ((csum - s) + hi)
-            frac1 = frac1 + lo
-            csum = s
-        h = np.sqrt(csum - 1.0 + (frac1 + frac2))
-        hi, lo = _dekker_square(h)
-        s = csum - hi
-        frac2 = frac2 + ((csum - s) - hi)
-        frac1 = frac1 - lo
-        csum = s
-        h = h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+        h = _scaled_norm(ax, ay, scale)
         out = h / scale
     odd = ~((mx >= 2.0**-1022) & (mx <= 1e300))
     if odd.any():
@@ -75,6 +62,29 @@ def hypot_numpy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         with np.errstate(all="ignore"):
             out[i] = _python_hypot(x[i], y[i]).astype(float)
     return out
+
+
+def _scaled_norm(ax, ay, scale):
+    """The core of CPython's ``vector_norm`` for two magnitudes ax, ay ≥ 0 and the power of two
+    ``scale`` that brings the larger into [0.5, 1): exact squares, compensated sum, the root and
+    its one correction; returns the norm times ``scale``. Floats or arrays elementwise."""
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (ax, ay):
+        z, lo = _dekker_square(v * scale)
+        s = csum + z
+        frac2 = frac2 + ((csum - s) + z)
+        frac1 = frac1 + lo
+        csum = s
+    h = np.sqrt(csum - 1.0 + (frac1 + frac2))
+    z, lo = _dekker_square(h)
+    s = csum - z
+    frac2 = frac2 + ((csum - s) - z)
+    frac1 = frac1 - lo
+    csum = s
+    return h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+
+
+_scaled_norm_compiled = compiled_step.kernel(_scaled_norm, _dekker_square=compiled_step.kernel(_dekker_square))
 
 
 @compiled_step.kernel
@@ -86,31 +96,7 @@ def _norm(ax, ay, mx):
         ax, ay, mx, fac = ax / _DBL_MIN, ay / _DBL_MIN, mx / _DBL_MIN, _DBL_MIN
         _, e = math.frexp(mx)
     scale = math.ldexp(1.0, -e)
-    csum, frac1, frac2 = 1.0, 0.0, 0.0
-    for v in (ax, ay):
-        x = v * scale
-        t = x * _SPLIT  # Dekker: x·x = z + (p − z + q + lo·lo) exactly
-        hi = t - (t - x)
-        lo = x - hi
-        p = hi * hi
-        q = hi * lo + lo * hi
-        z = p + q
-        s = csum + z
-        frac2 = frac2 + ((csum - s) + z)
-        frac1 = frac1 + (p - z + q + lo * lo)
-        csum = s
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    t = h * _SPLIT
-    hi = t - (t - h)
-    lo = h - hi
-    p = hi * hi
-    q = hi * lo + lo * hi
-    z = p + q
-    s = csum - z
-    frac2 = frac2 + ((csum - s) - z)
-    frac1 = frac1 - (p - z + q + lo * lo)
-    csum = s
-    h = h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    h = _scaled_norm_compiled(ax, ay, scale)
     return fac * (h / scale)
 
 
