@@ -109,6 +109,8 @@ def test_damping_fit_is_exact_when_diagonally_dominant_and_nnls_otherwise():
         else:
             ref, rres = nnls(_FIT * w[:, None], np.array([c11, c12, c22]) * w)
             assert res == pytest.approx(rres, rel=1e-9, abs=1e-12) and res > 0
+            # the same coefficients as scipy's nnls (the fit tries every support itself)
+            np.testing.assert_allclose(c, ref, rtol=1e-9, atol=1e-12)
 
 
 def test_impedance_wants_the_spring_and_damper_it_declares(dev):

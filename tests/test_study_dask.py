@@ -52,6 +52,24 @@ def test_local_cluster_and_scheduler_address_give_the_in_process_results(tmp_pat
     assert (tmp_path / "remote" / "results.csv").read_bytes() == here
 
 
+
+def test_two_studies_at_once_say_nothing_about_ports(tmp_path):
+    """The scheduler's HTTP server of a local cluster binds a free port: with 8787 taken (as by a
+    second study's cluster), a study on local workers still writes nothing to stderr."""
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": 1,
+                                 "duration": 0.01, "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
+    with contextlib.ExitStack() as stack:
+        holder = stack.enter_context(socket.socket())
+        with contextlib.suppress(OSError):  # if 8787 is taken already, it is taken
+            holder.bind(("", 8787))
+            holder.listen()
+        cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
+               "--quiet"]  # fmt: skip
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip() == "", proc.stderr
+
 def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": 1,

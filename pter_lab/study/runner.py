@@ -459,8 +459,11 @@ class Executor:
                 signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
             from dask.distributed import LocalCluster
 
+            # no dashboard; the scheduler's HTTP server (health routes) on a free port, not on
+            # 8787, where another cluster (a second study) would make it warn on stderr
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, preload=[WORKER_PRELOAD])  # fmt: skip
+                                        dashboard_address=None, scheduler_kwargs={"dashboard_address": ":0"},
+                                        preload=[WORKER_PRELOAD])  # fmt: skip
         finally:
             if old is not None:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old)

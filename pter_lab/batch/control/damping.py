@@ -6,13 +6,12 @@ is diagonally dominant. Elsewhere C* lies outside the cone {C(c) : c ≥ 0}, so 
 projection lies on a face of that cone spanned by at most two of the four columns (any three
 are independent, so every face is spanned by exactly two); the batch solves the least-squares
 problem on each of the ten supports of size ≤ 2 (and the empty one) and keeps the feasible
-one of least residual: the same unique optimum ``scipy.optimize.nnls`` finds, to round-off.
+one of least residual. That is the scalar law's own fit (:func:`pter_lab.control.damping.fit_on_supports`,
+compiled here), so the batch's coefficients are the scalar's to the bit; the unique optimum
+``scipy.optimize.nnls`` finds, to round-off (tested).
 """
 
 from __future__ import annotations
-
-import itertools
-import math
 
 import numpy as np
 
@@ -21,35 +20,33 @@ from pter_lab.batch.compiled_step import kernel
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw, kinematics
 from pter_lab.batch.pymath import hypot_array
-from pter_lab.control.damping import _FIT, Damping, joint_damping
-
-# the scalar fit's weighted columns: the off-diagonal row counted √2 (Frobenius residual)
-_W = np.array([1.0, math.sqrt(2.0), 1.0])
-_F = _FIT * _W[:, None]  # (3, 4)
-_SUPPORTS = tuple(s for k in (1, 2) for s in itertools.combinations(range(4), k))
-# per support: its columns F_s (3, k) and (F_sᵀF_s)⁻¹ᵀ (k, k), as Python floats; the products
-# with them are written out term by term (below), in a fixed order, so that a member's fit
-# never depends on how many members share the batch (a matrix product on stacked rows may go
-# through BLAS, whose summation order depends on the shape)
-_SUPPORT_DATA = tuple(
-    (sup, _F[:, sup].tolist(), np.linalg.inv(_F[:, sup].T @ _F[:, sup]).T.tolist()) for sup in _SUPPORTS
+from pter_lab.control.damping import (
+    FIT_WEIGHTS,
+    SUPPORT_COLS,
+    SUPPORT_F,
+    SUPPORT_G,
+    SUPPORT_K,
+    Damping,
+    fit_on_supports,
+    joint_damping,
 )
 
-
-# the same tables as arrays for the compiled fit: support columns (10, 2) (−1: none), their
-# count, F_s (10, 3, 2) and (F_sᵀF_s)⁻¹ᵀ (10, 2, 2), the same floats
-_SUP_COLS = np.array([list(sup) + [-1] * (2 - len(sup)) for sup, _, _ in _SUPPORT_DATA], dtype=np.int64)
-_SUP_K = np.array([len(sup) for sup, _, _ in _SUPPORT_DATA], dtype=np.int64)
-_SUP_F = np.zeros((len(_SUPPORT_DATA), 3, 2))
-_SUP_G = np.zeros((len(_SUPPORT_DATA), 2, 2))
-for _j, (_sup, _f, _g) in enumerate(_SUPPORT_DATA):
-    _SUP_F[_j, :, : len(_sup)] = _f
-    _SUP_G[_j, : len(_sup), : len(_sup)] = _g
+# the scalar fit's supports (pter_lab.control.damping), as Python floats for the numpy path: the
+# products with them are written out term by term (below), in a fixed order, so that a member's
+# fit never depends on how many members share the batch (a matrix product on stacked rows may go
+# through BLAS, whose summation order depends on the shape)
+_W = np.array(FIT_WEIGHTS)
+_SUPPORT_DATA = tuple(
+    (tuple(int(c) for c in SUPPORT_COLS[j] if c >= 0), SUPPORT_F[j, :, : SUPPORT_K[j]].tolist(),
+     SUPPORT_G[j, : SUPPORT_K[j], : SUPPORT_K[j]].tolist())
+    for j in range(len(SUPPORT_K))
+)  # fmt: skip
+_fit_on_supports = kernel(fit_on_supports)
 
 
 @kernel
 def _fit_members(c11, c12, c22, w, cols, ks, fs, gs, c, res):
-    """The numpy fit below as a loop over members, each operation in its order (the same bits)."""
+    """The scalar ``fit_coefficients`` member by member: its own :func:`fit_on_supports`, compiled."""
     for m in range(len(c11)):
         a = abs(c12[m])
         c[m, 0], c[m, 1] = c11[m] - a, c22[m] - a
@@ -57,33 +54,14 @@ def _fit_members(c11, c12, c22, w, cols, ks, fs, gs, c, res):
         res[m] = 0.0
         if a <= c11[m] and a <= c22[m]:
             continue
-        b0, b1, b2 = c11[m] * w[0], c12[m] * w[1], c22[m] * w[2]
-        b = (b0, b1, b2)
-        best_r = math.sqrt((b0 * b0 + b1 * b1) + b2 * b2)  # the empty support: c = 0
-        best0, best1, best_j = 0.0, 0.0, -1
-        for j in range(len(ks)):
-            k, f, g = ks[j], fs[j], gs[j]
-            bf0 = (b0 * f[0, 0] + b1 * f[1, 0]) + b2 * f[2, 0]
-            bf1 = (b0 * f[0, 1] + b1 * f[1, 1]) + b2 * f[2, 1]
-            if k == 1:
-                x0, x1 = bf0 * g[0, 0], 0.0
-            else:
-                x0 = bf0 * g[0, 0] + bf1 * g[1, 0]
-                x1 = bf0 * g[0, 1] + bf1 * g[1, 1]
-            rr = 0.0
-            for i in range(3):
-                ri = (x0 * f[i, 0] if k == 1 else x0 * f[i, 0] + x1 * f[i, 1]) - b[i]
-                rr = ri * ri if i == 0 else rr + ri * ri
-            r = math.sqrt(rr)
-            if x0 >= 0.0 and (k == 1 or x1 >= 0.0) and r < best_r:
-                best_r, best0, best1, best_j = r, x0, x1, j
+        j, x0, x1, r = _fit_on_supports(c11[m], c12[m], c22[m], w, ks, fs, gs)
         for col in range(4):
             c[m, col] = 0.0
-        if best_j >= 0:
-            c[m, cols[best_j, 0]] = best0
-            if ks[best_j] == 2:
-                c[m, cols[best_j, 1]] = best1
-        res[m] = best_r
+        if j >= 0:
+            c[m, cols[j, 0]] = x0
+            if ks[j] == 2:
+                c[m, cols[j, 1]] = x1
+        res[m] = r
 
 
 def fit_coefficients(c11: np.ndarray, c12: np.ndarray, c22: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -95,8 +73,8 @@ def fit_coefficients(c11: np.ndarray, c12: np.ndarray, c22: np.ndarray) -> tuple
     n = c11.shape[0]
     if compiled_step.enabled():
         c, res = np.empty((n, 4)), np.empty(n)
-        _fit_members(*(np.ascontiguousarray(v, dtype=float) for v in (c11, c12, c22)), _W, _SUP_COLS, _SUP_K,
-                     _SUP_F, _SUP_G, c, res)  # fmt: skip
+        _fit_members(*(np.ascontiguousarray(v, dtype=float) for v in (c11, c12, c22)), _W, SUPPORT_COLS, SUPPORT_K,
+                     SUPPORT_F, SUPPORT_G, c, res)  # fmt: skip
         return c, res
     a = np.abs(c12)
     dom = (a <= c11) & (a <= c22)
