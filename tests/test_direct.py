@@ -126,11 +126,16 @@ def test_least_norm_against_scipy(k, f, cmax):
     ref = minimize(lambda x: x @ x, np.array(cmax) / 2, jac=lambda x: 2 * x, method="SLSQP",
                    bounds=[(0.0, m) for m in cmax], constraints=[{"type": "eq", "fun": lambda x: kk @ x - f}],
                    options={"ftol": 1e-14, "maxiter": 500})  # fmt: skip
+    eq = [{"type": "eq", "fun": lambda x: kk @ x - f}]
     if not ref.success:  # SLSQP gives up at some edges (a cap exactly met): the interior-point method
-        eq = [{"type": "eq", "fun": lambda x: kk @ x - f}]
         ref = minimize(lambda x: x @ x, np.array(cmax) / 2, jac=lambda x: 2 * x, method="trust-constr",
                        bounds=[(0.0, m) for m in cmax], constraints=eq)  # fmt: skip
-        assert ref.success and abs(kk @ ref.x - f) < 1e-6
+    if not ref.success:  # both can stall from the middle of the box (one helping column, e.g.
+        # k = (0, 0, 0, 1.96)): SLSQP again from the clipped unconstrained least-norm point
+        x0 = np.clip(kk * f / (kk @ kk), 0.0, np.array(cmax))
+        ref = minimize(lambda x: x @ x, x0, jac=lambda x: 2 * x, method="SLSQP", bounds=[(0.0, m) for m in cmax],
+                       constraints=eq, options={"ftol": 1e-14, "maxiter": 500})  # fmt: skip
+    assert ref.success and abs(kk @ ref.x - f) < 1e-6
     assert c @ c <= ref.x @ ref.x + 1e-6
 
 

@@ -427,8 +427,12 @@ def check_geometric(tau, directions, c_max):
         return r
     s = scale_of(tau)
     sc = s + float(caps_bound(c_max).sum())
-    # the cone translator decides membership of the same set by another route
-    assert r.region_found == CONE.translate(tau, directions, c_max).reachable
+    # the cone translator decides membership of the same set by another route; the two may
+    # part only within their round-off allowances of the boundary (a torque 1e-12 of the scale
+    # off a degenerate, segment-shaped Z: tau = (1, 1e-12), c_max = (1, 0, 0, 0))
+    if r.region_found != CONE.translate(tau, directions, c_max).reachable:
+        gap = float(np.hypot(*(nearest_lsq(tau, directions, c_max) - np.asarray(tau, float))))
+        assert gap <= 1e-9 * sc, f"cone and geometric disagree {gap / sc:.2e} of the scale from Z"
     if s < 1e-6 * sc:  # HiGHS's absolute tolerances cannot resolve it
         return r
     status, cost = lp_min_cost(tau, directions, c_max)

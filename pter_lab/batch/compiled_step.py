@@ -157,22 +157,20 @@ def velocity(m11, m12, m22, vs1, vs2, w):
 def _solve_pattern(r1, r2, lo, hi, use, free, clip_lo, clip_hi, z, s):
     """One free/clipped pattern of the least-norm split: fills z (4,) and s = Aᵀy (4,); returns
     whether its conditions hold (free columns within bounds, clipped beyond, rank 2)."""
-    f1 = 0.0
-    f2 = 0.0
+    q1, q2 = r1, r2  # r less the clipped columns' parts, taken off one by one (the scalar's order)
     g11 = 0.0
     g12 = 0.0
     g22 = 0.0
     for i in range(4):
         fixed = (lo[i] if clip_lo[i] else 0.0) + (hi[i] if clip_hi[i] else 0.0)
         z[i] = fixed if use[i] else 0.0  # the clipped and unused columns; free ones below
-        f1 += fixed * _A[i, 0]
-        f2 += fixed * _A[i, 1]
+        if use[i] and (clip_lo[i] or clip_hi[i]):
+            q1 -= fixed * _A[i, 0]
+            q2 -= fixed * _A[i, 1]
         if free[i]:
             g11 += _A[i, 0] * _A[i, 0]
             g12 += _A[i, 0] * _A[i, 1]
             g22 += _A[i, 1] * _A[i, 1]
-    q1 = r1 - f1
-    q2 = r2 - f2
     det = g11 * g22 - g12 * g12
     y1 = (g22 * q1 - g12 * q2) / det
     y2 = (-g12 * q1 + g11 * q2) / det

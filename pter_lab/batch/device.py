@@ -68,8 +68,21 @@ class BatchDevice:
 
     @classmethod
     def from_devices(cls, devices: Sequence[Device], dt: float) -> BatchDevice:
-        """Stack the scalar devices of N members for steps of ``dt`` seconds."""
+        """Stack the scalar devices of N members for steps of ``dt`` seconds. The same devices
+        (the same objects, in order) and dt as the last call give the last stack itself: a
+        session and its law's Kalman estimator share one (280 B a member); a stack is never
+        written to."""
+        global _last
         devs = tuple(devices)
+        if _last is not None and _last.dt == dt and len(_last.devices) == len(devs) and all(
+            a is b for a, b in zip(_last.devices, devs)
+        ):
+            return _last
+        _last = cls._stack(devs, dt)
+        return _last
+
+    @classmethod
+    def _stack(cls, devs: tuple[Device, ...], dt: float) -> BatchDevice:
         n = len(devs)
         tables = np.array([d.coil_table(dt) for d in devs], dtype=float).reshape(n, 4, 3)
         rows = np.zeros((n, 6, 3))
@@ -124,3 +137,8 @@ class BatchDevice:
     def nbytes(self) -> int:
         """Bytes held by the arrays (the scalar devices are shared objects, not counted)."""
         return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+
+
+_last: BatchDevice | None = None
+"""The last stack :meth:`BatchDevice.from_devices` built (it keeps its devices alive, so their
+identities stay theirs)."""

@@ -290,8 +290,11 @@ def _solve_pattern(r1, r2, lo, hi, use, free, clip_lo, clip_hi):
     their bounds, clipped ones beyond them; free columns of rank 2)."""
     a1, a2 = _A[:, 0], _A[:, 1]
     fixed = np.where(clip_lo, lo, 0.0) + np.where(clip_hi, hi, 0.0)
-    q1 = r1 - (fixed * a1).sum(axis=1)
-    q2 = r2 - (fixed * a2).sum(axis=1)
+    q1, q2 = r1, r2  # r less the clipped columns' parts, taken off one by one (the scalar's order)
+    for i in range(4):
+        clipped = use[:, i] & (clip_lo[:, i] | clip_hi[:, i])
+        q1 = np.where(clipped, q1 - fixed[:, i] * a1[i], q1)
+        q2 = np.where(clipped, q2 - fixed[:, i] * a2[i], q2)
     f = free.astype(float)
     g11 = (f * (a1 * a1)).sum(axis=1)
     g12 = (f * (a1 * a2)).sum(axis=1)

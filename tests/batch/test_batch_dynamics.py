@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -149,3 +150,19 @@ def test_take_picks_the_members_devices_and_arrays():
     np.testing.assert_array_equal(again.c_max, bd.c_max[[1, 1, 2]])
     idx[0] = 1  # the take keeps its own rows
     assert sub.devices[0] is devs[2]
+
+
+def test_a_session_and_its_kalman_estimator_share_one_device_stack():
+    """The same devices and dt give the same (never written) stack; others a new one."""
+    from pter_lab.batch.session import BatchSession
+    from pter_lab.scenario import Scenario
+
+    sc = Scenario.from_yaml(Path(__file__).resolve().parents[2] / "scenarios" / "guided_square.yaml")
+    b = BatchSession.from_scenarios([sc, sc], law="impedance", translator="cone")
+    b.step()  # the estimator is built at its first step
+    assert b.law._kalman.batch_device is b.device
+    devs = list(b.device.devices)
+    assert BatchDevice.from_devices(devs, b.device.dt) is b.device
+    assert BatchDevice.from_devices(devs, 2 * b.device.dt) is not b.device  # another dt
+    other = BatchDevice.from_devices([Device.default(), devs[1]], b.device.dt)  # another device object
+    assert other is not b.device and np.array_equal(other.m11, b.device.m11)
