@@ -68,21 +68,8 @@ class BatchDevice:
 
     @classmethod
     def from_devices(cls, devices: Sequence[Device], dt: float) -> BatchDevice:
-        """Stack the scalar devices of N members for steps of ``dt`` seconds. The same devices
-        (the same objects, in order) and dt as the last call give the last stack itself: a
-        session and its law's Kalman estimator share one (280 B a member); a stack is never
-        written to."""
-        global _last
+        """Stack the scalar devices of N members for steps of ``dt`` seconds."""
         devs = tuple(devices)
-        if _last is not None and _last.dt == dt and len(_last.devices) == len(devs) and all(
-            a is b for a, b in zip(_last.devices, devs)
-        ):
-            return _last
-        _last = cls._stack(devs, dt)
-        return _last
-
-    @classmethod
-    def _stack(cls, devs: tuple[Device, ...], dt: float) -> BatchDevice:
         n = len(devs)
         tables = np.array([d.coil_table(dt) for d in devs], dtype=float).reshape(n, 4, 3)
         rows = np.zeros((n, 6, 3))
@@ -122,6 +109,13 @@ class BatchDevice:
             vals[f.name] = v
         return BatchDevice(**vals)
 
+    def stacks(self, devices: Sequence[Device], dt: float) -> bool:
+        """Whether this is the stack of these very device objects (member by member) for steps
+        of ``dt``: then it can stand for ``from_devices(devices, dt)``, whose arrays it holds."""
+        return self.dt == dt and len(self.devices) == len(devices) and all(
+            a is b for a, b in zip(self.devices, devices)
+        )
+
     def handle(self, theta1: np.ndarray, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Handle positions x, y (N,) (m) of joint angles θ1, θ2 (N,) (rad)."""
         return (
@@ -137,8 +131,3 @@ class BatchDevice:
     def nbytes(self) -> int:
         """Bytes held by the arrays (the scalar devices are shared objects, not counted)."""
         return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
-
-
-_last: BatchDevice | None = None
-"""The last stack :meth:`BatchDevice.from_devices` built (it keeps its devices alive, so their
-identities stay theirs)."""

@@ -19,6 +19,14 @@ from pter_lab.batch.pymath import hypot_array
 from pter_lab.physics.hand import HandParams, HandScript
 
 
+def saturate(fx: np.ndarray, fy: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pter_lab.physics.hand.saturate` elementwise ((N,) forces, N; (N,) limits)."""
+    n = hypot_array(fx, fy)
+    over = n > limit
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(over, fx * limit / n, fx), np.where(over, fy * limit / n, fy)
+
+
 class BatchHand:
     """Hands of N members.
 
@@ -141,12 +149,7 @@ class BatchHand:
         tx, ty, vx, vy = self.target(t)
         fx = self.stiffness * (tx - x) + self.damping * (vx - xd)
         fy = self.stiffness * (ty - y) + self.damping * (vy - yd)
-        mag = hypot_array(fx, fy)
-        lim = self.max_force
-        over = mag > lim
-        with np.errstate(divide="ignore", invalid="ignore"):
-            fx = np.where(over, fx * lim / mag, fx)
-            fy = np.where(over, fy * lim / mag, fy)
+        fx, fy = saturate(fx, fy, self.max_force)
         fx = np.where(self.has_targets, fx, 0.0)
         fy = np.where(self.has_targets, fy, 0.0)
         if not self.n_forces:

@@ -37,12 +37,18 @@ def _dekker_square(x):
 def hypot_array(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Python's ``math.hypot`` elementwise (x, y: (N,) or broadcasting), bit for bit: a compiled
     loop of :func:`hypot` when the kernels are on, else :func:`hypot_numpy`."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    if compiled_step.enabled() and x.ndim == 1 and x.shape == y.shape:
-        out = np.empty(x.shape)
-        hypot_members(x, y, out)
+    return _apply(hypot_members, hypot_numpy, x, y)
+
+
+def _apply(loop, numpy_fn, *args):
+    """``loop(*args, out)`` (compiled, elementwise) when the kernels are on and the arguments
+    are (N,) arrays of one shape, else ``numpy_fn(*args)``."""
+    args = tuple(np.asarray(a, dtype=float) for a in args)
+    if compiled_step.enabled() and all(a.ndim == 1 and a.shape == args[0].shape for a in args):
+        out = np.empty(args[0].shape)
+        loop(*args, out)
         return out
-    return hypot_numpy(x, y)
+    return numpy_fn(*args)
 
 
 def hypot_numpy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -139,13 +145,6 @@ _cos_loop = compiled_step.kernel(_libm_loop(math.cos))
 _tanh_loop = compiled_step.kernel(_libm_loop(math.tanh))
 
 
-def _apply(loop, numpy_fn, x):
-    x = np.asarray(x, dtype=float)
-    if compiled_step.enabled() and x.ndim == 1:
-        out = np.empty(x.shape)
-        loop(x, out)
-        return out
-    return numpy_fn(x)
 
 
 def sin(x: np.ndarray) -> np.ndarray:

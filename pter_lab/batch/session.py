@@ -226,7 +226,9 @@ class BatchSession:
         )
         self.stops = stops
         self.names = tuple(names or ["session"] * n)
-        self.device = BatchDevice.from_devices(self.devices, dt)
+        stack = getattr(law, "device_stack", None)  # the law's stack of these devices: held once
+        same = stack is not None and stack.stacks(self.devices, dt)
+        self.device = stack if same else BatchDevice.from_devices(self.devices, dt)
         self.hand = BatchHand(self.hands, self.scripts)
         self.users = users
         self.reset()
@@ -297,10 +299,7 @@ class BatchSession:
         self.hand_force = (np.zeros(n), np.zeros(n))
         self.path_error = np.full(n, np.nan)
         if self.users is not None:
-            c1, c2 = pymath.cos(self.theta1), pymath.cos(self.theta2)
-            s1, s2 = pymath.sin(self.theta1), pymath.sin(self.theta2)
-            l1, l2 = self.device.l1, self.device.l2
-            self.users.reset(self.paths, self.dt, l1 * c1 + l2 * c2, l1 * s1 + l2 * s2)
+            self.users.reset(self.paths, self.dt, *self.device.handle(self.theta1, self.theta2))
 
     @property
     def t(self) -> float:
@@ -347,9 +346,7 @@ class BatchSession:
         )  # fmt: skip
         self.theta1, self.theta2, self.omega1, self.omega2 = th1, th2, w1, w2
         self.ledger.add(info)
-        nx = l1 * pymath.cos(th1) + l2 * pymath.cos(th2)
-        ny = l1 * pymath.sin(th1) + l2 * pymath.sin(th2)
-        self.path_error = self.tracker.path(nx, ny)
+        self.path_error = self.tracker.path(*dev.handle(th1, th2))
         self.tracker.torque(out, info)
         self.k += 1
         self.info, self.out, self.reading, self.hand_force = info, out, r, (fx, fy)

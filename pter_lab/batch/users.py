@@ -37,6 +37,7 @@ import numpy as np
 
 from pter_lab.batch import compiled_step, path_table
 from pter_lab.batch import users_compiled as uc
+from pter_lab.batch.hand import saturate
 from pter_lab.batch.paths import batch_path
 from pter_lab.batch.pymath import hypot_array
 from pter_lab.users.follower import FollowerParams, _Normals
@@ -45,14 +46,6 @@ from pter_lab.users.follower import FollowerParams, _Normals
 # the buffers at 4 KB a member (4096 held 64 KB) for one Python call per member every 128 steps
 _BLOCK = 256
 _INTENT_BLOCK = 16  # intent draws are a few per trial (the scalar's 4096 held 131 KB a member)
-
-
-def _saturate(fx: np.ndarray, fy: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`pter_lab.physics.hand.saturate` elementwise."""
-    n = hypot_array(fx, fy)
-    over = n > limit
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(over, fx * limit / n, fx), np.where(over, fy * limit / n, fy)
 
 
 class _Block:
@@ -300,7 +293,7 @@ class BatchFollowers:
         self.eq = np.stack((eqx, eqy), axis=1)
         fx = self.stiffness * (eqx - x) + self.damping * (vqx - xd)
         fy = self.stiffness * (eqy - y) + self.damping * (vqy - yd)
-        fx, fy = _saturate(fx, fy, self.max_force)
+        fx, fy = saturate(fx, fy, self.max_force)
         self._start_intents(t, rx, ry, tx, ty)
         on = (t < self._intent_end) & (self.intent_force > 0.0)
         if on.any():
@@ -317,7 +310,7 @@ class BatchFollowers:
         self._eta = eta
         sd = self.noise * hypot_array(fx, fy)
         self._k = k + 1
-        return _saturate(fx + sd * eta[0], fy + sd * eta[1], self.max_force)
+        return saturate(fx + sd * eta[0], fy + sd * eta[1], self.max_force)
 
     def nbytes(self) -> int:
         return self._seen_line.nbytes + self._ref_line.nbytes + self._motor.buf.nbytes + self._wander.buf.nbytes

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from pter_lab.batch.compiled_step import kernel
 from pter_lab.batch.pymath import hypot
+from pter_lab.physics import hand
 
 
 @kernel
@@ -32,12 +33,7 @@ def _npmax(a, b):
     return a if (a > b or a != a) else b
 
 
-@kernel
-def _saturate(fx, fy, limit):
-    n = hypot(fx, fy)
-    if n > limit:
-        return fx * limit / n, fy * limit / n
-    return fx, fy
+_saturate = kernel(hand.saturate, hypot=hypot)  # the scalar hand's own saturation, compiled
 
 
 @kernel

@@ -76,6 +76,25 @@ def fit_on_supports(c11, c12, c22, w, ks, fs, gs):
     return best_j, best0, best1, best_r
 
 
+def fit_into(c11, c12, c22, w, cols, ks, fs, gs, c):
+    """:func:`fit_coefficients` into ``c`` (4 slots, a list or an array row), returning the
+    residual; the support tables as lists or arrays (a plain function: the scalar law calls it,
+    the batch engine compiles it)."""
+    a = abs(c12)
+    if a <= c11 and a <= c22:
+        c[0], c[1] = c11 - a, c22 - a
+        c[2], c[3] = (a, 0.0) if c12 < 0 else (0.0, a)
+        return 0.0
+    j, x0, x1, res = fit_on_supports(c11, c12, c22, w, ks, fs, gs)
+    for col in range(4):
+        c[col] = 0.0
+    if j >= 0:
+        c[cols[j][0]] = x0
+        if ks[j] == 2:
+            c[cols[j][1]] = x1
+    return res
+
+
 def fit_coefficients(c11: float, c12: float, c22: float) -> tuple[tuple[float, float, float, float], float]:
     """Non-negative c (N·m·s/rad) with C(c) nearest to the target; returns (c, residual).
 
@@ -85,16 +104,8 @@ def fit_coefficients(c11: float, c12: float, c22: float) -> tuple[tuple[float, f
     two columns, the exact optimum; tested against ``scipy.optimize.nnls``), whose residual
     ‖C(c) − C*‖ (Frobenius, C12 counted twice) is > 0.
     """
-    a = abs(c12)
-    if a <= c11 and a <= c22:
-        c3, c4 = (a, 0.0) if c12 < 0 else (0.0, a)
-        return (c11 - a, c22 - a, c3, c4), 0.0
-    j, x0, x1, res = fit_on_supports(c11, c12, c22, FIT_WEIGHTS, *_TABLES)
     c = [0.0, 0.0, 0.0, 0.0]
-    if j >= 0:
-        c[_COLS[j][0]] = x0
-        if _COLS[j][1] >= 0:
-            c[_COLS[j][1]] = x1
+    res = fit_into(c11, c12, c22, FIT_WEIGHTS, _COLS, *_TABLES, c)
     return (c[0], c[1], c[2], c[3]), res
 
 

@@ -12,6 +12,7 @@ import math
 from bisect import bisect_right
 from dataclasses import dataclass
 from functools import cached_property
+from math import hypot
 
 
 @dataclass(frozen=True)
@@ -39,8 +40,9 @@ class HandParams:
 
 
 def saturate(fx: float, fy: float, limit: float) -> tuple[float, float]:
-    """Scale (fx, fy) down to magnitude ``limit`` if it is larger."""
-    n = math.hypot(fx, fy)
+    """Scale (fx, fy) down to magnitude ``limit`` if it is larger (plain floats: the batch
+    engine compiles this function, with CPython's ``hypot`` for the module name ``hypot``)."""
+    n = hypot(fx, fy)
     if n > limit:
         return fx * limit / n, fy * limit / n
     return fx, fy

@@ -153,16 +153,20 @@ def test_take_picks_the_members_devices_and_arrays():
 
 
 def test_a_session_and_its_kalman_estimator_share_one_device_stack():
-    """The same devices and dt give the same (never written) stack; others a new one."""
+    """The law's stack of the members' devices serves its Kalman estimator and the session;
+    a session on other device objects (or another dt) builds its own."""
+    from pter_lab.batch.control import make_batch_law
     from pter_lab.batch.session import BatchSession
     from pter_lab.scenario import Scenario
 
     sc = Scenario.from_yaml(Path(__file__).resolve().parents[2] / "scenarios" / "guided_square.yaml")
     b = BatchSession.from_scenarios([sc, sc], law="impedance", translator="cone")
     b.step()  # the estimator is built at its first step
-    assert b.law._kalman.batch_device is b.device
+    assert b.device is b.law.device_stack and b.law._kalman.batch_device is b.device
     devs = list(b.device.devices)
-    assert BatchDevice.from_devices(devs, b.device.dt) is b.device
-    assert BatchDevice.from_devices(devs, 2 * b.device.dt) is not b.device  # another dt
-    other = BatchDevice.from_devices([Device.default(), devs[1]], b.device.dt)  # another device object
-    assert other is not b.device and np.array_equal(other.m11, b.device.m11)
+    assert b.device.stacks(devs, b.device.dt) and not b.device.stacks(devs, 2 * b.device.dt)
+    others = [Device.default(), devs[1]]  # equal, but another object
+    assert not b.device.stacks(others, b.device.dt)
+    law = make_batch_law("impedance", devs, [sc.path, sc.path], None, "cone", b.device.dt, 2)
+    own = BatchSession(others, [sc.path, sc.path], law, dt=b.device.dt)
+    assert own.device is not law.device_stack and np.array_equal(own.device.m11, law.device_stack.m11)

@@ -20,6 +20,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from pter_lab.batch.device import BatchDevice
 from pter_lab.config import check_number
 from pter_lab.control.base import ESTIMATOR_NAMES, Law, Param
 from pter_lab.errors import InputError
@@ -148,6 +149,10 @@ class BatchLaw:
         self.c_max = self.device.c_max
         devs = (device,) * self.n if isinstance(device, Device) else tuple(getattr(device, "devices", device))
         self._devices = devs
+        self.device_stack = (device if isinstance(device, BatchDevice) and device.dt == dt
+                             else BatchDevice.from_devices(devs, dt))  # fmt: skip
+        """The members' device arrays for steps of dt, one stack for the law's estimator and the
+        session that runs the law (``BatchSession`` takes it when its devices are these)."""
         self._decay = np.array([[d for _, d, _ in dev.coil_table(dt)] for dev in devs], dtype=float).reshape(self.n, 4)
         self._estimators: dict[int, Any] = {}
         self._kalman: Any = None  # the members' BatchKalman, built at the first kalman step
@@ -210,7 +215,7 @@ class BatchLaw:
             if self._kalman is None:
                 from pter_lab.batch.control.estimators import BatchKalman
 
-                self._kalman = BatchKalman(self._devices, self.dt)
+                self._kalman = BatchKalman(self._devices, self.dt, self.device_stack)
             theta, omega = self._kalman.update(kal, t, theta, omega)
         other = (est >= 0.5) & ~kal
         if other.any():

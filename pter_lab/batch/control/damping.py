@@ -27,6 +27,7 @@ from pter_lab.control.damping import (
     SUPPORT_G,
     SUPPORT_K,
     Damping,
+    fit_into,
     fit_on_supports,
     joint_damping,
 )
@@ -41,27 +42,14 @@ _SUPPORT_DATA = tuple(
      SUPPORT_G[j, : SUPPORT_K[j], : SUPPORT_K[j]].tolist())
     for j in range(len(SUPPORT_K))
 )  # fmt: skip
-_fit_on_supports = kernel(fit_on_supports)
+_fit_into = kernel(fit_into, fit_on_supports=kernel(fit_on_supports))
 
 
 @kernel
 def _fit_members(c11, c12, c22, w, cols, ks, fs, gs, c, res):
-    """The scalar ``fit_coefficients`` member by member: its own :func:`fit_on_supports`, compiled."""
+    """The scalar ``fit_coefficients`` member by member: its own :func:`fit_into`, compiled."""
     for m in range(len(c11)):
-        a = abs(c12[m])
-        c[m, 0], c[m, 1] = c11[m] - a, c22[m] - a
-        c[m, 2], c[m, 3] = (a, 0.0) if c12[m] < 0 else (0.0, a)
-        res[m] = 0.0
-        if a <= c11[m] and a <= c22[m]:
-            continue
-        j, x0, x1, r = _fit_on_supports(c11[m], c12[m], c22[m], w, ks, fs, gs)
-        for col in range(4):
-            c[m, col] = 0.0
-        if j >= 0:
-            c[m, cols[j, 0]] = x0
-            if ks[j] == 2:
-                c[m, cols[j, 1]] = x1
-        res[m] = r
+        res[m] = _fit_into(c11[m], c12[m], c22[m], w, cols, ks, fs, gs, c[m])
 
 
 def fit_coefficients(c11: np.ndarray, c12: np.ndarray, c22: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

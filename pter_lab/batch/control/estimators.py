@@ -56,11 +56,13 @@ class BatchKalman:
 
     name = "kalman"
 
-    def __init__(self, devices: Sequence[Device], dt: float) -> None:
+    def __init__(self, devices: Sequence[Device], dt: float, stack: BatchDevice | None = None) -> None:
         self.devices = tuple(devices)
         self.n = n = len(self.devices)
         self.dt = dt
-        self.batch_device = BatchDevice.from_devices(self.devices, dt)
+        # the law's stack of these devices when it has one (held once, not twice)
+        same = stack is not None and stack.stacks(self.devices, dt)
+        self.batch_device = stack if same else BatchDevice.from_devices(self.devices, dt)
         self._sub: tuple[np.ndarray, BatchDevice] | None = None
         q, r, fv = np.empty(n), np.empty(n), np.empty(n)
         for i, d in enumerate(self.devices):  # the scalar constructor's arithmetic, per member

@@ -57,7 +57,7 @@ class BatchPredictive(BatchPathLaw):
             for i in np.flatnonzero(self.looped).tolist()
         }
         self.compensate_candidates = p["lag_compensation"] >= 0.5
-        self._steppers: dict[float, BatchDevice] = {}
+        self._steppers: dict[float, BatchDevice] = {self.dt: self.device_stack}  # chained steps: the law's own
         self.command = np.zeros((self.n, 4))
         """(N, 4) the previous command (the ``held`` candidate)."""
 
