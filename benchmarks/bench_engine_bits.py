@@ -9,8 +9,10 @@ whether the files are identical, and over all seeds the rows that differ by the 
 (with its translator) and by path kind, the columns that differ, and the largest relative
 difference of the headline metrics (RMS and max path error, human work, progress).
 
-A differing row is not an error: the tests bound the engines' difference at 1e-9 (trajectory
-and metrics) on the bundled scenarios. This measures where the agreement is exact.
+With the compiled kernels the tests hold the engines to the bit on the bundled scenarios; this
+measures it on random studies (since 2026-12-24: every file identical, ideal and realistic
+sensors). Without numba (``PTER_LAB_COMPILED=0``) the bar is 1e-9, and the files are identical
+where numpy's sin, cos and log are the C library's.
 
 Run: .venv/bin/python benchmarks/bench_engine_bits.py [--seeds 1 40] [--realistic] [--keep DIR]
 (about 15 s a seed on this machine.)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from pter_lab.batch import compiled_step
 from pter_lab.study.runner import chunks, make_trials
 from pter_lab.study.spec import StudySpec
 from pter_lab.study.trials import ENGINES, ScalarEngine, run_chunk
@@ -19,18 +20,28 @@ def _trials(laws, users=3, duration=0.5, path_index=1):
     return [t for t in make_trials(spec, "main", conds, range(users)) if t.path_index == path_index]
 
 
+# With the compiled kernels the batch engine calls what the scalar calls (docs/studies.md, "Same
+# numbers on both engines"): its rows are the scalar's to the bit. The numpy engine (no numba)
+# calls numpy's sin, cos and log, which some CPUs' SIMD versions round differently: there the
+# issue's bound, 1e-9 relative.
+EXACT = compiled_step.enabled()
+
+
 def _close(a, b, rel=1e-9, floor=1e-12):
     if isinstance(a, float) and isinstance(b, float):
         if math.isnan(a) or math.isnan(b):
             return math.isnan(a) and math.isnan(b)
+        if EXACT:  # to the bit, a zero's sign included
+            return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
         return abs(a - b) <= max(rel * max(abs(a), abs(b)), floor)
     return a == b and type(a) is type(b)
 
 
 @pytest.mark.parametrize("laws", [[("free", None), ("damping", None)], [("impedance", "cone")]])
 def test_batch_rows_match_scalar_rows(laws):
-    """Every column of every row: identity, law and user parameters, counts and flags exactly;
-    the metrics (floats) to 1e-9 relative (1e-12 absolute floor for round-off-sized books)."""
+    """Every column of every row: with the kernels to the bit (a zero's sign included); without
+    them identity, law and user parameters, counts and flags exactly, the metrics (floats) to
+    1e-9 relative (1e-12 absolute floor for round-off-sized books)."""
     trials = _trials(laws)
     for ch in chunks(trials, 10):
         want = ScalarEngine().run_chunk(ch)
@@ -58,10 +69,11 @@ def test_batch_engine_is_registered():
     assert ENGINES["scalar"]().name == "scalar"
 
 
-def test_cli_engines_write_the_same_csv_to_round_off(tmp_path):
+def test_cli_engines_write_the_same_csv(tmp_path):
     """`pter-lab study --engine batch` against `--engine scalar` on 6 users × 2 conditions × 1 path
-    × 1 s: the same header and rows; every column but the float metrics byte for byte, the
-    float metrics to 1e-9 relative (1e-12 absolute floor); the summary names its engine."""
+    × 1 s, realistic sensors: with the kernels the same file byte for byte; without them the
+    same header and rows, every column but the float metrics byte for byte, the float metrics to
+    1e-9 relative (1e-12 absolute floor); the summary names its engine."""
     import csv
     import json
 
@@ -83,6 +95,8 @@ def test_cli_engines_write_the_same_csv_to_round_off(tmp_path):
         assert json.loads((tmp_path / eng / "summary.json").read_text())["timing"]["engine"] == eng
     sc, bt = tables["scalar"], tables["batch"]
     assert sc[0] == bt[0] and len(sc) == len(bt) == 1 + 6 * 2
+    if EXACT:
+        assert (tmp_path / "scalar" / "results.csv").read_bytes() == (tmp_path / "batch" / "results.csv").read_bytes()
     for a, b in zip(sc[1:], bt[1:]):
         for col, x, y in zip(sc[0], a, b):
             if x == y:

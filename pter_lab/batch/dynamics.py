@@ -257,20 +257,21 @@ def step(
     nw2 = (-cn * np1 + m11 * np2) / detn
     ke1 = 0.5 * (nw1 * np1 + nw2 * np2)
     slips = np.stack((v1, v2, v1 - v2, v1 + v2), axis=1)
-    slip_work = lam * slips
+    # the books as the scalar sums its one sub-step into 0.0 (so a −0.0 reads 0.0 as there)
+    slip_work = 0.0 + lam * slips
     info = BatchStepInfo(
         capacity=cap,
-        torque=lam / h,
+        torque=(0.0 + lam) / h,
         slip=slips,
         stuck=stuck,
         power=slip_work / h,
         stop_torque=np.zeros((n, 2)),
-        human_work=human,
-        motor_work=motor,
+        human_work=0.0 + human,
+        motor_work=0.0 + motor,
         slip_work=slip_work,
-        stopping=stopping,
+        stopping=0.0 + stopping,
         joint_stops=np.zeros(n),
-        transfer=np.stack((-lam[:, 2] * v2, lam[:, 3] * v2), axis=1),
+        transfer=np.stack((0.0 - lam[:, 2] * v2, 0.0 + lam[:, 3] * v2), axis=1),
         kinetic_before=ke0,
         kinetic_after=ke1,
         hand_torque=np.stack((th_1, th_2), axis=1),

@@ -5,7 +5,8 @@ precomputed data and never re-declares a number) in an object whose ``nearest(x,
 takes arrays of shape (N,) and returns a :class:`BatchNearest`, the fields of the scalar
 :class:`pter_lab.paths.Nearest` with a leading batch axis. Each member gets the answer the
 scalar ``path.nearest(x[i], y[i], hint_s[i])`` gives, computed by the same arithmetic in the
-same order (so they agree to the last bit or two; the tests hold them to 1e-12):
+same order and with the same functions (CPython's ``hypot`` and ``atan2``,
+:mod:`pter_lab.batch.pymath`), so they agree to the bit (the tests hold them to ==):
 
 * line, circle, arc: the closed forms, elementwise;
 * polyline: every segment at once ((N, segments) arrays), the first nearest segment wins as
@@ -29,8 +30,7 @@ answers ``nearest_s`` (the arc length of the nearest point only), ``point_at`` a
 elementwise, with ``atan2`` taken from Python's ``math`` (numpy's differs from it in the last
 bit for a few per cent of arguments; its ``sin``, ``cos``, ``mod`` and ``sqrt`` agree); the
 spline's ``point_at``/``tangent_at`` ask the scalar spline member by member (its arc-length
-inversion is a per-member Newton loop), and its ``nearest_s`` is the batched projection
-(equal to 1e-12, not to the bit).
+inversion is a per-member Newton loop), and its ``nearest_s`` is the batched projection.
 """
 
 from __future__ import annotations
@@ -70,14 +70,6 @@ def _pair(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack((x, y), axis=-1)
 
 
-_atan2_py = np.frompyfunc(math.atan2, 2, 1)
-
-
-def exact_atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Python's ``math.atan2`` elementwise (bit for bit the scalar paths')."""
-    return _atan2_py(y, x).astype(float)
-
-
 class BatchPath:
     """A scalar path answered for N points at a time (subclasses per shape).
 
@@ -98,8 +90,7 @@ class BatchPath:
         raise NotImplementedError
 
     def nearest_s(self, x: np.ndarray, y: np.ndarray, hint_s: np.ndarray | None = None) -> np.ndarray:
-        """Arc length of the nearest point (m), (N,): the scalar ``nearest(...).s`` to the bit
-        (the spline's: to 1e-12)."""
+        """Arc length of the nearest point (m), (N,): the scalar ``nearest(...).s`` to the bit."""
         return self.nearest(x, y, hint_s).s
 
     def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,7 +175,7 @@ class BatchCircle(BatchPath):
         cx, cy, r = self._cx, self._cy, self._r
         dx, dy = x - cx, y - cy
         rho = hypot_array(dx, dy)
-        a = np.mod(np.arctan2(dy, dx), TAU)
+        a = np.mod(pymath.atan2(dy, dx), TAU)
         s = r * a
         s = np.where(s >= self.length, 0.0, s)
         ca, sa = pymath.cos(a), pymath.sin(a)
@@ -202,7 +193,7 @@ class BatchCircle(BatchPath):
     def nearest_s(self, x, y, hint_s=None):
         dx = np.asarray(x, dtype=float) - self._cx
         dy = np.asarray(y, dtype=float) - self._cy
-        s = self._r * np.mod(exact_atan2(dy, dx), TAU)
+        s = self._r * np.mod(pymath.atan2(dy, dx), TAU)
         return np.where(s >= self.length, 0.0, s)
 
     def point_at(self, s):
@@ -227,7 +218,7 @@ class BatchArc(BatchPath):
         y = np.asarray(y, dtype=float)
         cx, cy, r, sweep = self._cx, self._cy, self._r, self._sweep
         dx, dy = x - cx, y - cy
-        rel = np.mod(np.arctan2(dy, dx) - self._a0, TAU)
+        rel = np.mod(pymath.atan2(dy, dx) - self._a0, TAU)
         clamped = rel > sweep
         rel = np.where(clamped, np.where(rel - sweep < TAU - rel, sweep, 0.0), rel)
         a = self._a0 + rel
@@ -243,7 +234,7 @@ class BatchArc(BatchPath):
     def nearest_s(self, x, y, hint_s=None):
         dx = np.asarray(x, dtype=float) - self._cx
         dy = np.asarray(y, dtype=float) - self._cy
-        rel = np.mod(exact_atan2(dy, dx) - self._a0, TAU)
+        rel = np.mod(pymath.atan2(dy, dx) - self._a0, TAU)
         sweep = self._sweep
         rel = np.where(rel > sweep, np.where(rel - sweep < TAU - rel, sweep, 0.0), rel)
         return self._r * rel
@@ -499,14 +490,12 @@ class BatchSpline(BatchPath):
     def _certified(self, qx, qy, f, j) -> np.ndarray:
         """:meth:`Spline._certified` for each member, (M,) bool.
 
-        The same test (``np.hypot`` written as the square root of the sum of squares, equal to
-        an ulp); only its soundness matters for the answer: a certified local minimum is the
-        global one, and an uncertified one goes through the exhaustive search, which returns
-        the same point when it is."""
+        The same test with the same numbers (numpy's ``hypot``, as the scalar's), so a member is
+        certified exactly when the scalar answer is."""
         d = np.sqrt(f)
         wx = self._bcx[None, :] - qx[:, None]
         wy = self._bcy[None, :] - qy[:, None]
-        dist = np.sqrt(wx * wx + wy * wy)
+        dist = np.hypot(wx, wy)
         far = dist - self._brad[None, :] >= d[:, None]
         nb = self._nb
         b0 = j // _BLOCK
@@ -589,8 +578,8 @@ class BatchSpline(BatchPath):
         ddx = 6 * a3 * t + 2 * a2
         ddy = 6 * b3 * t + 2 * b2
         # the frame (Spline._frame): tangent and curvature, or at a cusp the direction of c''
-        sp = np.hypot(dx, dy)
-        acc = np.hypot(ddx, ddy)
+        sp = hypot_array(dx, dy)
+        acc = hypot_array(ddx, ddy)
         regular = sp > 1e-12 * (1.0 + acc)
         with np.errstate(divide="ignore", invalid="ignore"):
             cusp_ok = acc > 0.0
@@ -598,7 +587,7 @@ class BatchSpline(BatchPath):
             ty = np.where(regular, dy / sp, np.where(cusp_ok, ddy / acc, 0.0))
             kappa = np.where(regular, (dx * ddy - dy * ddx) / (sp * sp * sp), 0.0)
         ex, ey = x - px, y - py
-        dist = np.hypot(ex, ey)
+        dist = hypot_array(ex, ey)
         # arc length (Spline._s_of): 6-point Gauss–Legendre from the interval start
         ta = self._ta[j]
         half = 0.5 * (t - ta)
@@ -606,7 +595,7 @@ class BatchSpline(BatchPath):
         acc_s = np.zeros_like(t)
         for xg, wg in zip(_GL_X, _GL_W, strict=True):
             u = mid + half * xg
-            acc_s = acc_s + wg * np.hypot((3 * a3 * u + 2 * a2) * u + a1, (3 * b3 * u + 2 * b2) * u + b1)
+            acc_s = acc_s + wg * hypot_array((3 * a3 * u + 2 * a2) * u + a1, (3 * b3 * u + 2 * b2) * u + b1)
         s = self._tab_s[j] + acc_s * half
         if self.closed:
             s = np.where(s >= self.length, 0.0, s)

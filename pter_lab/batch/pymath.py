@@ -145,6 +145,24 @@ _cos_loop = compiled_step.kernel(_libm_loop(math.cos))
 _tanh_loop = compiled_step.kernel(_libm_loop(math.tanh))
 
 
+@compiled_step.kernel
+def _atan2_loop(y, x, out):
+    for i in range(x.shape[0]):
+        out[i] = math.atan2(y[i], x[i])
+
+
+_python_atan2 = np.frompyfunc(math.atan2, 2, 1)
+
+
+def _atan2_numpy(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return _python_atan2(y, x).astype(float)
+
+
+def atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``math.atan2`` elementwise (rad; (N,) or broadcasting): compiled when the kernels are on,
+    else Python's own per element — never numpy's ``arctan2``, which differs from it in the last
+    bit for ~8 % of arguments on some CPUs."""
+    return _apply(_atan2_loop, _atan2_numpy, y, x)
 
 
 def sin(x: np.ndarray) -> np.ndarray:
@@ -157,6 +175,15 @@ def cos(x: np.ndarray) -> np.ndarray:
     return _apply(_cos_loop, np.cos, x)
 
 
+_python_tanh = np.frompyfunc(math.tanh, 1, 1)
+
+
+def _tanh_numpy(x: np.ndarray) -> np.ndarray:
+    return _python_tanh(x).astype(float)
+
+
 def tanh(x: np.ndarray) -> np.ndarray:
-    """``math.tanh`` elementwise (x: (N,)): compiled when the kernels are on, else ``np.tanh``."""
-    return _apply(_tanh_loop, np.tanh, x)
+    """``math.tanh`` elementwise (x: (N,)): compiled when the kernels are on, else Python's own
+    per element (numpy's ``tanh`` differs from it for ~27 % of arguments on this project's
+    machine; one call a step, in the ``force`` law)."""
+    return _apply(_tanh_loop, _tanh_numpy, x)

@@ -21,12 +21,9 @@ from pter_lab.batch import compiled_step
 from pter_lab.batch.paths import BatchNearest, batch_path
 from pter_lab.paths import Arc, Circle, Line, Nearest, Polyline, Spline, load_path
 
-# Both engines run the same float operations in the same order; numpy's sin/cos/atan2/hypot
-# may differ from the math module's by an ulp or two, which the spline's Newton iteration
-# can carry to ~1e-13 of the curve's size. 1e-12 relative, with an absolute floor of 1e-12
-# of the field's scale (m, or 1/m for curvature), bounds both.
-_TOLERANCE = 1e-12
-
+# Both engines run the same float operations in the same order, with CPython's hypot and atan2
+# (pter_lab.batch.pymath), so every field is the scalar's to the bit (==), the spline's Newton
+# projection included.
 PATH_FILES = sorted((Path(__file__).resolve().parents[2] / "paths").glob("*.yaml"))
 
 EXTRA = {
@@ -51,13 +48,12 @@ IDS = [name for name, _ in PATHS]
 
 
 def assert_nearest_equal(batch: BatchNearest, scalar: list[Nearest], what: str) -> None:
-    """Compare every field of the batched answer with the scalar answers, by name."""
+    """Every field of the batched answer is the scalar answers' (==), by name."""
     for field in Nearest._fields:
         ref = np.array([getattr(s, field) for s in scalar], dtype=float)
         got = np.asarray(getattr(batch, field), dtype=float)
         assert got.shape == ref.shape, f"{what}: {field} shape {got.shape} != {ref.shape}"
-        scale = max(1.0, float(np.max(np.abs(ref)))) if ref.size else 1.0
-        np.testing.assert_allclose(got, ref, rtol=_TOLERANCE, atol=_TOLERANCE * scale, err_msg=f"{what}: {field}")
+        np.testing.assert_array_equal(got, ref, err_msg=f"{what}: {field}")
 
 
 def _queries(path, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -79,7 +75,7 @@ def test_nearest_matches_scalar_without_hint(name, path, engine):
     got = batch_path(path).nearest(x, y)
     ref = [path.nearest(float(a), float(b)) for a, b in zip(x, y, strict=True)]
     assert_nearest_equal(got, ref, name)
-    np.testing.assert_allclose(batch_path(path).distance(x, y), [r.distance for r in ref], rtol=_TOLERANCE, atol=1e-15)
+    np.testing.assert_array_equal(batch_path(path).distance(x, y), [r.distance for r in ref])
 
 
 @pytest.mark.parametrize(("name", "path"), PATHS, ids=IDS)
@@ -181,9 +177,9 @@ def test_unknown_shape_is_refused():
 @pytest.mark.parametrize(("name", "path"), PATHS, ids=IDS)
 def test_follower_queries_are_the_scalar_to_the_bit(name, path, engine):
     """What the batched users ask (``nearest_s``, ``point_at``, ``tangent_at``) is the scalar
-    answer exactly (==) for the closed forms, at random arc lengths, at every vertex and end
-    (where the polyline's tangent switches to the vertex tangent), and at random points; the
-    spline's projection to the 1e-12 of the projection test."""
+    answer exactly (==), at random arc lengths, at every vertex and end
+    (where the polyline's tangent switches to the vertex tangent), and at random points, the
+    spline's projection included."""
     rng = np.random.default_rng(5)
     bp = batch_path(path)
     s = rng.uniform(-path.length, 2 * path.length, 300)
@@ -197,7 +193,4 @@ def test_follower_queries_are_the_scalar_to_the_bit(name, path, engine):
     x, y = _queries(path, rng, 60)
     got = bp.nearest_s(x, y, np.full(x.size, np.nan))
     ref = np.array([path.nearest(float(a), float(b)).s for a, b in zip(x, y)])
-    if isinstance(path, Spline):
-        np.testing.assert_allclose(got, ref, rtol=_TOLERANCE, atol=_TOLERANCE * path.length)
-    else:
-        np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(got, ref)

@@ -3,11 +3,12 @@
 Every bundled scenario is a member of one batch (different paths, scripts, durations,
 seeds and, for one extra member, a different device); the scalar sessions run beside it.
 
-_TOLERANCE: 1e-9 rad on the angles at every step and 1e-9 relative on every metric (the
-issue's bar), with an absolute floor of 1e-15 in the metric's unit for books that are pure
-round-off (a locked pair's `stopping` of −3e-33 J). The batch runs the scalar's arithmetic,
-so in practice they agree to the bit but for numpy's log (sensor noise) and hypot (hand
-saturation), which differ from the C library's in the last bit now and then.
+With the compiled kernels the batch runs the scalar's arithmetic with the scalar's functions
+(the C library's sin, cos, log; CPython's hypot): angles at every step and every metric are
+the scalar's to the bit (==, a zero's sign included). Without them (numpy's sin, cos and log,
+which some CPUs round differently) the issue's bar, _TOLERANCE: 1e-9 rad on the angles at every
+step and 1e-9 relative on every metric, with an absolute floor of 1e-15 in the metric's unit
+for books that are pure round-off (a locked pair's `stopping` of −3e-33 J).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch.control import VECTORISED
 from pter_lab.batch.session import BatchSession
 from pter_lab.control import LAWS, make_law
@@ -27,8 +29,9 @@ from pter_lab.physics.device import Device
 from pter_lab.scenario import Scenario
 from pter_lab.session import Session
 
-_TOLERANCE = 1e-9
-_FLOOR = 1e-15
+EXACT = compiled_step.enabled()
+_TOLERANCE = 0.0 if EXACT else 1e-9
+_FLOOR = 0.0 if EXACT else 1e-15
 # Steps of each drag compared under ideal sensors: the first 3 s (the 3 s drags whole). The
 # batch of 13 members costs ~10 ms a step on this shared machine; the full 10 s drags would
 # make this file several minutes.
@@ -72,6 +75,7 @@ def assert_same_metrics(got: dict, want: dict, where: str) -> None:
         b = g[key]
         if isinstance(a, float) and isinstance(b, float) and not (math.isnan(a) and math.isnan(b)):
             assert abs(a - b) <= _TOLERANCE * abs(a) + _FLOOR, f"{where}: {key} {b} != {a}"
+            assert not EXACT or math.copysign(1.0, a) == math.copysign(1.0, b), f"{where}: {key} {b} != {a}"
         else:
             assert a == b and type(a) is type(b), f"{where}: {key} {b!r} != {a!r}"
 
@@ -112,6 +116,36 @@ def test_realistic_sensors_first_half_second_agree(law, translator, params):
     """Each member draws its own seeded noise stream; until the first quantisation flip the
     trajectories are the scalar's (the first 0.5 s of every bundled drag, here)."""
     _run_both(_scenarios(ideal=False), law, translator, params, steps_cap=500)
+
+
+def test_realistic_sensors_whole_guided_drags():
+    """The 7 guided drags whole (8 s each), realistic sensors, impedance + cone, one batch beside
+    the scalar sessions. With the kernels every step's angles and each drag's metrics
+    dictionary are the scalar's to the bit; without them numpy's functions may round
+    differently, the first quantisation flip then parts the trajectories, and the issue's bar
+    holds: the headline metrics within 2 %."""
+    scs = [replace(Scenario.from_yaml(p), sensors_ideal=False) for p in sorted(ROOT.glob("scenarios/guided_*.yaml"))]
+    assert len(scs) == 7
+    batch = BatchSession.from_scenarios(scs, law="impedance", translator="cone")
+    refs = [_scalar(sc, "impedance", "cone", None) for sc in scs]
+    for k in range(max(sc.steps for sc in scs)):
+        batch.step()
+        for i, ref in enumerate(refs):
+            if k >= scs[i].steps:
+                continue
+            ref.step()
+            if EXACT:
+                got = (float(batch.theta1[i]), float(batch.theta2[i]))
+                assert got == ref.state.theta, f"{scs[i].name}: step {k + 1}: {got} != {ref.state.theta}"
+            if k + 1 < scs[i].steps:
+                continue
+            got, want = batch.metrics(i, scenario="x"), ref.metrics(scenario="x", wall_time=0.0)
+            if EXACT:
+                assert_same_metrics(got, want, scs[i].name)
+            else:
+                for key in ("rms", "max"):
+                    assert got["path_error_m"][key] == pytest.approx(want["path_error_m"][key], rel=0.02)
+                assert got["energy_J"]["human_work"] == pytest.approx(want["energy_J"]["human_work"], rel=0.02)
 
 
 def test_metrics_of_a_member_are_the_scalar_metrics_dictionary():
