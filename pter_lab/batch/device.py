@@ -37,6 +37,18 @@ class Picked(Sequence):
         return (self._devices[int(j)] for j in self._idx)
 
 
+def handle_motion(l1, l2, theta1, theta2, omega1=None, omega2=None):
+    """Handle position x, y (m) and, given joint velocities ω1, ω2 (rad/s), its velocity
+    J(θ)·ω (m/s) of link lengths l1, l2 (m) and angles θ1, θ2 (rad), each (N,): the scalar
+    ``Device.handle`` and ``jacobian`` with their operations in their order; the velocity is
+    ``(None, None)`` without ω. One piece of code for the session, the device and ``predictive``."""
+    s1, c1, s2, c2 = pymath.sin(theta1), pymath.cos(theta1), pymath.sin(theta2), pymath.cos(theta2)
+    x, y = l1 * c1 + l2 * c2, l1 * s1 + l2 * s2
+    if omega1 is None:
+        return x, y, None, None
+    return x, y, -l1 * s1 * omega1 + -l2 * s2 * omega2, l1 * c1 * omega1 + l2 * c2 * omega2
+
+
 @dataclass(frozen=True)
 class BatchDevice:
     """The devices of N batch members (arrays of shape (N,) unless said otherwise)."""
@@ -118,10 +130,7 @@ class BatchDevice:
 
     def handle(self, theta1: np.ndarray, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Handle positions x, y (N,) (m) of joint angles θ1, θ2 (N,) (rad)."""
-        return (
-            self.l1 * pymath.cos(theta1) + self.l2 * pymath.cos(theta2),
-            self.l1 * pymath.sin(theta1) + self.l2 * pymath.sin(theta2),
-        )
+        return handle_motion(self.l1, self.l2, theta1, theta2)[:2]
 
     def kinetic_energy(self, theta1, theta2, omega1, omega2) -> np.ndarray:
         """½ θ̇ᵀ M(θ) θ̇ (N,) (J), the scalar ``Device.kinetic_energy`` on arrays."""

@@ -26,9 +26,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pter_lab.batch import compiled_step, dynamics, path_table, pymath
+from pter_lab.batch import compiled_step, dynamics, path_table
 from pter_lab.batch.control import make_batch_law
-from pter_lab.batch.device import BatchDevice
+from pter_lab.batch.device import BatchDevice, handle_motion
 from pter_lab.batch.dynamics import BatchStepInfo
 from pter_lab.batch.hand import BatchHand
 from pter_lab.batch.ledger import BatchLedger
@@ -321,11 +321,7 @@ class BatchSession:
         dev = self.device
         t = self.k * self.dt
         th1, th2, w1, w2 = self.theta1, self.theta2, self.omega1, self.omega2
-        s1, c1, s2, c2 = pymath.sin(th1), pymath.cos(th1), pymath.sin(th2), pymath.cos(th2)
-        l1, l2 = dev.l1, dev.l2
-        x, y = l1 * c1 + l2 * c2, l1 * s1 + l2 * s2
-        j11, j12, j21, j22 = -l1 * s1, -l2 * s2, l1 * c1, l2 * c2
-        xd, yd = j11 * w1 + j12 * w2, j21 * w1 + j22 * w2
+        x, y, xd, yd = handle_motion(dev.l1, dev.l2, th1, th2, w1, w2)
         if self.users is not None:  # simulated users move the handles
             fx, fy = self.users.force(t, x, y, xd, yd)
         else:

@@ -19,11 +19,10 @@ from __future__ import annotations
 import numpy as np
 
 from pter_lab.batch import dynamics as bdyn
-from pter_lab.batch import pymath
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw
 from pter_lab.batch.control.impedance import BatchImpedance, motor_torque
-from pter_lab.batch.device import BatchDevice
+from pter_lab.batch.device import BatchDevice, handle_motion
 from pter_lab.batch.pymath import hypot_array
 from pter_lab.control.base import Observation
 from pter_lab.control.predictive import CANDIDATES, SAME_COMMAND, SET_SIZE, Predictive
@@ -260,11 +259,8 @@ class BatchPredictive(BatchPathLaw):
 
 def _handle(l1: np.ndarray, l2: np.ndarray, theta: np.ndarray, omega: np.ndarray | None = None):
     """Handle positions (x, y) and velocities J·ω (vx, vy) (m, m/s; each (R,)) of angles
-    ``theta`` and node velocities ``omega`` (R, 2) (the scalar ``Device.handle`` and
-    ``jacobian``); velocities None without ``omega``."""
-    s1, c1, s2, c2 = pymath.sin(theta[:, 0]), pymath.cos(theta[:, 0]), pymath.sin(theta[:, 1]), pymath.cos(theta[:, 1])
-    x = (l1 * c1 + l2 * c2, l1 * s1 + l2 * s2)
-    if omega is None:
-        return x, None
-    w1, w2 = omega[:, 0], omega[:, 1]
-    return x, (-l1 * s1 * w1 + -l2 * s2 * w2, l1 * c1 * w1 + l2 * c2 * w2)
+    ``theta`` and node velocities ``omega`` (R, 2) (:func:`pter_lab.batch.device.handle_motion`);
+    velocities None without ``omega``."""
+    w = (None, None) if omega is None else (omega[:, 0], omega[:, 1])
+    x, y, vx, vy = handle_motion(l1, l2, theta[:, 0], theta[:, 1], *w)
+    return (x, y), (None if omega is None else (vx, vy))
