@@ -92,6 +92,14 @@ def _slip_directions_members(w1, w2, m11, mc, m22, h1, h2, v1, v2, deadband, out
                 out[i, j] = (1.0 if imp > 1e-9 else 0.0) - (1.0 if imp < -1e-9 else 0.0)
 
 
+def _per_member(a: Any, n: int) -> np.ndarray:
+    """``a`` as a contiguous (n,) float array for a compiled loop: a per-member array as it is
+    (most are; numpy's broadcast-and-check costs ~8 µs an argument), a scalar broadcast."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == (n,) and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (n,)))
+
+
 def slip_directions(omega: np.ndarray, kin: Kinematics, deadband: Any) -> np.ndarray:
     """The scalar ``slip_directions`` for every member, (N, 4) of +1, −1, 0."""
     w1, w2 = omega[:, 0], omega[:, 1]
@@ -100,8 +108,7 @@ def slip_directions(omega: np.ndarray, kin: Kinematics, deadband: Any) -> np.nda
         n = omega.shape[0]
         out = np.empty((n, 4))
         arrays = (w1, w2, m11, mc, m22, *kin.hand_torque, *kin.centrifugal, deadband)
-        _slip_directions_members(*(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (n,)))
-                                   for a in arrays), out)  # fmt: skip
+        _slip_directions_members(*(_per_member(a, n) for a in arrays), out)
         return out
     det = m11 * m22 - mc * mc
     t1 = kin.hand_torque[0] - kin.centrifugal[0]
