@@ -20,7 +20,7 @@ Not vectorised, and why:
   one :func:`pter_lab.batch.paths.batch_path`): ``nearest_s``, ``point_at``, ``tangent_at``
   and ``arc_delta`` on (M,) arrays, bit for bit the scalar shape's (``atan2`` is Python's);
   a spline's ``point_at``/``tangent_at`` still ask the scalar spline member by member, and
-  its projection agrees to 1e-12, not to the bit.
+  its projection is the scalar's to the bit too.
 * **Magnitudes.** ``hypot`` is Python's ``math.hypot``, bit for bit: numpy's ``hypot``
   differs from it in the last bit for about 0.6 % of arguments, so :func:`pter_lab.batch.pymath.hypot_array` runs
   CPython's own algorithm on arrays (and ``math.hypot`` itself on zero, subnormal, huge and

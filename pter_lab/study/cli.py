@@ -34,7 +34,8 @@ def add_parser(sub) -> None:
     s.add_argument("--duration", type=float, help="override the trial duration (s)")
     s.add_argument("--engine", choices=("scalar", "batch"), default="scalar",
                    help="run each chunk trial by trial on the scalar session (default, the reference) or as one "
-                        "batch session (the same rows to 1e-9 relative, not to the bit)")  # fmt: skip
+                        "batch session (the same rows: to the bit with numba, the fast extra; to 1e-9 "
+                        "relative without)")  # fmt: skip
     s.add_argument("--quiet", action="store_true", help="no progress output")
     s.set_defaults(func=cmd_study)
 

@@ -251,7 +251,7 @@ class ChunkStore:
         if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
             return self._damaged(f, "not a chunk file (no list of rows)")
         if data.get("engine", "scalar") != engine:
-            return None  # another engine's rows (equal to round-off, not to the bit)
+            return None  # another engine's rows (the same bits only with the compiled kernels)
         rows = data["rows"]
         if trials is not None:
             if len(rows) != len(trials):

@@ -329,8 +329,9 @@ def _batch_engine() -> Any:
     return BatchEngine()
 
 
-# "batch": a chunk as one BatchSession (pter_lab.study.batch_engine); its rows equal the
-# scalar's to round-off (1e-9 relative), not to the bit, so "scalar" stays the reference.
+# "batch": a chunk as one BatchSession (pter_lab.study.batch_engine); its rows are the scalar's
+# to the bit with the compiled kernels and to round-off (1e-9 relative) without them, so
+# "scalar" stays the reference.
 ENGINES: dict[str, Callable[[], Any]] = {"scalar": ScalarEngine, "batch": _batch_engine}
 
 
