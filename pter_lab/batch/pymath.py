@@ -6,7 +6,8 @@ compensated sums, one correction of the root), not the C library's ``hypot`` tha
 numba call; the two disagree in the last bit for ~0.6 % of arguments. One ulp of a distance
 is enough to move a trial whose closed loop amplifies round-off (docs/studies.md, "Same numbers
 on both engines"), so the batch engine measures with these instead; and with :func:`sin`,
-:func:`cos`, :func:`tanh`, the C library's, where numpy's own SIMD versions may differ.
+:func:`cos`, :func:`tanh`, :func:`atan2`, the C library's, where numpy's own SIMD versions may
+differ.
 """
 
 from __future__ import annotations
@@ -151,11 +152,15 @@ def _atan2_loop(y, x, out):
         out[i] = math.atan2(y[i], x[i])
 
 
-_python_atan2 = np.frompyfunc(math.atan2, 2, 1)
+def _python_elementwise(fn, nin: int):
+    """Python's own ``fn`` of ``nin`` arguments element by element, as float arrays (the numpy
+    engine's exact fallback where numpy's version may round differently)."""
+    ufunc = np.frompyfunc(fn, nin, 1)
+    return lambda *args: ufunc(*args).astype(float)
 
 
-def _atan2_numpy(y: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return _python_atan2(y, x).astype(float)
+_atan2_numpy = _python_elementwise(math.atan2, 2)
+_tanh_numpy = _python_elementwise(math.tanh, 1)
 
 
 def atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -173,13 +178,6 @@ def sin(x: np.ndarray) -> np.ndarray:
 def cos(x: np.ndarray) -> np.ndarray:
     """``math.cos`` elementwise (x: (N,) rad): compiled when the kernels are on, else ``np.cos``."""
     return _apply(_cos_loop, np.cos, x)
-
-
-_python_tanh = np.frompyfunc(math.tanh, 1, 1)
-
-
-def _tanh_numpy(x: np.ndarray) -> np.ndarray:
-    return _python_tanh(x).astype(float)
 
 
 def tanh(x: np.ndarray) -> np.ndarray:
