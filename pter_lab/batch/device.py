@@ -79,8 +79,12 @@ class BatchDevice:
     """(N,) bool: the member's device has joint limits."""
 
     @classmethod
-    def from_devices(cls, devices: Sequence[Device], dt: float) -> BatchDevice:
-        """Stack the scalar devices of N members for steps of ``dt`` seconds."""
+    def from_devices(cls, devices: Sequence[Device], dt: float, reuse: BatchDevice | None = None) -> BatchDevice:
+        """Stack the scalar devices of N members for steps of ``dt`` seconds; ``reuse`` itself
+        when it is already that stack (:meth:`stacks`: a stack is never written, so a law, its
+        estimator and its session hold one)."""
+        if reuse is not None and reuse.stacks(devices, dt):
+            return reuse
         devs = tuple(devices)
         n = len(devs)
         tables = np.array([d.coil_table(dt) for d in devs], dtype=float).reshape(n, 4, 3)

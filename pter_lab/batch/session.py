@@ -226,9 +226,7 @@ class BatchSession:
         )
         self.stops = stops
         self.names = tuple(names or ["session"] * n)
-        stack = getattr(law, "device_stack", None)  # the law's stack of these devices: held once
-        same = stack is not None and stack.stacks(self.devices, dt)
-        self.device = stack if same else BatchDevice.from_devices(self.devices, dt)
+        self.device = BatchDevice.from_devices(self.devices, dt, reuse=getattr(law, "device_stack", None))
         self.hand = BatchHand(self.hands, self.scripts)
         self.users = users
         self.reset()

@@ -80,7 +80,12 @@ def assert_same_metrics(got: dict, want: dict, where: str) -> None:
             assert a == b and type(a) is type(b), f"{where}: {key} {b!r} != {a!r}"
 
 
-def _run_both(scs, law, translator, params, steps_cap=None):
+def _run_both(scs, law, translator, params, steps_cap=None, parted_within=None):
+    """Step the batch and the scalar sessions side by side: angles to _TOLERANCE at every step
+    and the metrics at each member's end (assert_same_metrics). ``parted_within`` (relative):
+    without the kernels the trajectories may part at a quantisation flip, and then only the
+    headline metrics are held, to that."""
+    parted = parted_within is not None and not EXACT
     batch = BatchSession.from_scenarios(scs, law=law, translator=translator, params=params)
     refs = [_scalar(sc, law, translator, params) for sc in scs]
     ends = [sc.steps if steps_cap is None else min(sc.steps, steps_cap) for sc in scs]
@@ -93,10 +98,16 @@ def _run_both(scs, law, translator, params, steps_cap=None):
             ref.step()
             d = max(abs(ref.state.theta[0] - batch.theta1[i]), abs(ref.state.theta[1] - batch.theta2[i]))
             worst = max(worst, d)
-            assert d <= _TOLERANCE, f"{scs[i].name} under {law}: {d:.3g} rad apart at step {k + 1}"
+            assert parted or d <= _TOLERANCE, f"{scs[i].name} under {law}: {d:.3g} rad apart at step {k + 1}"
             if k + 1 == end:
                 where = f"{scs[i].name} under {law}/{translator}"
-                assert_same_metrics(batch.metrics(i, scenario="x"), ref.metrics(scenario="x", wall_time=0.0), where)
+                got, want = batch.metrics(i, scenario="x"), ref.metrics(scenario="x", wall_time=0.0)
+                if not parted:
+                    assert_same_metrics(got, want, where)
+                    continue
+                for key in ("rms", "max"):
+                    assert got["path_error_m"][key] == pytest.approx(want["path_error_m"][key], rel=parted_within)
+                assert got["energy_J"]["human_work"] == pytest.approx(want["energy_J"]["human_work"], rel=parted_within)
     return worst
 
 
@@ -126,26 +137,7 @@ def test_realistic_sensors_whole_guided_drags():
     holds: the headline metrics within 2 %."""
     scs = [replace(Scenario.from_yaml(p), sensors_ideal=False) for p in sorted(ROOT.glob("scenarios/guided_*.yaml"))]
     assert len(scs) == 7
-    batch = BatchSession.from_scenarios(scs, law="impedance", translator="cone")
-    refs = [_scalar(sc, "impedance", "cone", None) for sc in scs]
-    for k in range(max(sc.steps for sc in scs)):
-        batch.step()
-        for i, ref in enumerate(refs):
-            if k >= scs[i].steps:
-                continue
-            ref.step()
-            if EXACT:
-                got = (float(batch.theta1[i]), float(batch.theta2[i]))
-                assert got == ref.state.theta, f"{scs[i].name}: step {k + 1}: {got} != {ref.state.theta}"
-            if k + 1 < scs[i].steps:
-                continue
-            got, want = batch.metrics(i, scenario="x"), ref.metrics(scenario="x", wall_time=0.0)
-            if EXACT:
-                assert_same_metrics(got, want, scs[i].name)
-            else:
-                for key in ("rms", "max"):
-                    assert got["path_error_m"][key] == pytest.approx(want["path_error_m"][key], rel=0.02)
-                assert got["energy_J"]["human_work"] == pytest.approx(want["energy_J"]["human_work"], rel=0.02)
+    _run_both(scs, "impedance", "cone", None, parted_within=0.02)
 
 
 def test_metrics_of_a_member_are_the_scalar_metrics_dictionary():

@@ -149,8 +149,8 @@ class BatchLaw:
         self.c_max = self.device.c_max
         devs = (device,) * self.n if isinstance(device, Device) else tuple(getattr(device, "devices", device))
         self._devices = devs
-        self.device_stack = (device if isinstance(device, BatchDevice) and device.dt == dt
-                             else BatchDevice.from_devices(devs, dt))  # fmt: skip
+        given = device if isinstance(device, BatchDevice) else None
+        self.device_stack = BatchDevice.from_devices(devs, dt, reuse=given)
         """The members' device arrays for steps of dt, one stack for the law's estimator and the
         session that runs the law (``BatchSession`` takes it when its devices are these)."""
         self._decay = np.array([[d for _, d, _ in dev.coil_table(dt)] for dev in devs], dtype=float).reshape(self.n, 4)

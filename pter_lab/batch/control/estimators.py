@@ -60,9 +60,7 @@ class BatchKalman:
         self.devices = tuple(devices)
         self.n = n = len(self.devices)
         self.dt = dt
-        # the law's stack of these devices when it has one (held once, not twice)
-        same = stack is not None and stack.stacks(self.devices, dt)
-        self.batch_device = stack if same else BatchDevice.from_devices(self.devices, dt)
+        self.batch_device = BatchDevice.from_devices(self.devices, dt, reuse=stack)  # the law's, if it is this
         self._sub: tuple[np.ndarray, BatchDevice] | None = None
         q, r, fv = np.empty(n), np.empty(n), np.empty(n)
         for i, d in enumerate(self.devices):  # the scalar constructor's arithmetic, per member
