@@ -16,7 +16,7 @@ study's worker processes).
     .venv/bin/python benchmarks/bench_batch.py            # everything (~20 min on 2 cores)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
-    .venv/bin/python benchmarks/bench_batch.py --only rates|predictive|study|memory|profile|kernel   # one section
+    .venv/bin/python benchmarks/bench_batch.py --only rates|predictive|study|memory|profile|kernel|mixed   # one section
     .venv/bin/python benchmarks/bench_batch.py --engine numpy --only rates --sizes 10000   # one row, numpy step
 
 ``--equivalence`` is not about speed: it runs the seven bundled guided drags whole (their own
@@ -372,6 +372,34 @@ def study_throughput(quick: bool) -> None:
           f"--workers 2): {wall:,.1f} s wall, {steps / wall:,.0f} session-steps/s")  # fmt: skip
 
 
+def mixed_translators(repeats: int = 4) -> None:
+    """CPU time of a steady-state step of the throughput study's three ``impedance`` conditions
+    (200 users, one path, one translator each): three batches of 200 against one of 600 whose
+    members translate with their own translator (the study's chunk since 2026-12-24)."""
+    from pter_lab.study.runner import make_trials
+    from pter_lab.study.spec import StudySpec
+
+    spec = StudySpec.from_yaml(ROOT / "benchmarks" / "studies" / "throughput.yaml")
+    conds = [c for c in spec.conditions if c.law == "impedance"]
+    users = range(spec.n_train, spec.users)
+    batches = {"apart": [BatchSession.from_scenarios([t.scenario() for t in make_trials(spec, "main", [c], users)])
+                         for c in conds],
+               "mixed": [BatchSession.from_scenarios([t.scenario() for t in make_trials(spec, "main", conds, users)])]}
+    for group in batches.values():
+        for b in group:
+            b.run(MOVING_FROM)
+    best = {k: np.inf for k in batches}
+    for _ in range(repeats):  # alternated, best of each: the machine's drift hits both alike
+        for key, group in batches.items():
+            t0 = time.process_time()
+            for b in group:
+                b.run(100)
+            best[key] = min(best[key], (time.process_time() - t0) / 100 * 1e3)
+    print(f"\nimpedance × (cone, geometric, naive), 200 users each, steps {MOVING_FROM}+ (CPU, best of {repeats}): "
+          f"three batches of 200 {best['apart']:.2f} ms a step, one batch of 600 {best['mixed']:.2f} ms "
+          f"({best['mixed'] / best['apart']:.2f}×)")  # fmt: skip
+
+
 def equivalence() -> None:
     from pter_lab.control import make_law
 
@@ -415,7 +443,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 and fewer steps")
     ap.add_argument("--equivalence", action="store_true", help="the 7 guided drags against the scalar, full length")
-    ap.add_argument("--only", choices=("rates", "predictive", "study", "memory", "profile", "kernel"),
+    ap.add_argument("--only", choices=("rates", "predictive", "study", "memory", "profile", "kernel", "mixed"),
                     help="run one section")
     ap.add_argument("--sizes", type=int, nargs="+", help="the N of the rate tables (default 1 … 100,000)")
     default = "compiled" if compiled_step.AVAILABLE else "numpy"
@@ -444,6 +472,9 @@ def main() -> None:
     if args.only == "kernel":
         kernel_call()
         return
+    if args.only == "mixed":
+        mixed_translators()
+        return
     sizes = (1, 100, 1_000, 10_000) if args.quick else (1, 100, 1_000, 10_000, 100_000)
     if args.sizes:
         if min(args.sizes) < 1 or max(args.sizes) > 1_000_000:
@@ -468,6 +499,7 @@ def main() -> None:
     profiles(args.quick)
     kernel_call()
     predictive_rates((10, 100, 600) if args.quick else (10, 100, 600, 2_000))
+    mixed_translators()
     study_throughput(args.quick)
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
 

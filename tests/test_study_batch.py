@@ -126,8 +126,8 @@ def test_batch_chunks_hold_a_condition_on_every_path():
 
 
 def test_small_blocks_of_one_law_share_a_batch():
-    """A sweep's candidates (one law and translator) on few users are merged, in order, until a
-    chunk holds BATCH_MIN_USERS user-conditions: 9 candidates × 40 training users make two
+    """A sweep's candidates (one law) on few users are merged, in order, until a chunk holds
+    BATCH_MIN_MEMBERS trials: 9 candidates × 40 training users make two
     chunks of 5 and 4 candidates (600 and 480 members on the 3 paths), not 9 of 120; blocks of
     other laws never join them, and a full block stays alone."""
     from pter_lab.study.runner import BATCH_MIN_USERS
@@ -142,28 +142,47 @@ def test_small_blocks_of_one_law_share_a_batch():
     work = chunks(main, 10, "batch")
     assert sorted(id(t) for c in work for t in c) == sorted(id(t) for t in main)
     for c in work:
-        assert len({(t.phase, t.law, t.translator) for t in c}) == 1
+        assert len({(t.phase, t.law) for t in c}) == 1
         assert {t.path_index for t in c} == set(range(len(spec.paths)))
     imp = [c for c in work if c[0].law == "impedance"]  # 3 × 207 user-conditions: 200, 207, 207, 7
     assert [len({(t.condition, t.user) for t in c}) for c in imp] == [200, 207, 207, 7]
 
 
-def test_batch_engine_resumes_from_its_one_condition_chunks(tmp_path):
-    """A study the batch engine began when a chunk held one condition (a sweep's candidates
-    apart) resumes from those chunk files where they cover one of today's chunks."""
-    from pter_lab.study.runner import BATCH_MIN_USERS, ChunkStore, Executor, _batch_chunks, chunk_id, run_trials
+@pytest.mark.parametrize("layout", [0, 1])
+def test_batch_engine_resumes_from_its_earlier_chunkings(tmp_path, layout):
+    """A study the batch engine began when a chunk held one translator (layout 0) or one
+    condition (layout 1) resumes from those chunk files where they cover one of today's chunks:
+    the three translators of ``impedance`` on one path, 200 users each, are one chunk today."""
+    from pter_lab.study.runner import ChunkStore, Executor, _earlier_batch_chunks, run_trials
 
-    spec = StudySpec.from_yaml("studies/passive_laws.yaml").with_overrides(users=4, duration=0.01)
-    trials = make_trials(spec, "train", spec.sweep.candidates[:3], range(4))
+    spec = StudySpec.from_yaml("benchmarks/studies/throughput.yaml").with_overrides(duration=0.01)
+    conds = [c for c in spec.conditions if c.law == "impedance"]
+    trials = make_trials(spec, "main", conds, range(spec.users))
+    assert len(chunks(trials, 10, "batch")) == 1
+    old = [(c, cid) for c, cid in _earlier_batch_chunks(trials, 10)]
+    old = old[:3] if layout == 0 else old[3:6]
+    assert [len(c) for c, _ in old] == [200, 200, 200] and [len({t.translator for t in c}) for c, _ in old] == [1] * 3
     store = ChunkStore(tmp_path)
-    old = _batch_chunks(trials, BATCH_MIN_USERS, by_law=False)
-    assert len(old) == 3 and len(chunks(trials, 2, "batch")) == 1
-    for c in old:
-        store.save(chunk_id(c, "batch"), [{"mark": f"{t.condition}/{t.path_index}/{t.user}"} for t in c], 0.0,
-                   "batch")  # fmt: skip
-    rows, timing = run_trials(trials, store, Executor(engine="batch"), 2, "test", show_progress=False)
+    for c, cid in old:
+        store.save(cid, [{"mark": f"{t.condition}/{t.user}"} for t in c], 0.0, "batch")
+    rows, timing = run_trials(trials, store, Executor(engine="batch"), 10, "test", show_progress=False)
     assert timing["chunks_run"] == 0 and timing["chunks_reused"] == 1
-    assert [r["mark"] for r in rows] == [f"{t.condition}/{t.path_index}/{t.user}" for t in trials]
+    assert [r["mark"] for r in rows] == [f"{t.condition}/{t.user}" for t in trials]
+
+
+def test_translators_of_one_law_share_a_batch():
+    """On one path a condition's 200 users are 200 trials: the blocks of one law merge until a
+    chunk holds BATCH_MIN_MEMBERS, whatever their translators; other laws stay apart."""
+    from pter_lab.study.runner import BATCH_MIN_MEMBERS
+
+    spec = StudySpec.from_yaml("benchmarks/studies/throughput.yaml").with_overrides(duration=0.01)
+    trials = make_trials(spec, "main", spec.conditions, range(spec.users))
+    work = chunks(trials, 10, "batch")
+    assert sorted(id(t) for c in work for t in c) == sorted(id(t) for t in trials)
+    sizes = {c[0].law: (len(c), sorted({t.translator or "" for t in c})) for c in work}
+    assert len(work) == len(sizes) == 8  # one chunk a law
+    assert sizes["impedance"] == (BATCH_MIN_MEMBERS, ["cone", "geometric", "naive"])
+    assert all(n == 200 for law, (n, _) in sizes.items() if law != "impedance")
 
 
 def test_merged_batch_rows_equal_one_batch_per_condition():

@@ -149,9 +149,10 @@ class BatchTracker:
                 self.fit_sq += r * r
                 np.maximum(self.fit_max, r, out=self.fit_max)
             f = extra.get("region_found")
-            if f is not None:
-                self.region_n += 1
-                self.region_found += np.asarray(f) >= 0.5
+            if f is not None:  # NaN: a member whose translator has no region (a mixed batch)
+                f = np.asarray(f)
+                self.region_n += ~np.isnan(f)
+                self.region_found += f >= 0.5
         if out.tau_desired is None:
             return
         t = info.torque
@@ -240,23 +241,22 @@ class BatchSession:
         translator: str | None = None,
         params: dict[str, Any] | None = None,
     ) -> BatchSession:
-        """One member per scenario (all with one dt and, after the overrides, one law and translator).
+        """One member per scenario (all with one dt and, after the overrides, one law; the
+        translators may differ: each member translates with its own).
 
         ``params`` overrides the scenarios' law parameters: ``{name: number or N numbers}``.
         """
         from pter_lab.control import law_class
 
         scs = [sc.with_controller(law, translator) for sc in scenarios]
-        laws = {
-            (sc.controller.law, sc.controller.translator if law_class(sc.controller.law).uses_translator else None)
-            for sc in scs
-        }
+        laws = {sc.controller.law for sc in scs}
         if len(laws) != 1:
-            raise ValueError(f"one law and translator per batch, got {sorted(laws, key=str)}")
+            raise ValueError(f"one law per batch, got {sorted(laws)}")
         dts = {sc.dt for sc in scs}
         if len(dts) != 1:
             raise ValueError(f"one dt per batch, got {sorted(dts)}")
-        (name, tr), dt = laws.pop(), dts.pop()
+        name, dt = laws.pop(), dts.pop()
+        tr = [sc.controller.translator or "cone" for sc in scs] if law_class(name).uses_translator else None
         if params is None:
             keys = sorted({k for sc in scs for k in sc.controller.params})
             params = {}
@@ -373,7 +373,7 @@ class BatchSession:
             setattr(ledger, f.name, _item(getattr(self.ledger, f.name), i))
         th = (float(self.theta1[i]), float(self.theta2[i]))
         om = (float(self.omega1[i]), float(self.omega2[i]))
-        tr_name = _translator_name(self.law)
+        tr_name = _translator_name(self.law, i)
         view = SimpleNamespace(
             tracker=tracker,
             ledger=ledger,
@@ -418,7 +418,11 @@ def _item(value: Any, i: int) -> Any:
     return value
 
 
-def _translator_name(law: Any) -> str | None:
+def _translator_name(law: Any, i: int) -> str | None:
+    """Member i's translator name (a batched law says it per member)."""
+    of = getattr(law, "translator_of", None)
+    if of is not None:
+        return of(i)
     name = getattr(law, "translator_name", None)
     if name is not None:
         return name

@@ -1,8 +1,8 @@
 """The batch engine of a study: a chunk's trials as the members of one :class:`BatchSession`.
 
 A chunk is a list of trials (different users; on the batch engine's chunking,
-:func:`pter_lab.study.runner.chunks`, one condition, or several of one law and translator, on
-every path of the study). :class:`BatchEngine`
+:func:`pter_lab.study.runner.chunks`, one condition, or several of one law, on every path of
+the study). :class:`BatchEngine`
 builds their scenarios exactly as :class:`~pter_lab.study.trials.ScalarEngine` does
 (:meth:`Trial.scenario`), steps them together in :class:`pter_lab.batch.session.BatchSession`
 with the simulated users batched by :class:`pter_lab.batch.users.BatchFollowers`, and returns
@@ -11,9 +11,9 @@ scalar ``Session.metrics`` run on the member's books)::
 
     rows = BatchEngine().run_chunk(trials)
 
-Every trial of the chunk that can share a batch (the same law, translator, dt and duration;
-parameters, paths, users and seeds may differ: every batched law takes one value of each
-parameter per member) is a member of one batch; trials that cannot are run as separate
+Every trial of the chunk that can share a batch (the same law, dt and duration; parameters,
+translators, paths, users and seeds may differ: every batched law takes one value of each
+parameter and translator per member) is a member of one batch; trials that cannot are run as separate
 batches. A member's row does not depend on which others share its batch, nor on their
 parameters (``tests/batch/test_batch_membership.py``).
 """
@@ -26,7 +26,7 @@ from pter_lab.study.trials import Trial, trial_row
 
 
 def _batch_key(t: Trial) -> tuple:
-    return (t.law, t.translator, t.dt, t.duration)
+    return (t.law, t.dt, t.duration)
 
 
 class BatchEngine:

@@ -2,11 +2,11 @@
 
 The work is cut into chunks. On the scalar engine a chunk is one condition on one path for up
 to ``chunk`` consecutive users. On the batch engine a chunk is one condition on *every* path
-for :data:`BATCH_MIN_USERS` (or ``chunk``, if larger) consecutive users, or, where a condition
-has fewer users (a sweep's training users), several conditions of one law and translator
-until the chunk holds that many user-conditions, so one ``BatchSession`` steps them all, each
-member with its condition's parameters (its cost per step is mostly fixed numpy overhead
-below a few hundred members). Rows never depend on the chunking: every seed belongs to a user, and a
+for :data:`BATCH_MIN_USERS` (or ``chunk``, if larger) consecutive users, or, where that is
+fewer than :data:`BATCH_MIN_MEMBERS` trials (a sweep's training users, a study on one path),
+several conditions of one law until the chunk holds that many, so one ``BatchSession`` steps
+them all, each member with its condition's parameters and translator (its cost per step is
+mostly fixed numpy overhead below a few hundred members). Rows never depend on the chunking: every seed belongs to a user, and a
 batch member's numbers do not depend on the other members (``tests/batch/test_batch_membership.py``).
 
 Each finished chunk is written to ``OUT/chunks/<hash>.json`` (the hash is of the chunk's
@@ -16,9 +16,8 @@ existing studies stay as they were); the file records the engine, and a chunk wr
 another engine is never reused. A chunk file whose rows are not those its trials give (a key
 missing or extra, an identity column that is not the trial's, a metric of the wrong type or not
 finite: :func:`~pter_lab.study.trials.row_problem`) is run again, and stderr says so. A
-rerun skips every chunk already there (on the batch engine also the one-path chunks it wrote
-before its chunks held every path, where they cover a chunk), and Ctrl-C loses only the chunks
-still running.
+rerun skips every chunk already there (on the batch engine also the chunks of its earlier
+chunkings, where they cover a chunk), and Ctrl-C loses only the chunks still running.
 
 Executors: in this process (default); ``workers=N`` starts a ``dask.distributed.LocalCluster``
 of N single-threaded worker processes; ``scheduler=ADDRESS`` uses an existing Dask cluster.
@@ -81,7 +80,10 @@ def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], us
 
 
 BATCH_MIN_USERS = 200
-"""Fewest users per chunk on the batch engine (times the number of paths: its batch size)."""
+"""Fewest users per chunk of one condition on the batch engine (each on every path)."""
+BATCH_MIN_MEMBERS = 600
+"""Fewest members per batch the chunking aims at (a condition's 200 users on 3 paths): below a
+few hundred members a batch's step is mostly fixed numpy overhead (``BatchSession``)."""
 
 
 def chunks(trials: Sequence[Trial], size: int, engine: str = "scalar") -> list[list[Trial]]:
@@ -90,12 +92,13 @@ def chunks(trials: Sequence[Trial], size: int, engine: str = "scalar") -> list[l
     Scalar engine: consecutive users of one (phase, condition, path), at most ``size`` per
     chunk. Batch engine: consecutive users of one (phase, condition), ``max(size,
     BATCH_MIN_USERS)`` per chunk, each on every path they have trials on; blocks of one law
-    and translator smaller than that (a sweep's candidates on its few training users) merged
-    until a chunk holds that many user-conditions (members of one batch, each with its own
-    parameters).
+    with fewer than :data:`BATCH_MIN_MEMBERS` trials (a sweep's candidates on its few
+    training users, the translators of a one-path study) merged until a chunk holds that many:
+    the members of one batch, each with its own parameters and translator.
     """
     if engine == "batch":
-        return _batch_chunks(trials, max(size, BATCH_MIN_USERS), by_law=True)
+        return _batch_chunks(trials, max(size, BATCH_MIN_USERS), lambda t: (t.phase, t.law),
+                             lambda pairs, members: members >= BATCH_MIN_MEMBERS)  # fmt: skip
     out: list[list[Trial]] = []
     for t in trials:
         if out and len(out[-1]) < size and (out[-1][0].phase, out[-1][0].condition, out[-1][0].path_index) == (
@@ -107,18 +110,17 @@ def chunks(trials: Sequence[Trial], size: int, engine: str = "scalar") -> list[l
     return out
 
 
-def _batch_chunks(trials: Sequence[Trial], users: int, *, by_law: bool) -> list[list[Trial]]:
-    """Blocks of ``users`` consecutive users of one (phase, condition) on every path; with
-    ``by_law``, the blocks of one (phase, law, translator) smaller than that are merged, in
-    order, until each holds ``users`` user-conditions (a sweep's 9 candidates × 40 training
-    users: two batches of 5 and 4 candidates, not 9 of 120 members nor one that leaves a
-    second worker idle). Without ``by_law``: the batch chunks before 2026-12-23."""
+def _batch_chunks(trials: Sequence[Trial], users: int, key: Callable[[Trial], tuple],
+                  full: Callable[[int, int], bool]) -> list[list[Trial]]:  # fmt: skip
+    """Blocks of ``users`` consecutive users of one (phase, condition) on every path, the blocks
+    of one ``key(trial)`` merged in order until ``full(user-conditions, trials)`` (a sweep's 9
+    candidates × 40 training users on 3 paths: two batches of 5 and 4 candidates, not 9 of 120
+    members nor one that leaves a second worker idle)."""
     groups: dict[tuple, dict[str, dict[int, list[Trial]]]] = {}
     cond_order: dict[str, int] = {}
     for t in trials:
         cond_order.setdefault(t.condition, len(cond_order))
-        key = (t.phase, t.law, t.translator) if by_law else (t.phase, t.condition)
-        groups.setdefault(key, {}).setdefault(t.condition, {}).setdefault(t.user, []).append(t)
+        groups.setdefault(key(t), {}).setdefault(t.condition, {}).setdefault(t.user, []).append(t)
     out: list[list[Trial]] = []
     for per_cond in groups.values():
         merged: list[Trial] = []
@@ -129,12 +131,23 @@ def _batch_chunks(trials: Sequence[Trial], users: int, *, by_law: bool) -> list[
                 block = order[k : k + users]
                 merged += [t for u in block for t in per_user[u]]
                 pairs += len(block)
-                if pairs >= users or not by_law:
+                if full(pairs, len(merged)):
                     out.append(merged)
                     merged, pairs = [], 0
         if merged:
             out.append(merged)
     return [sorted(c, key=lambda t: (cond_order[t.condition], t.path_index, t.user)) for c in out]
+
+
+def _earlier_batch_chunks(trials: Sequence[Trial], chunk: int) -> list[tuple[list[Trial], str]]:
+    """(chunk, id) of every chunking the batch engine used before, newest first: a chunk a
+    study finished then is reused where it covers one of today's."""
+    users = max(chunk, BATCH_MIN_USERS)
+    out = [(c, chunk_id(c, "batch")) for c in _batch_chunks(  # one translator a batch
+        trials, users, lambda t: (t.phase, t.law, t.translator), lambda pairs, members: pairs >= users)]
+    out += [(c, chunk_id(c, "batch")) for c in _batch_chunks(  # one condition a batch
+        trials, users, lambda t: (t.phase, t.condition), lambda pairs, members: True)]
+    return out + [(c, chunk_id(c)) for c in chunks(trials, chunk)]  # the scalar engine's chunks, one path each
 
 
 def chunk_id(trials: Sequence[Trial], engine: str = "scalar") -> str:
@@ -549,13 +562,8 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
         if rows is not None:
             done[i] = rows
     if engine == "batch" and len(done) < len(work):
-        # chunks the batch engine wrote before: when its chunks were the scalar engine's (one
-        # path, at most ``chunk`` users, ids without the engine), and when they held one
-        # condition (not every condition of a law): reused where they cover a chunk
         legacy: dict[int, dict] = {}
-        before = [(c, chunk_id(c)) for c in chunks(trials, chunk)]
-        before += [(c, chunk_id(c, engine)) for c in _batch_chunks(trials, max(chunk, BATCH_MIN_USERS), by_law=False)]
-        for c, cid in before:
+        for c, cid in _earlier_batch_chunks(trials, chunk):
             rows = store.load(cid, "batch", c)
             if rows is not None:
                 legacy.update(zip(map(id, c), rows))

@@ -25,7 +25,7 @@ number or (N,) numbers.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from pter_lab.batch.control.base import BatchControlOutput, BatchLaw
@@ -36,7 +36,7 @@ from pter_lab.batch.control.force import BatchForceControl
 from pter_lab.batch.control.impedance import BatchActive, BatchImpedance
 from pter_lab.batch.control.loop import BatchScalarLoop
 from pter_lab.batch.control.predictive import BatchPredictive
-from pter_lab.batch.control.translators import BATCH_TRANSLATORS, get_batch_translator
+from pter_lab.batch.control.translators import BATCH_TRANSLATORS, batch_translator_for
 from pter_lab.batch.control.velocity_field import BatchVelocityField
 from pter_lab.control import LAWS, law_class
 
@@ -70,7 +70,7 @@ def make_batch_law(
     device: Any,
     path: Any,
     params: Mapping[str, Any] | None = None,
-    translator: str | None = None,
+    translator: str | Sequence[str] | None = None,
     dt: float = 0.001,
     n: int = 1,
     *,
@@ -79,10 +79,17 @@ def make_batch_law(
 ) -> BatchLaw:
     """Build a batched law by its scalar name (unknown names: the scalar registry's
     ``InputError``), per-member params checked against the scalar declarations, and a
-    batched translator (default ``cone``) for the laws that use one."""
+    batched translator (default ``cone``) for the laws that use one: one name for every member,
+    or N names, one a member (a :class:`MixedTranslator` where they differ)."""
     law_class(name, source, f"{field}.law")
     cls = BATCH_LAWS[name]
-    tr = get_batch_translator(translator or "cone") if cls.scalar.uses_translator else None
+    tr = None
+    if cls.scalar.uses_translator:
+        one = translator is None or isinstance(translator, str)
+        names = [translator or "cone"] * n if one else list(translator)
+        if len(names) != n:
+            raise ValueError(f"{len(names)} translator names for {n} members")
+        tr = batch_translator_for(names)
     return cls(device, path, params, tr, dt, n, source=source, field=f"{field}.params")
 
 

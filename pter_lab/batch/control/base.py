@@ -20,9 +20,11 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from pter_lab.batch.control.translators.mixed import translator_name_of
 from pter_lab.batch.device import BatchDevice
 from pter_lab.config import check_number
 from pter_lab.control.base import ESTIMATOR_NAMES, Law, Param
+from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
 
@@ -183,7 +185,17 @@ class BatchLaw:
 
     @property
     def translator_name(self) -> str | None:
+        """The members' translator (None: none, or one a member: :meth:`translator_of`)."""
         return getattr(self.translator, "name", None)
+
+    def translator_of(self, i: int) -> str | None:
+        """Member i's translator name (None: the law uses none)."""
+        return translator_name_of(self.translator, i)
+
+    def _scalar_translator(self, i: int) -> Any:
+        """Member i's scalar translator (None: the law uses none), for members run as scalar laws."""
+        name = self.translator_of(i)
+        return None if name is None else TRANSLATORS[name]
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Forget the internal state of the members where ``mask`` (N,) is True (all: None)."""

@@ -15,7 +15,6 @@ import numpy as np
 
 from pter_lab.batch.control.base import BatchControlOutput, BatchLaw
 from pter_lab.control.base import Observation
-from pter_lab.control.translators import TRANSLATORS
 from pter_lab.physics.device import Device
 
 
@@ -28,9 +27,9 @@ class BatchScalarLoop(BatchLaw):
         super().__init__(device, path, params, translator, dt, n, **kwargs)
         devs = (device,) * self.n if isinstance(device, Device) else tuple(getattr(device, "devices", device))
         paths = list(path) if isinstance(path, (list, tuple)) else [path] * self.n
-        tr = TRANSLATORS[translator.name] if translator is not None else None
         self.members = [
-            self.scalar(devs[i], paths[i], {k: float(v[i]) for k, v in self.p.items()}, tr, dt) for i in range(self.n)
+            self.scalar(devs[i], paths[i], {k: float(v[i]) for k, v in self.p.items()}, self._scalar_translator(i), dt)
+            for i in range(self.n)
         ]
 
     def reset(self, mask: np.ndarray | None = None) -> None:

@@ -26,7 +26,6 @@ from pter_lab.batch.device import BatchDevice, handle_motion
 from pter_lab.batch.pymath import hypot_array
 from pter_lab.control.base import Observation
 from pter_lab.control.predictive import CANDIDATES, SAME_COMMAND, SET_SIZE, Predictive
-from pter_lab.control.translators import TRANSLATORS
 from pter_lab.physics import dynamics
 from pter_lab.physics.dynamics import State
 
@@ -50,11 +49,11 @@ class BatchPredictive(BatchPathLaw):
         self.looped = np.rint(p["plan_every"]) != 1.0
         """(N,) members run as the scalar law (they plan over several steps)."""
         paths = list(path) if isinstance(path, (list, tuple)) else [path] * self.n
-        tr = TRANSLATORS[translator.name] if translator is not None else None
         self.members = {
-            i: Predictive(self._devices[i], paths[i], {k: float(v[i]) for k, v in p.items()}, tr, dt)
+            i: Predictive(self._devices[i], paths[i], {k: float(v[i]) for k, v in p.items()},
+                          self._scalar_translator(i), dt)
             for i in np.flatnonzero(self.looped).tolist()
-        }
+        }  # fmt: skip
         self.compensate_candidates = p["lag_compensation"] >= 0.5
         self._steppers: dict[float, BatchDevice] = {self.dt: self.device_stack}  # chained steps: the law's own
         self.command = np.zeros((self.n, 4))

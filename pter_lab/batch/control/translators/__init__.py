@@ -7,9 +7,12 @@ for row i.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from pter_lab.batch.control.translators.base import BatchTranslation, BatchTranslator
 from pter_lab.batch.control.translators.cone import BatchConeTranslator
 from pter_lab.batch.control.translators.geometric import BatchGeometricTranslator
+from pter_lab.batch.control.translators.mixed import MixedTranslator, translator_name_of
 from pter_lab.batch.control.translators.naive import BatchNaiveTranslator
 from pter_lab.control.translators import get_translator
 
@@ -25,6 +28,13 @@ def get_batch_translator(name: str) -> BatchTranslator:
     return BATCH_TRANSLATORS[name]
 
 
+def batch_translator_for(names: Sequence[str]) -> BatchTranslator | MixedTranslator:
+    """The translator of N members named ``names`` (N,): the batched translator itself when
+    they all name one, else a :class:`MixedTranslator` of theirs."""
+    trs = [get_batch_translator(nm) for nm in names]
+    return trs[0] if len(set(names)) == 1 else MixedTranslator(trs)
+
+
 __all__ = [
     "BATCH_TRANSLATORS",
     "BatchConeTranslator",
@@ -32,5 +42,8 @@ __all__ = [
     "BatchNaiveTranslator",
     "BatchTranslation",
     "BatchTranslator",
+    "MixedTranslator",
+    "batch_translator_for",
     "get_batch_translator",
+    "translator_name_of",
 ]
