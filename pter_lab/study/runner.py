@@ -6,8 +6,9 @@ for :data:`BATCH_MIN_USERS` (or ``chunk``, if larger) consecutive users, or, whe
 fewer than :data:`BATCH_MIN_MEMBERS` trials (a sweep's training users, a study on one path),
 several conditions of one law until the chunk holds that many, so one ``BatchSession`` steps
 them all, each member with its condition's parameters and translator (its cost per step is
-mostly fixed numpy overhead below a few hundred members). Rows never depend on the chunking: every seed belongs to a user, and a
-batch member's numbers do not depend on the other members (``tests/batch/test_batch_membership.py``).
+mostly fixed numpy overhead below a few hundred members). Rows never depend on the chunking:
+every seed belongs to a user, and a batch member's numbers do not depend on the other members
+(``tests/batch/test_batch_membership.py``, ``tests/batch/test_batch_mixed.py``).
 
 Each finished chunk is written to ``OUT/chunks/<hash>.json`` (the hash is of the chunk's
 trials, on a device file of its contents too, and for an engine other than the scalar one of
