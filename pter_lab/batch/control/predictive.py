@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pter_lab.batch import compiled_step
 from pter_lab.batch import dynamics as bdyn
 from pter_lab.batch.control.base import BatchControlOutput
 from pter_lab.batch.control.common import BatchPathLaw
@@ -143,17 +144,7 @@ class BatchPredictive(BatchPathLaw):
         dev = self.device
         ks = np.arange(_K)
         used = planned[:, None] & (ks[None, :] < self.size[:, None])
-        # a command given twice (to SAME_COMMAND) is predicted once, as the first of them: each
-        # candidate is compared with the earlier predicted ones, in order (the scalar's loop)
-        tol = (SAME_COMMAND * self.c_max)[:, None, :]
-        same = (np.abs(cands[:, :, None, :] - cands[:, None, :, :]) <= tol[:, :, None, :]).all(axis=3)  # [m, k, j]
-        first = np.zeros((n, _K), dtype=bool)
-        slot = np.zeros((n, _K), dtype=np.int64)  # the candidate whose prediction each one takes
-        for k in range(_K):
-            match = same[:, k, :k] & first[:, :k]
-            dup = match.any(axis=1)
-            first[:, k] = used[:, k] & ~dup
-            slot[:, k] = np.where(dup, np.argmax(match, axis=1) if k else 0, k)
+        first, slot = distinct_candidates(cands, SAME_COMMAND * self.c_max, used)
         rows_m, rows_k = np.nonzero(first)
         key = np.where(self.chained[rows_m], -self.horizon[rows_m], self.horizon[rows_m])
         new_th, new_w, ok, rpasses = self._predict(rows_m, key, theta[rows_m], omega[rows_m], self.coil_model[rows_m],
@@ -254,6 +245,50 @@ class BatchPredictive(BatchPathLaw):
                                                   force[idx], motor)  # fmt: skip
         _, (vx, vy) = _handle(self.device.l1[idx], self.device.l2[idx], new_th, new_w)
         return np.stack((np.where(ok, vx, 0.0), np.where(ok, vy, 0.0)), axis=1), passes
+
+
+def distinct_candidates(cands: np.ndarray, tol: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A command given twice (to ``tol``) is predicted once, as the first of them: each used
+    candidate is compared with the earlier predicted ones, in order (the scalar law's loop).
+
+    Args: cands (N, K, 4) commands (N·m), tol (N, 4) how close two commands are the same
+    (N·m), used (N, K) bool. Returns (first (N, K) bool: the candidates predicted, slot (N, K)
+    int: the candidate whose prediction each one takes)."""
+    n, k_all = used.shape
+    first = np.zeros((n, k_all), dtype=bool)
+    slot = np.zeros((n, k_all), dtype=np.int64)
+    if compiled_step.enabled():  # a loop over members: no (N, K, K, 4) temporaries
+        _distinct_members(np.ascontiguousarray(cands, dtype=float), np.ascontiguousarray(tol, dtype=float),
+                          np.ascontiguousarray(used), first, slot)  # fmt: skip
+        return first, slot
+    same = (np.abs(cands[:, :, None, :] - cands[:, None, :, :]) <= tol[:, None, None, :]).all(axis=3)  # [m, k, j]
+    for k in range(k_all):
+        match = same[:, k, :k] & first[:, :k]
+        dup = match.any(axis=1)
+        first[:, k] = used[:, k] & ~dup
+        slot[:, k] = np.where(dup, np.argmax(match, axis=1) if k else 0, k)
+    return first, slot
+
+
+@compiled_step.kernel
+def _distinct_members(cands, tol, used, first, slot):
+    """:func:`distinct_candidates` member by member (fills first and slot)."""
+    n, k_all = used.shape
+    for m in range(n):
+        for k in range(k_all):
+            slot[m, k] = k
+            dup = False
+            for j in range(k):
+                if not first[m, j]:
+                    continue
+                same = True
+                for a in range(4):
+                    same = same and abs(cands[m, k, a] - cands[m, j, a]) <= tol[m, a]
+                if same:
+                    dup = True
+                    slot[m, k] = j
+                    break
+            first[m, k] = used[m, k] and not dup
 
 
 def _handle(l1: np.ndarray, l2: np.ndarray, theta: np.ndarray, omega: np.ndarray | None = None):
