@@ -32,9 +32,13 @@ def _run(trials) -> tuple[np.ndarray, list[dict]]:
     return traj, [b.metrics(i, scenario="m") for i in range(len(scs))]
 
 
-@pytest.mark.parametrize("law", ["force", "velocity_field", "impedance"])
+@pytest.mark.parametrize("law", ["force", "velocity_field", "impedance", "predictive"])
 def test_a_mixed_batch_gives_each_member_its_translators_batch(law, engine):
+    from dataclasses import replace
+
     conds = [c for c in SPEC.conditions if c.law == law]
+    if law == "predictive":  # the bundled study runs it with cone alone
+        conds = [replace(conds[0], name=f"predictive+{tr}", translator=tr) for tr in TRANSLATORS]
     assert sorted(c.translator for c in conds) == sorted(TRANSLATORS)
     trials = make_trials(SPEC, "main", conds, range(3))  # 3 users × 3 paths × 3 translators
     rng = np.random.default_rng(1)
@@ -47,10 +51,9 @@ def test_a_mixed_batch_gives_each_member_its_translators_batch(law, engine):
         assert np.array_equal(mixed[:, idx], alone), tr
         assert [m_mixed[i] for i in idx] == m_alone, tr
         assert all(m["translator"] == tr for m in m_alone)
-    geo = [m for t, m in zip(order, m_mixed) if t.translator == "geometric"]
-    assert all(m["torque_tracking"]["region_found_fraction"] is not None for m in geo)
-    assert all(m["torque_tracking"]["region_found_fraction"] is None for t, m in zip(order, m_mixed)
-               if t.translator != "geometric")  # fmt: skip
+    if law != "predictive":  # (its metrics have no torque tracking: it wants no torque)
+        region = [(t.translator, m["torque_tracking"]["region_found_fraction"]) for t, m in zip(order, m_mixed)]
+        assert all((f is not None) == (tr == "geometric") for tr, f in region)
     assert np.ptp(mixed[:, :, 0]) > 0.0  # they moved
 
 
