@@ -256,7 +256,6 @@ class BatchSession:
         if len(dts) != 1:
             raise ValueError(f"one dt per batch, got {sorted(dts)}")
         name, dt = laws.pop(), dts.pop()
-        tr = [sc.controller.translator or "cone" for sc in scs] if law_class(name).uses_translator else None
         if params is None:
             keys = sorted({k for sc in scs for k in sc.controller.params})
             params = {}
@@ -265,7 +264,8 @@ class BatchSession:
                 params[k] = np.array([sc.controller.params.get(k, default) for sc in scs], dtype=float)
         devices = [sc.device for sc in scs]
         paths = [sc.path for sc in scs]
-        lw = make_batch_law(name, devices, paths, params, tr, dt, len(scs), source=scs[0].source)
+        translators = [sc.controller.translator for sc in scs]  # make_batch_law's default for None
+        lw = make_batch_law(name, devices, paths, params, translators, dt, len(scs), source=scs[0].source)
         return cls(devices, paths, lw, dt=dt, hands=[sc.hand for sc in scs], scripts=[sc.script for sc in scs],
                    sensors_ideal=[sc.sensors_ideal for sc in scs], seeds=[sc.seed for sc in scs],
                    starts=[sc.start for sc in scs], names=[sc.name for sc in scs], users=_users(scs))  # fmt: skip

@@ -79,17 +79,17 @@ def make_batch_law(
 ) -> BatchLaw:
     """Build a batched law by its scalar name (unknown names: the scalar registry's
     ``InputError``), per-member params checked against the scalar declarations, and a
-    batched translator (default ``cone``) for the laws that use one: one name for every member,
-    or N names, one a member (a :class:`MixedTranslator` where they differ)."""
+    batched translator for the laws that use one (ignored for the others): one name for every
+    member, or N names, one a member (a :class:`MixedTranslator` where they differ); None, for
+    all or for a member, is ``cone``."""
     law_class(name, source, f"{field}.law")
     cls = BATCH_LAWS[name]
     tr = None
     if cls.scalar.uses_translator:
-        one = translator is None or isinstance(translator, str)
-        names = [translator or "cone"] * n if one else list(translator)
+        names = [translator] * n if translator is None or isinstance(translator, str) else list(translator)
         if len(names) != n:
             raise ValueError(f"{len(names)} translator names for {n} members")
-        tr = batch_translator_for(names)
+        tr = batch_translator_for([nm or "cone" for nm in names])
     return cls(device, path, params, tr, dt, n, source=source, field=f"{field}.params")
 
 
