@@ -18,13 +18,15 @@ study's worker processes).
     .venv/bin/python benchmarks/bench_batch.py --equivalence   # the 7 guided drags, full length
     .venv/bin/python benchmarks/bench_batch.py --only rates|predictive|study|memory|profile|kernel|mixed   # one section
     .venv/bin/python benchmarks/bench_batch.py --engine numpy --only rates --sizes 10000   # one row, numpy step
+    .venv/bin/python benchmarks/bench_batch.py --noise philox --only rates --sizes 10000   # Philox sensor noise
 
 ``--equivalence`` is not about speed: it runs the seven bundled guided drags whole (their own
 law, realistic sensors) as one batch beside the scalar sessions and prints the first step at
 which any member's angles differ by more than 1e-9 rad and the largest relative difference
 of the headline metrics (the test suite checks the first 0.5 s; this is the full length).
 
-Members are the bundled guided square drag with a seed each (their own noise streams); every
+Members are the bundled guided square drag with a seed each (their own noise streams, from the
+generator ``--noise`` names: ``mt19937`` by default, the memory section measures both); every
 rate and profile is measured from step 300 on, when the handle moves (it rests for the drag's
 first ~0.25 s, where the cheap cases dominate).
 Wall-clock figures depend on the machine's load; the script says how loaded it was.
@@ -33,6 +35,7 @@ Wall-clock figures depend on the machine's load; the script says how loaded it w
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing as mp
 import os
 import time
@@ -45,6 +48,7 @@ from pter_lab.batch import compiled_step
 from pter_lab.batch import dynamics as bdyn
 from pter_lab.batch import friction as bfriction
 from pter_lab.batch.session import BatchSession
+from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.scenario import Scenario
 from pter_lab.session import Session
 
@@ -56,16 +60,18 @@ MOVING_FROM = 300
 (all four actuators stuck, the cheap cases of the translators and the friction step), and
 moves by step 300, as in most of a study's trial."""
 MANUAL = {"brake1": 0.3, "brake2": 0.0, "clutch_direct": 0.8, "clutch_inverting": 0.2}
+NOISE = DEFAULT_NOISE
+"""The members' sensor-noise generator (``--noise``)."""
 
 
-def members(n: int) -> list[Scenario]:
-    sc = replace(Scenario.from_yaml(SCENARIO), sensors_ideal=False)
+def members(n: int, noise: str | None = None) -> list[Scenario]:
+    sc = replace(Scenario.from_yaml(SCENARIO), sensors_ideal=False, noise=noise or NOISE)
     return [replace(sc, seed=i) for i in range(n)]
 
 
-def build(n: int, law: str, translator: str | None) -> BatchSession:
+def build(n: int, law: str, translator: str | None, noise: str | None = None) -> BatchSession:
     params = MANUAL if law == "manual" else None
-    return BatchSession.from_scenarios(members(n), law=law, translator=translator, params=params)
+    return BatchSession.from_scenarios(members(n, noise), law=law, translator=translator, params=params)
 
 
 def batch_rate(n: int, law: str, translator: str | None, steps: int) -> float:
@@ -259,25 +265,46 @@ def held_memory(make, sizes: tuple[int, int] = (1_000, 10_000)) -> tuple[float, 
     return (held[1] - held[0]) / dn, (peak[1] - peak[0]) / dn
 
 
+def noise_cost(kind: str, n: int) -> float:
+    """CPU seconds per member of one reading of ``kind``'s batch noise (four Gaussians)."""
+    from pter_lab.batch.noise import batch_noise
+
+    noise = batch_noise([kind] * n, range(n))
+    noise.next4()  # compiled kernels, before timing
+    best = math.inf
+    for _ in range(5):
+        t0 = time.process_time()
+        for _ in range(156):  # two MT19937 twists
+            noise.next4()
+        best = min(best, (time.process_time() - t0) / 156)
+    return best / n
+
+
 def memory() -> None:
-    """Bytes per member: everything a batch holds (tracemalloc), the part the MT19937 noise
-    generators take, and the physics state arrays alone (``BatchSession.nbytes``)."""
+    """Bytes per member: everything a batch holds (tracemalloc), with each sensor-noise generator
+    (and the part the generator's state takes), with ideal sensors, and the physics state arrays
+    alone (``BatchSession.nbytes``)."""
     n = 10_000
-    b = build(n, "impedance", "cone")
-    mt = b.sensors.noise.nbytes() / n
-    arrays = b.nbytes() / n
-    del b
-    held, peak = held_memory(lambda k: build(k, "impedance", "cone"))
+    for noise in NOISE_GENERATORS:
+        b = build(n, "impedance", "cone", noise)
+        state = b.sensors.noise.nbytes() / n
+        arrays = b.nbytes() / n
+        del b
+        held, peak = held_memory(lambda k: build(k, "impedance", "cone", noise))  # noqa: B023 (called at once)
+        print(f"\nmemory per member, impedance+cone, noise: {noise} (tracemalloc, N = 1,000 → 10,000): {held:,.0f} "
+              f"bytes held between steps, {peak:,.0f} at the peak of a step; of which the generator's state "
+              f"{state:,.0f} (the physics state arrays alone, BatchSession.nbytes: {arrays:,.0f})")  # fmt: skip
     ideal, _ = held_memory(lambda k: BatchSession.from_scenarios(
         [replace(s, sensors_ideal=True) for s in members(k)], law="impedance", translator="cone"))  # fmt: skip
-    print(f"\nmemory per member, impedance+cone (tracemalloc, N = 1,000 → 10,000): {held:,.0f} bytes held between "
-          f"steps, {peak:,.0f} at the peak of a step; of which the MT19937 noise state {mt:,.0f} "
-          f"(the physics state arrays alone, BatchSession.nbytes: {arrays:,.0f}); with ideal sensors {ideal:,.0f} held")
+    print(f"  with ideal sensors {ideal:,.0f} held")
+    costs = ", ".join(f"{g} {1e9 * noise_cost(g, n):.0f}" for g in NOISE_GENERATORS)
+    print(f"  sensor noise, four Gaussians a member (CPU, best of 5 × 156 readings, N = {n:,}): {costs} ns a member")
     from bench_study_engines import study_session
 
-    held, peak = held_memory(lambda k: study_session(k, "impedance", "cone"), sizes=(600, 6_000))
-    print(f"  bundled-study members (simulated users: delay lines, noise streams; N = 600 → 6,000): "
-          f"{held:,.0f} bytes held, {peak:,.0f} at the peak")  # fmt: skip
+    for noise in NOISE_GENERATORS:
+        held, peak = held_memory(lambda k: study_session(k, "impedance", "cone", noise), sizes=(600, 6_000))  # noqa: B023
+        print(f"  bundled-study members, noise: {noise} (simulated users: delay lines, noise streams; N = 600 → "
+              f"6,000): {held:,.0f} bytes held, {peak:,.0f} at the peak")  # fmt: skip
 
 
 def profiles(quick: bool) -> None:
@@ -446,14 +473,19 @@ def main() -> None:
     ap.add_argument("--only", choices=("rates", "predictive", "study", "memory", "profile", "kernel", "mixed"),
                     help="run one section")
     ap.add_argument("--sizes", type=int, nargs="+", help="the N of the rate tables (default 1 … 100,000)")
+    ap.add_argument("--noise", choices=NOISE_GENERATORS, default=DEFAULT_NOISE,
+                    help="the members' sensor-noise generator (the memory section measures both)")
     default = "compiled" if compiled_step.AVAILABLE else "numpy"
     ap.add_argument("--engine", choices=("compiled", "numpy"), default=default,
                     help="the batched physics step: the numba kernel (default when numba is installed) or numpy")
     args = ap.parse_args()
+    global NOISE
+    NOISE = args.noise
     compiled_step.set_enabled(args.engine == "compiled")
     os.environ["PTER_LAB_COMPILED"] = "1" if args.engine == "compiled" else "0"  # the study's workers
     print(f"batched physics step: {args.engine}"
-          + (f" (numba {compiled_step.numba.__version__})" if args.engine == "compiled" else ""))
+          + (f" (numba {compiled_step.numba.__version__})" if args.engine == "compiled" else "")
+          + f"; sensor noise: {NOISE}")
     if args.equivalence:
         equivalence()
         return

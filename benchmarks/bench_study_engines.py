@@ -121,13 +121,15 @@ def child_cpu(tree: Path, users: int, duration: float, law: str, tr: str | None,
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def study_session(n: int, law: str, tr: str | None):
+def study_session(n: int, law: str, tr: str | None, noise: str = "mt19937"):
     """One BatchSession of ``n`` members of the bundled study (simulated users, the condition on
-    every path), as the study's batch engine builds them."""
+    every path), as the study's batch engine builds them; ``noise``: the sensors' generator."""
+    from dataclasses import replace
+
     from pter_lab.batch.session import BatchSession
 
     trials = trials_for(math.ceil(n / 3), 1.0, law, tr)[:n]
-    return BatchSession.from_scenarios([t.scenario() for t in trials])
+    return BatchSession.from_scenarios([replace(t.scenario(), noise=noise) for t in trials])
 
 
 def profile_study(n: int, law: str, tr: str | None, steps: int) -> dict[str, float]:

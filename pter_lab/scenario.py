@@ -10,6 +10,7 @@ duration: 4.0                  # s; the run has round(duration / dt) steps
 dt: 0.001                      # s, control and physics step; step k starts at t = k·dt
 sensors: realistic             # or ideal
 seed: 0
+noise: mt19937                 # the sensor-noise generator: mt19937 (the default) or philox
 start: {handle: [0.0, 0.40]}   # or {joints_deg: [a, b], joint_velocity_deg_s: [w1, w2]}
 hand:
   stiffness: 400               # N/m
@@ -44,6 +45,7 @@ from pter_lab.config import MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGE
 from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
+from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.users import UserSpec
 
 
@@ -85,6 +87,8 @@ class Scenario:
     """How the file named the path (as written)."""
     user: UserSpec | None = None
     """A simulated user (``user:``) that moves the handle instead of the hand script."""
+    noise: str = DEFAULT_NOISE
+    """The sensor-noise generator (:data:`pter_lab.physics.noise.NOISE_GENERATORS`)."""
 
     @property
     def steps(self) -> int:
@@ -108,8 +112,8 @@ class Scenario:
         from pter_lab.control import law_class
         from pter_lab.paths import check_path_files, load_path
 
-        f.only("version", "name", "device", "path", "controller", "duration", "dt", "sensors", "seed", "start", "hand",
-               "user")  # fmt: skip
+        f.only("version", "name", "device", "path", "controller", "duration", "dt", "sensors", "seed", "noise", "start",
+               "hand", "user")  # fmt: skip
         f.version()
         name = f.name("name", Path(f.source).stem[:100])
         device_spec = f.string("device", "default")
@@ -149,12 +153,13 @@ class Scenario:
                              f"at most {MAX_STEPS} steps per run (round(duration / dt))")  # fmt: skip
         sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
         seed = int(f.number("seed", 0, integer=True, within="seed"))
+        noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
         start = _start(f, device)
         hand, script = _hand(f, duration)
         user = _user(f, path, script)
         f.done()
         return cls(name, device, path, Controller(law, translator, params), duration, dt, sensors == "ideal",
-                   seed, start, hand, script, f.source, device_spec, path_spec, user)  # fmt: skip
+                   seed, start, hand, script, f.source, device_spec, path_spec, user, noise)  # fmt: skip
 
     def with_controller(self, law: str | None = None, translator: str | None = None) -> Scenario:
         """The same scenario under another law and/or translator. When the law changes, the
@@ -185,6 +190,8 @@ class Scenario:
         out["dt"] = self.dt
         out["sensors"] = "ideal" if self.sensors_ideal else "realistic"
         out["seed"] = self.seed
+        if self.noise != DEFAULT_NOISE:  # a file without the field is the default's
+            out["noise"] = self.noise
         out["start"] = {
             "joints_deg": [math.degrees(a) for a in self.start.theta],
             "joint_velocity_deg_s": [math.degrees(w) for w in self.start.omega],

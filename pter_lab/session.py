@@ -22,6 +22,7 @@ from pter_lab.physics.device import Device
 from pter_lab.physics.dynamics import State, StepInfo
 from pter_lab.physics.hand import HandParams, HandScript, TargetSmoother
 from pter_lab.physics.ledger import EnergyLedger
+from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.physics.sensors import Reading, Sensors
 from pter_lab.scenario import Scenario, Start
 
@@ -136,6 +137,7 @@ class Session:
         script: scripted hand targets and forces (empty for a live hand).
         sensors_ideal: read the truth instead of the realistic sensors.
         seed: seed of the sensor noise.
+        noise: the sensor-noise generator (:data:`pter_lab.physics.noise.NOISE_GENERATORS`).
         start: initial pose.
         stops: joint stops active.
         record: keep one row per step (for ``--trace`` and ``--plot``).
@@ -153,6 +155,7 @@ class Session:
         script: HandScript | None = None,
         sensors_ideal: bool = False,
         seed: int = 0,
+        noise: str = DEFAULT_NOISE,
         start: Start | None = None,
         stops: bool = True,
         record: bool = False,
@@ -167,6 +170,7 @@ class Session:
         self.script = script or HandScript()
         self.sensors_ideal = sensors_ideal
         self.seed = seed
+        self.noise = noise
         self.start = start or Start(device.inverse_kinematics(0.0, 0.40))
         self.stops = stops
         self.record = record
@@ -184,7 +188,7 @@ class Session:
         c = sc.controller
         lw = make_law(c.law, sc.device, sc.path, c.params, c.translator, sc.dt, source=sc.source)
         return cls(sc.device, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script, sensors_ideal=sc.sensors_ideal,
-                   seed=sc.seed, start=sc.start, record=record, name=sc.name,
+                   seed=sc.seed, noise=sc.noise, start=sc.start, record=record, name=sc.name,
                    user=sc.user.build() if sc.user is not None else None)  # fmt: skip
 
     # -- state ----------------------------------------------------------------------------
@@ -192,7 +196,8 @@ class Session:
         """Back to the start pose, books cleared, time 0 (law and path kept)."""
         self.state = State(self.start.theta, self.start.omega)
         self.k = 0
-        self.sensors = Sensors(self.device.sensors, self.dt, ideal=self.sensors_ideal, seed=self.seed)
+        self.sensors = Sensors(self.device.sensors, self.dt, ideal=self.sensors_ideal, seed=self.seed,
+                               noise=self.noise)  # fmt: skip
         self.sensors.reset(self.start.theta, self.start.omega)
         self.ledger = EnergyLedger.starting_at(self.device.kinetic_energy(*self.start.theta, *self.start.omega))
         self.tracker = Tracker()

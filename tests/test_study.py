@@ -304,7 +304,7 @@ def test_trial_scenario_is_what_its_exported_file_reads_back_as():
     t = make_trials(spec, "main", spec.conditions[1:2], [2])[1]
     direct = t.scenario()
     from_file = Scenario.from_fields(Fields(t.scenario_dict(), "/tmp/t.yaml"))
-    for field in ("device", "controller", "duration", "dt", "sensors_ideal", "seed", "hand", "script", "user"):
+    for field in ("device", "controller", "duration", "dt", "sensors_ideal", "seed", "noise", "hand", "script", "user"):
         assert getattr(direct, field) == getattr(from_file, field), field
     assert direct.start == from_file.start and direct.path == from_file.path
     a, b = Session.from_scenario(direct), Session.from_scenario(from_file)

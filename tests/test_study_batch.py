@@ -212,7 +212,8 @@ def test_chunk_files_are_not_shared_between_engines(tmp_path):
     from pter_lab.study.runner import ChunkStore, chunk_id
 
     trials = _trials([("free", None)], users=2, duration=0.1)
-    text = json.dumps([asdict(t) for t in trials], sort_keys=True, default=str)
+    before = [{k: v for k, v in asdict(t).items() if k != "noise"} for t in trials]  # the default noise: not hashed
+    text = json.dumps(before, sort_keys=True, default=str)
     assert chunk_id(trials) == chunk_id(trials, "scalar") == hashlib.sha256(text.encode()).hexdigest()[:20]
     assert chunk_id(trials, "batch") != chunk_id(trials)
     store = ChunkStore(tmp_path)

@@ -104,12 +104,18 @@ def test_chunk_ids_of_a_bundled_device_are_the_plain_hash_of_the_trials():
         spec = StudySpec.from_fields(Fields(tiny(device=device), "/tmp/s.yaml"))
         trials = make_trials(spec, "main", spec.conditions, range(2))
         assert {type(t) for t in trials} == {Trial}
-        text = json.dumps([asdict(t) for t in trials], sort_keys=True, default=str)
+        # the fields trials had before the noise generator was one (the default's is not hashed)
+        before = [{k: v for k, v in asdict(t).items() if k != "noise"} for t in trials]
+        text = json.dumps(before, sort_keys=True, default=str)
         assert chunk_id(trials) == hashlib.sha256(text.encode()).hexdigest()[:20]
+        philox = StudySpec.from_fields(Fields({**tiny(device=device), "noise": "philox"}, "/tmp/s.yaml"))
+        other = make_trials(philox, "main", philox.conditions, range(2))
+        assert {t.noise for t in other} == {"philox"} and chunk_id(other) != chunk_id(trials)
     spec = StudySpec.from_fields(Fields(tiny(device=str(DEVICE)), "/tmp/s.yaml"))
     trials = make_trials(spec, "main", spec.conditions, range(2))
     assert {type(t) for t in trials} == {DeviceFileTrial}
-    assert trials[0].device() == Trial(*[getattr(trials[0], k) for k in Trial.__dataclass_fields__]).device()
+    fields = [k for k, f in Trial.__dataclass_fields__.items() if not f.kw_only]
+    assert trials[0].device() == Trial(*[getattr(trials[0], k) for k in fields]).device()
 
 
 # -- 2. limits on the work ------------------------------------------------------------------------

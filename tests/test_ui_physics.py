@@ -171,3 +171,39 @@ def test_a_scenario_session_runs_in_the_child_as_pter_lab_run_runs_it(physics):
     assert f.state == g.state and f.target == g.target and f.hand_force == g.hand_force
     assert r.snapshot.ledger.as_dict() == local.ledger.as_dict()
     assert r.snapshot.session.script.targets  # the server's copy knows a script drives the hand
+
+
+def test_a_scenarios_noise_generator_reaches_the_lab_the_child_and_its_recordings(make_lab, tmp_path):
+    """``serve --scenario`` of a ``noise: philox`` file: the lab's live sessions (the server's copy
+    and the child's, built from the plain spec) draw Philox noise and run alike, and a recording
+    saved from it names the generator (it replays with it)."""
+    import yaml
+
+    from pter_lab.physics.noise import PhiloxNoise
+    from pter_lab.scenario import Scenario
+    from pter_lab.session import Session
+    from pter_lab.ui.realtime import Recording
+
+    d = yaml.safe_load((REPO / "scenarios" / "guided_base_arc.yaml").read_text())
+    d["path"] = str(REPO / "paths" / "base_arc.yaml")
+    d["noise"] = "philox"
+    file = tmp_path / "philox.yaml"
+    file.write_text(yaml.safe_dump(d), encoding="utf-8")
+    lab = make_lab(scenario=file, law=None)
+    assert lab.live.noise == "philox"
+    spec, server_copy = lab.new_live_session("impedance", None, "cone", load_path(REPO / "paths" / "base_arc.yaml"))
+    assert spec["noise"] == "philox" and isinstance(server_copy.sensors.noise, PhiloxNoise)
+    child = build_session(pickle.loads(pickle.dumps(spec)))
+    assert isinstance(child.sensors.noise, PhiloxNoise)
+    child.run(100)
+    server_copy.run(100)
+    assert child.state == server_copy.state
+    s = lab.runner.session
+    assert isinstance(s.sensors.noise, PhiloxNoise) and s.noise == "philox"
+    law = s.law
+    rec = Recording(session=s, start_k=0, start_theta=s.state.theta, start_omega=s.state.omega, every=20,
+                    law=law.name, translator=getattr(law.translator, "name", None), params=dict(law.p), path=s.path,
+                    samples=[(0.0, (0.0, 0.4)), (0.1, (0.01, 0.4))], end_t=0.1)  # fmt: skip
+    saved = Scenario.from_yaml(lab.save_recording(rec, "philox drag"))
+    assert saved.noise == "philox"
+    assert isinstance(Session.from_scenario(saved).sensors.noise, PhiloxNoise)

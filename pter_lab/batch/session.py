@@ -38,6 +38,7 @@ from pter_lab.paths.base import BRANCH_JUMP
 from pter_lab.physics.device import Device
 from pter_lab.physics.hand import HandParams, HandScript
 from pter_lab.physics.ledger import EnergyLedger
+from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.scenario import Scenario, Start
 
 
@@ -185,6 +186,7 @@ class BatchSession:
         scripts: N scripts (None: empty).
         sensors_ideal: one flag, or N flags.
         seeds: N sensor-noise seeds.
+        noise: N sensor-noise generators (``mt19937`` or ``philox``); None: the default for all.
         starts: N initial poses (None: the scalar default, handle at (0, 0.40)).
         stops: joint stops active.
         names: N scenario names (for ``metrics``).
@@ -204,6 +206,7 @@ class BatchSession:
         scripts: Sequence[HandScript | None] | None = None,
         sensors_ideal: bool | Sequence[bool] = False,
         seeds: Sequence[int] | None = None,
+        noise: Sequence[str] | None = None,
         starts: Sequence[Start | None] | None = None,
         stops: bool = True,
         names: Sequence[str] | None = None,
@@ -222,6 +225,10 @@ class BatchSession:
         ideal = np.broadcast_to(np.asarray(sensors_ideal, dtype=bool), (n,)).copy()
         self.sensors_ideal = ideal
         self.seeds = tuple(int(s) for s in (seeds if seeds is not None else [0] * n))
+        self.noise = None if noise is None or set(noise) == {DEFAULT_NOISE} else tuple(noise)
+        """The members' sensor-noise generators (None: the default for all)."""
+        if noise is not None and len(noise) != n:
+            raise ValueError(f"{len(noise)} noise generators for {n} members")
         self.starts = tuple(
             s or Start(d.inverse_kinematics(0.0, 0.40)) for s, d in zip(starts or [None] * n, self.devices)
         )
@@ -268,7 +275,8 @@ class BatchSession:
         lw = make_batch_law(name, devices, paths, params, translators, dt, len(scs), source=scs[0].source)
         return cls(devices, paths, lw, dt=dt, hands=[sc.hand for sc in scs], scripts=[sc.script for sc in scs],
                    sensors_ideal=[sc.sensors_ideal for sc in scs], seeds=[sc.seed for sc in scs],
-                   starts=[sc.start for sc in scs], names=[sc.name for sc in scs], users=_users(scs))  # fmt: skip
+                   noise=[sc.noise for sc in scs], starts=[sc.start for sc in scs], names=[sc.name for sc in scs],
+                   users=_users(scs))  # fmt: skip
 
     # -- state ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -281,7 +289,8 @@ class BatchSession:
         self.coil = np.zeros((n, 4))
         self.k = 0
         self.sensors = BatchSensors(
-            [d.sensors for d in self.devices], self.dt, ideal=bool(self.sensors_ideal.all()), seeds=self.seeds
+            [d.sensors for d in self.devices], self.dt, ideal=bool(self.sensors_ideal.all()), seeds=self.seeds,
+            noise=self.noise,
         )
         self.sensors.reset(self.omega1, self.omega2)
         ke = np.array([d.kinetic_energy(*s.theta, *s.omega) for d, s in zip(self.devices, self.starts)])

@@ -24,17 +24,18 @@ That is not "a few 0.01 rad/s": slips below ~0.2 rad/s are not resolved, and the
 ``slip_deadband`` (0.3 rad/s) is chosen from these figures (``benchmarks/bench_sensing.py``
 measures them, against the model and on the guided drags).
 
-Noise comes from a ``random.Random`` seeded by the scenario, so the same seed gives the same
-run bit for bit.
+Noise comes from the generator the scenario names (:mod:`pter_lab.physics.noise`: Python's
+``random.Random``, the default, or numpy's ``Philox``) seeded by the scenario, so the same seed
+gives the same run bit for bit.
 """
 
 from __future__ import annotations
 
 import math
-import random
 from typing import NamedTuple
 
 from pter_lab.physics.device import SensorSpec
+from pter_lab.physics.noise import DEFAULT_NOISE, make_noise
 
 
 class Reading(NamedTuple):
@@ -56,13 +57,15 @@ class Sensors:
         dt: sample period (s).
         ideal: True reads the truth (no quantisation, noise or filter lag).
         seed: seed of the noise generator.
+        noise: the noise generator (:data:`pter_lab.physics.noise.NOISE_GENERATORS`).
     """
 
-    def __init__(self, spec: SensorSpec, dt: float, *, ideal: bool = False, seed: int = 0) -> None:
+    def __init__(self, spec: SensorSpec, dt: float, *, ideal: bool = False, seed: int = 0,
+                 noise: str = DEFAULT_NOISE) -> None:  # fmt: skip
         self.spec = spec
         self.dt = dt
         self.ideal = ideal
-        self.rng = random.Random(seed)
+        self.noise = make_noise(noise, seed)
         self.quantum = math.radians(spec.angle_range_deg) / (2**spec.angle_bits)
         """Angle resolution (rad per count)."""
         self.angle_noise = math.radians(spec.angle_noise_deg)
@@ -70,9 +73,9 @@ class Sensors:
         self._last: tuple[float, float] | None = None
         self._omega = (0.0, 0.0)
 
-    def _angle(self, a: float) -> float:
+    def _angle(self, a: float, g: float) -> float:
         q = self.quantum
-        return round((a + self.rng.gauss(0.0, self.angle_noise)) / q) * q
+        return round((a + (0.0 + g * self.angle_noise)) / q) * q
 
     def reset(self, theta: tuple[float, float], omega: tuple[float, float]) -> None:
         """Start the estimator at a known state (a run starts with the filter settled)."""
@@ -82,7 +85,8 @@ class Sensors:
     def read(self, theta: tuple[float, float], omega: tuple[float, float], force: tuple[float, float]) -> Reading:
         if self.ideal:
             return Reading(theta, omega, force)
-        m = (self._angle(theta[0]), self._angle(theta[1]))
+        g = self.noise.next4()
+        m = (self._angle(theta[0], g[0]), self._angle(theta[1], g[1]))
         if self._last is None:
             self._last = (m[0] - omega[0] * self.dt, m[1] - omega[1] * self.dt)
         raw1 = (m[0] - self._last[0]) / self.dt
@@ -92,7 +96,7 @@ class Sensors:
         self._last = m
         self._omega = w
         sd = self.spec.force_noise_N
-        f = (force[0] + self.rng.gauss(0.0, sd), force[1] + self.rng.gauss(0.0, sd))
+        f = (force[0] + (0.0 + g[2] * sd), force[1] + (0.0 + g[3] * sd))
         return Reading(m, w, f)
 
 

@@ -1,9 +1,9 @@
 """``pter-lab study export RESULTS_CSV ROW --out scenario.yaml``: one trial as a scenario file.
 
 The scenario names the trial's path file (relative to the new file), its law, translator and
-parameters, the follower with its seed and every parameter, the sensor seed and the start
-pose, so ``pter-lab run`` (and ``pter-lab serve --scenario``) replays the trial exactly: the
-same metrics as its row.
+parameters, the follower with its seed and every parameter, the sensor seed, its noise
+generator (where it is not the default) and the start pose, so ``pter-lab run`` (and
+``pter-lab serve --scenario``) replays the trial exactly: the same metrics as its row.
 
 The results file is read like every input (a regular file of bounded size, streamed; see
 :func:`pter_lab.study.outputs.iter_csv`) and the row is checked before anything is written:
@@ -29,12 +29,16 @@ from pter_lab.config import MAX_NAME_CHARS, check_string
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs, check_target, same_file
 from pter_lab.physics.device import BUILT_IN_DEVICES
+from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.study.outputs import iter_csv
 from pter_lab.study.trials import ID_COLUMNS, Trial, freeze
 from pter_lab.users import PARAM_NAMES, FollowerParams
 
-REQUIRED_COLUMNS: tuple[str, ...] = ID_COLUMNS + tuple(f"user.{n}" for n in PARAM_NAMES)
-"""The columns an export reads (a results.csv of pter-lab study has them all)."""
+REQUIRED_COLUMNS: tuple[str, ...] = tuple(c for c in ID_COLUMNS if c != "noise") + tuple(
+    f"user.{n}" for n in PARAM_NAMES
+)
+"""The columns an export needs (a results.csv of pter-lab study has them all; ``noise``, the
+sensor-noise generator, is read where it is there: results written before it are the default's)."""
 MAX_SEED = 2**63 - 1
 """Largest user seed (what a scenario's ``user.seed`` accepts)."""
 HEADER = "# Exported by pter-lab study export: replays one trial of a study exactly.\n"
@@ -102,6 +106,9 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
     sensors = row["sensors"]
     if sensors not in ("ideal", "realistic"):
         raise InputError(source, _where(n, "sensors"), _cell(sensors), "one of: realistic, ideal")
+    noise = row.get("noise", DEFAULT_NOISE)
+    if noise not in NOISE_GENERATORS:
+        raise InputError(source, _where(n, "noise"), _cell(noise), "one of: " + ", ".join(NOISE_GENERATORS))
     device = row["device"]
     if device not in BUILT_IN_DEVICES:
         device = _check_file_name(row, "device", source, "device file")
@@ -114,7 +121,7 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
                  freeze(path.to_dict()), _text(row, "condition", source), check_string(row["law"], source,
                  _where(n, "law")), check_string(row["translator"], source, _where(n, "translator")) or None,
                  tuple(params), device, _num(row, "duration", source), _num(row, "dt", source),
-                 sensors == "ideal")  # fmt: skip
+                 sensors == "ideal", noise=noise)  # fmt: skip
 
 
 def _find_row(results: str | Path, row: int) -> tuple[dict[str, str], set[str], set[str]]:

@@ -29,9 +29,18 @@ from typing import Any
 
 from pter_lab.config import open_regular, text_lines
 from pter_lab.errors import InputError
+from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.study.spec import METRICS
 from pter_lab.study.trials import ID_COLUMNS
 from pter_lab.users import PARAM_NAMES
+
+
+def _noise_note(s: dict) -> str:
+    """The sensor-noise generator, where it is not the default (reports of default studies read
+    as before the choice existed)."""
+    if s["sensors"] == "ideal" or s.get("noise", DEFAULT_NOISE) == DEFAULT_NOISE:
+        return ""
+    return f" ({md_text(s['noise'])} noise)"
 
 
 def columns(rows: Sequence[dict]) -> list[str]:
@@ -223,9 +232,9 @@ def report_markdown(summary: dict) -> str:
     lines.append(f"{s['users_reported']} held-out simulated users ({s['n_train']} other, training users picked the "
                  f"sweep's parameters)" if s["n_train"] else f"{s['users_reported']} simulated users")  # fmt: skip
     lines[-1] += (f" × {len(conds)} conditions × {len(s['paths'])} paths ({', '.join(map(md_text, s['paths']))}), "
-                  f"{s['duration']:g} s per trial at dt = {s['dt']:g} s, {md_text(s['sensors'])} sensors. Each user's "
-                  f"value is "
-                  f"its mean over the paths; means and paired differences with 95 % bootstrap CIs (BCa, "
+                  f"{s['duration']:g} s per trial at dt = {s['dt']:g} s, {md_text(s['sensors'])} sensors"
+                  f"{_noise_note(s)}. Each user's value is its mean over the paths; means and paired "
+                  f"differences with 95 % bootstrap CIs (BCa, "
                   f"{s['n_resamples']} resamples, over users); p: two-sided Wilcoxon signed-rank against "
                   f"{_code(base)}, Holm-corrected across the {len(conds) - 1} other conditions, "
                   f"per metric.")  # fmt: skip

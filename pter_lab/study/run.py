@@ -103,6 +103,7 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
         "users_reported": spec.users - spec.n_train, "seed": spec.seed,
         "paths": outputs.path_keys(spec.paths), "path_files": list(spec.paths),
         "duration": spec.duration, "dt": spec.dt, "sensors": "ideal" if spec.sensors_ideal else "realistic",
+        "noise": spec.noise,
         "conditions": [{"name": c.name, "law": c.law, "translator": c.translator, "params": c.params_dict()}
                        for c in conditions],
         "baseline": spec.baseline, "sweep": sweep_info, "n_resamples": stats.N_RESAMPLES,

@@ -41,6 +41,7 @@ from typing import Any, TextIO
 
 from pter_lab.errors import InputError
 from pter_lab.output_files import entry_kind
+from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.study.spec import Condition, StudySpec
 from pter_lab.study.trials import DeviceFileTrial, Trial, freeze, row_problem, run_chunk
 
@@ -76,7 +77,7 @@ def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], us
                 seed, params = people[i]
                 out.append(make(phase, i, seed, params, pi, pfile, path_data[pi], c.name, c.law, c.translator,
                                 c.params, spec.device_spec, spec.duration, spec.dt, spec.sensors_ideal,
-                                *extra))  # fmt: skip
+                                *extra, noise=spec.noise))  # fmt: skip
     return out
 
 
@@ -153,12 +154,20 @@ def _earlier_batch_chunks(trials: Sequence[Trial], chunk: int) -> list[tuple[lis
 
 def chunk_id(trials: Sequence[Trial], engine: str = "scalar") -> str:
     """The chunk's file name: a hash of its trials (and of the engine, but for the scalar
-    engine, whose ids are those of studies run before the engines were told apart)."""
-    data: Any = [asdict(t) for t in trials]
+    engine, whose ids are those of studies run before the engines were told apart; and of the
+    noise generator, but for the default one, whose trials hash as before the field existed)."""
+    data: Any = [_hashed(t) for t in trials]
     if engine != "scalar":
         data = {"engine": engine, "trials": data}
     text = json.dumps(data, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _hashed(t: Trial) -> dict:
+    d = asdict(t)
+    if d["noise"] == DEFAULT_NOISE:
+        del d["noise"]
+    return d
 
 
 class Progress:
@@ -270,6 +279,9 @@ class ChunkStore:
         if trials is not None:
             if len(rows) != len(trials):
                 return self._damaged(f, f"{len(rows)} rows for {len(trials)} trials")
+            for t, r in zip(trials, rows):  # rows written before the noise column: the default's
+                if isinstance(r, dict) and "noise" not in r and t.noise == DEFAULT_NOISE:
+                    r["noise"] = DEFAULT_NOISE
             if self.verify:
                 for k, (t, r) in enumerate(zip(trials, rows)):
                     problem = row_problem(t, r)

@@ -12,6 +12,7 @@
     duration: 8.0                       # s per trial
     dt: 0.001                           # s
     sensors: realistic                  # or ideal
+    noise: mt19937                      # sensor-noise generator: mt19937 (default) or philox
     chunk: 8                            # users per chunk (a unit of work, of resuming)
     conditions:                         # each entry expands: translator and param lists multiply
       - {law: free}
@@ -58,6 +59,7 @@ from pter_lab.config import (
     resolve,
 )
 from pter_lab.errors import InputError
+from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.users import Population
 
 METRICS: dict[str, tuple[str, float, str]] = {
@@ -128,6 +130,8 @@ class StudySpec:
     sweep: Sweep | None = None
     device_data: tuple | None = None
     """The device file's mapping, frozen (None for a bundled device): the trials carry it."""
+    noise: str = DEFAULT_NOISE
+    """The sensor-noise generator of every trial (:data:`pter_lab.physics.noise.NOISE_GENERATORS`)."""
 
     @property
     def n_train(self) -> int:
@@ -182,7 +186,7 @@ class StudySpec:
         from pter_lab.study.trials import freeze
 
         f.only("version", "name", "device", "paths", "users", "seed", "population", "duration", "dt", "sensors",
-               "chunk", "conditions", "baseline", "sweep")  # fmt: skip
+               "noise", "chunk", "conditions", "baseline", "sweep")  # fmt: skip
         f.version()
         name = f.name("name", _default_name(f.source), blank="a name with visible text (or no `name:`: the file's)")
         device_spec = f.string("device", "default")
@@ -220,6 +224,7 @@ class StudySpec:
             raise f.error("dt", dt, f"a step no longer than the duration ({duration:g} s)")
         _check_steps(duration, dt, f.source, "dt")
         sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
+        noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
         chunk = int(f.number("chunk", 8, minimum=1, integer=True))
         conditions: list[Condition] = []
         for item in f.items("conditions"):
@@ -236,7 +241,7 @@ class StudySpec:
         if sweep is not None and users < 2:
             raise f.error("users", users, "at least 2 with a sweep (training and held-out users)")
         spec = cls(name, f.source, device_spec, tuple(paths), users, seed, population, duration, dt,
-                   sensors == "ideal", chunk, tuple(conditions), baseline, sweep, device_data)  # fmt: skip
+                   sensors == "ideal", chunk, tuple(conditions), baseline, sweep, device_data, noise)  # fmt: skip
         spec._check_trials(f.source, "users")
         return spec
 

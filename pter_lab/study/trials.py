@@ -15,18 +15,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
+from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.users import FollowerParams, UserSpec
 
 # Columns of the results CSV that say which trial a row is (then law params, user params, metrics).
 ID_COLUMNS: tuple[str, ...] = (
     "row", "phase", "user", "user_seed", "path", "path_file", "condition", "law", "translator",
-    "device", "duration", "dt", "sensors", "sensor_seed",
+    "device", "duration", "dt", "sensors", "sensor_seed", "noise",
 )  # fmt: skip
 
 
@@ -53,6 +54,8 @@ class Trial:
     duration: float
     dt: float
     sensors_ideal: bool
+    noise: str = field(default=DEFAULT_NOISE, kw_only=True)
+    """The sensor-noise generator (:data:`pter_lab.physics.noise.NOISE_GENERATORS`)."""
 
     @property
     def sensor_seed(self) -> int:
@@ -82,6 +85,7 @@ class Trial:
             "dt": self.dt,
             "sensors": "ideal" if self.sensors_ideal else "realistic",
             "seed": self.sensor_seed,
+            **({} if self.noise == DEFAULT_NOISE else {"noise": self.noise}),  # a file without it is the default's
             "start": {"handle": [float(start[0]), float(start[1])]},
             "user": UserSpec("follower", self.user_seed, self.user_params).to_dict(),
         }
@@ -101,7 +105,7 @@ class Trial:
             controller=Controller(self.law, self.translator, dict(self.params)), duration=self.duration, dt=self.dt,
             sensors_ideal=self.sensors_ideal, seed=self.sensor_seed, start=start, hand=HandParams(),
             script=HandScript(), source="study", device_spec=self.device_spec, path_spec=self.path_file,
-            user=UserSpec("follower", self.user_seed, self.user_params),
+            user=UserSpec("follower", self.user_seed, self.user_params), noise=self.noise,
         )  # fmt: skip
 
     def device(self) -> Any:
@@ -215,6 +219,7 @@ def identity_row(t: Trial) -> dict[str, Any]:
         "path_file": t.path_file, "condition": t.condition, "law": t.law, "translator": t.translator or "",
         "device": t.device_spec, "duration": t.duration, "dt": t.dt,
         "sensors": "ideal" if t.sensors_ideal else "realistic", "sensor_seed": t.sensor_seed,
+        "noise": t.noise,
     }  # fmt: skip
     for k, v in t.params:
         row[f"param.{k}"] = v

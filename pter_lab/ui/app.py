@@ -42,6 +42,7 @@ from pter_lab.errors import InputError
 from pter_lab.paths import load_path, workspace_problems
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, TargetKey
+from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.scenario import Controller, Scenario, Start
 from pter_lab.session import Session
 from pter_lab.ui import files
@@ -91,6 +92,8 @@ class LiveConfig:
     sensors_ideal: bool = False
     seed: int = 0
     start: Start | None = None
+    noise: str = DEFAULT_NOISE
+    """The sensor-noise generator (a scenario's ``noise:``)."""
 
 
 def _clamp_start(device: Device, theta: tuple[float, float]) -> tuple[float, float]:
@@ -243,7 +246,7 @@ class Lab:
         spec = sc.device_spec
         if spec not in BUILT_IN_DEVICES:
             spec = str((Path(sc.source).resolve().parent / spec).resolve())
-        return LiveConfig(sc.device, spec, sc.dt, sc.hand, sc.sensors_ideal, sc.seed, sc.start)
+        return LiveConfig(sc.device, spec, sc.dt, sc.hand, sc.sensors_ideal, sc.seed, sc.start, sc.noise)
 
     @staticmethod
     def _require_reachable(path, device, source: str, field: str) -> None:
@@ -257,7 +260,7 @@ class Lab:
         panels read: device, path, law; the physics process builds its own from the description)."""
         cfg = self.live
         spec = live_spec(cfg.device_spec, cfg.dt, cfg.hand, cfg.sensors_ideal, cfg.seed, cfg.start, law,
-                         lab_params(law, params), translator, path)  # fmt: skip
+                         lab_params(law, params), translator, path, cfg.noise)  # fmt: skip
         return spec, build_session(spec, path=path, device=cfg.device)
 
     def register_path(self, path, file: Path | None) -> None:
@@ -410,7 +413,7 @@ class Lab:
         sc = Scenario(
             name=name, device=s.device, path=rec.path,
             controller=Controller(rec.law, rec.translator if uses_tr else None, dict(rec.params)),
-            duration=rec.end_t, dt=s.dt, sensors_ideal=s.sensors_ideal, seed=s.seed,
+            duration=rec.end_t, dt=s.dt, sensors_ideal=s.sensors_ideal, seed=s.seed, noise=s.noise,
             start=Start(_clamp_start(s.device, rec.start_theta), rec.start_omega), hand=s.hand,
             script=HandScript(tuple(TargetKey(t, at) for t, at in rec.samples)),
             device_spec=spec, path_spec=path_spec,

@@ -51,6 +51,7 @@ from multiprocessing import shared_memory
 from pathlib import Path
 from typing import Any
 
+from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.ui.realtime import (
     Health,
     RealtimeRunner,
@@ -87,11 +88,11 @@ def is_plain(value: Any) -> bool:
 
 # -- session descriptions -------------------------------------------------------------------------------
 def live_spec(device_spec: str, dt: float, hand, sensors_ideal: bool, seed: int, start, law: str,
-              params: dict | None, translator: str | None, path) -> dict:  # fmt: skip
+              params: dict | None, translator: str | None, path, noise: str = DEFAULT_NOISE) -> dict:  # fmt: skip
     """The plain description of a live (hand-driven) session."""
     return {
         "kind": "live", "device": str(device_spec), "dt": float(dt), "hand": dataclasses.asdict(hand),
-        "sensors_ideal": bool(sensors_ideal), "seed": int(seed),
+        "sensors_ideal": bool(sensors_ideal), "seed": int(seed), "noise": str(noise),
         "start": None if start is None else [list(map(float, start.theta)), list(map(float, start.omega))],
         "law": law, "params": None if params is None else {k: float(v) for k, v in params.items()},
         "translator": translator, "path": None if path is None else path.to_dict(),
@@ -142,7 +143,7 @@ def build_session(spec: dict, *, path: Any = None, scenario: Any = None, device:
     st = spec["start"]
     start = None if st is None else Start(tuple(st[0]), tuple(st[1]))
     return Session(device, path, law, dt=dt, hand=HandParams(**spec["hand"]), sensors_ideal=spec["sensors_ideal"],
-                   seed=spec["seed"], start=start, name="live")  # fmt: skip
+                   seed=spec["seed"], noise=spec["noise"], start=start, name="live")  # fmt: skip
 
 
 # -- the snapshot in shared memory ------------------------------------------------------------------------

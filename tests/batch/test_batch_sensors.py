@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from pter_lab.batch.hand import BatchHand
-from pter_lab.batch.sensors import BatchNoise, BatchSensors, gauss4, mt_states, temper, twist
+from pter_lab.batch.noise import MersenneBatchNoise, gauss4, mt_states, temper, twist
+from pter_lab.batch.sensors import BatchSensors
 from pter_lab.physics.device import SensorSpec
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
 from pter_lab.physics.sensors import Sensors
@@ -39,7 +40,7 @@ def test_twist_and_temper_give_pythons_words_and_doubles():
 def test_gaussian_streams_are_pythons_gauss_per_member(engine):
     """numpy's log/sin/cos may differ from the C library's by an ulp; the compiled kernel calls
     the C library, as ``random.gauss`` does, so its streams are Python's bit for bit."""
-    noise = BatchNoise(SEEDS)
+    noise = MersenneBatchNoise(SEEDS)
     refs = [random.Random(s) for s in SEEDS]
     for _ in range(200):  # across two twists
         g = noise.next4()
@@ -63,16 +64,19 @@ def test_gauss4_is_box_muller_with_the_cached_second_value():
     assert np.allclose(g, ref, rtol=1e-15, atol=0.0)
 
 
-@pytest.mark.parametrize("ideal", [False, True])
-def test_readings_equal_the_scalar_sensors_member_by_member(ideal, engine):
+@pytest.mark.parametrize("ideal,noise", [(False, "mt19937"), (False, "philox"), (False, "mixed"), (True, "mt19937")])
+def test_readings_equal_the_scalar_sensors_member_by_member(ideal, noise, engine):
+    """Each member reads what a scalar ``Sensors`` of its spec, seed and noise generator reads
+    (``mixed``: members of both generators in one batch)."""
+    kinds = [("mt19937", "philox")[i % 2] if noise == "mixed" else noise for i in range(len(SEEDS))]
     specs = [SensorSpec(), SensorSpec(angle_bits=10, angle_noise_deg=0.05, force_noise_N=0.3, velocity_cutoff_hz=20.0)]
     specs = [specs[i % 2] for i in range(len(SEEDS))]
     dt = 0.001
     rng = np.random.default_rng(0)
     om0 = rng.normal(0.0, 1.0, (len(SEEDS), 2))
-    batch = BatchSensors(specs, dt, ideal=ideal, seeds=SEEDS)
+    batch = BatchSensors(specs, dt, ideal=ideal, seeds=SEEDS, noise=kinds)
     batch.reset(om0[:, 0], om0[:, 1])
-    refs = [Sensors(sp, dt, ideal=ideal, seed=s) for sp, s in zip(specs, SEEDS)]
+    refs = [Sensors(sp, dt, ideal=ideal, seed=s, noise=k) for sp, s, k in zip(specs, SEEDS, kinds)]
     for r, w in zip(refs, om0):
         r.reset((0.0, 0.0), tuple(w))
     th = rng.uniform(0.2, 2.0, (len(SEEDS), 2))
