@@ -437,7 +437,8 @@ def equivalence() -> None:
         c = sc.controller
         lw = make_law(c.law, sc.device, sc.path, c.params, c.translator, sc.dt, source=sc.source)
         refs.append(Session(sc.device, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script,
-                            sensors_ideal=sc.sensors_ideal, seed=sc.seed, start=sc.start, name=sc.name))  # fmt: skip
+                            sensors_ideal=sc.sensors_ideal, seed=sc.seed, noise=sc.noise, start=sc.start,
+                            name=sc.name))  # fmt: skip
     ends = [sc.steps for sc in scs]
     first: list = [None] * len(scs)
     worst = (0.0, "")

@@ -76,7 +76,7 @@ def session(file: Path, law: str, params: dict, *, ideal: bool = False, no_lag: 
         dev = dataclasses.replace(dev, actuators=tuple(ActuatorSpec(a.max_torque, 0.0, 0.0) for a in dev.actuators))
     lw = make_law(law, dev, sc.path, params, "cone", sc.dt)
     return Session(dev, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script, sensors_ideal=ideal or sc.sensors_ideal,
-                   seed=sc.seed, start=sc.start)  # fmt: skip
+                   seed=sc.seed, noise=sc.noise, start=sc.start)  # fmt: skip
 
 
 def cost(steps: int) -> None:

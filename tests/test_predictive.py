@@ -31,7 +31,7 @@ def drag_session(name: str, params: dict) -> Session:
     sc = Scenario.from_yaml(REPO / "scenarios" / f"guided_{name}.yaml")
     law = make_law("predictive", sc.device, sc.path, params, "cone", sc.dt)
     return Session(sc.device, sc.path, law, dt=sc.dt, hand=sc.hand, script=sc.script, sensors_ideal=sc.sensors_ideal,
-                   seed=sc.seed, start=sc.start)  # fmt: skip
+                   seed=sc.seed, noise=sc.noise, start=sc.start)  # fmt: skip
 
 
 def ideal_session(name: str, params: dict | None = None) -> Session:

@@ -185,7 +185,8 @@ def _scalar_session(sc: Scenario, params: dict | None, i: int) -> Session:
         params = {k: float(v[i]) for k, v in params.items()}
     lw = make_law(c.law, sc.device, sc.path, params or c.params, c.translator, sc.dt, source=sc.source)
     return Session(sc.device, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script,
-                   sensors_ideal=sc.sensors_ideal, seed=sc.seed, start=sc.start, name=sc.name)  # fmt: skip
+                   sensors_ideal=sc.sensors_ideal, seed=sc.seed, noise=sc.noise, start=sc.start,
+                   name=sc.name)  # fmt: skip
 
 
 MIXED = {"estimator": np.array([1, 1, 0, 1, 1, 0, 1, 1.0]), "lag_compensation": np.array([0, 1, 1, 0, 1, 0, 0, 1.0])}

@@ -54,7 +54,8 @@ def _scalar(sc: Scenario, law: str, translator: str | None, params: dict | None)
         params = sc.with_controller(law, translator).controller.params
     lw = make_law(law, sc.device, sc.path, params, translator, sc.dt, source=sc.source)
     return Session(sc.device, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script,
-                   sensors_ideal=sc.sensors_ideal, seed=sc.seed, start=sc.start, name=sc.name)  # fmt: skip
+                   sensors_ideal=sc.sensors_ideal, seed=sc.seed, noise=sc.noise, start=sc.start,
+                   name=sc.name)  # fmt: skip
 
 
 def _flat(d, prefix=""):
