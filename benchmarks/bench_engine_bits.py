@@ -14,7 +14,7 @@ measures it on random studies (since 2026-12-24: every file identical, ideal and
 sensors). Without numba (``PTER_LAB_COMPILED=0``) the bar is 1e-9, and the files are identical
 where numpy's sin, cos and log are the C library's.
 
-Run: .venv/bin/python benchmarks/bench_engine_bits.py [--seeds 1 40] [--realistic] [--keep DIR]
+Run: .venv/bin/python benchmarks/bench_engine_bits.py [--seeds 1 40] [--realistic] [--noise philox] [--keep DIR]
 (about 15 s a seed on this machine.)
 """
 
@@ -45,8 +45,9 @@ FIXED = {"chained", "reference", "candidates", "dynamic", "clutches", "nominal_f
 HEADLINE = ("path_error_m.rms", "path_error_m.max", "energy_J.human_work", "progress_m")
 
 
-def study_file(seed: int, sensors: str) -> dict:
-    """The random study of ``seed`` (a dict for yaml)."""
+def study_file(seed: int, sensors: str, noise: str = "mt19937") -> dict:
+    """The random study of ``seed`` (a dict for yaml); ``noise``: the sensors' generator (named in
+    the file when it is not the default, drawn from nothing: the study is otherwise the same)."""
     r = random.Random(seed)
     conds = []
     for _ in range(r.randint(1, 3)):
@@ -82,6 +83,7 @@ def study_file(seed: int, sensors: str) -> dict:
         "sensors": sensors,
         "chunk": r.randint(1, 5),
         "conditions": conds,
+        **({} if noise == "mt19937" else {"noise": noise}),
     }
 
 
@@ -96,6 +98,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs=2, default=[1, 40], metavar=("FIRST", "LAST"))
     ap.add_argument("--realistic", action="store_true", help="realistic sensors (default: ideal)")
+    ap.add_argument("--noise", choices=("mt19937", "philox"), default="mt19937",
+                    help="the sensors' noise generator of every study (with --realistic)")
     ap.add_argument("--keep", type=Path, help="keep the study files and outputs in this folder")
     args = ap.parse_args()
     work = args.keep or Path(tempfile.mkdtemp(prefix="engine-bits-"))
@@ -109,7 +113,7 @@ def main() -> None:
     seeds = range(args.seeds[0], args.seeds[1] + 1)
     for seed in seeds:
         f = work / f"study_{seed}.yaml"
-        f.write_text(yaml.safe_dump(study_file(seed, sensors), sort_keys=False))
+        f.write_text(yaml.safe_dump(study_file(seed, sensors, args.noise), sort_keys=False))
         a = run(f, work / f"out_{seed}" / "scalar", "scalar")
         b = run(f, work / f"out_{seed}" / "batch", "batch")
         assert len(a) == len(b), f"seed {seed}: {len(a)} rows against {len(b)}"
@@ -131,7 +135,7 @@ def main() -> None:
         same_files += differ == 0
         print(f"seed {seed}: {len(a)} rows, " + ("identical" if differ == 0 else f"{differ} differ"), flush=True)
     print(f"\n{same_files} of {len(seeds)} results.csv identical; {sum(by_law.values())} of {rows} rows differ "
-          f"({sensors} sensors)")  # fmt: skip
+          f"({sensors} sensors, {args.noise} noise)")  # fmt: skip
     print("rows that differ, by condition and path (of the condition's rows in all):")
     for (label, kind), k in sorted(by_law.items()):
         print(f"  {label:28s} {kind:14s} {k:4d} (of {by_law_rows[label]})")
