@@ -26,7 +26,8 @@ which any member's angles differ by more than 1e-9 rad and the largest relative 
 of the headline metrics (the test suite checks the first 0.5 s; this is the full length).
 
 Members are the bundled guided square drag with a seed each (their own noise streams, from the
-generator ``--noise`` names: ``mt19937`` by default, the memory section measures both); every
+generator ``--noise`` names: ``mt19937`` by default, the memory section measures both; the study
+and ``mixed`` sections give it to the throughput study's trials too); every
 rate and profile is measured from step 300 on, when the handle moves (it rests for the drag's
 first ~0.25 s, where the cheap cases dominate).
 Wall-clock figures depend on the machine's load; the script says how loaded it was.
@@ -380,13 +381,14 @@ def predictive_rates(sizes: tuple[int, ...]) -> None:
 
 
 def study_throughput(quick: bool) -> None:
-    """Wall time of ``benchmarks/studies/throughput.yaml`` on the batch engine, 2 workers."""
+    """Wall time of ``benchmarks/studies/throughput.yaml`` on the batch engine, 2 workers (its
+    trials with ``--noise``'s generator)."""
     import tempfile
 
     from pter_lab.study.run import run_study
     from pter_lab.study.spec import StudySpec
 
-    spec = StudySpec.from_yaml(ROOT / "benchmarks" / "studies" / "throughput.yaml")
+    spec = replace(StudySpec.from_yaml(ROOT / "benchmarks" / "studies" / "throughput.yaml"), noise=NOISE)
     if quick:
         spec = spec.with_overrides(duration=0.5)
     steps = spec.users * len(spec.conditions) * len(spec.paths) * round(spec.duration / spec.dt)
@@ -406,7 +408,7 @@ def mixed_translators(repeats: int = 4) -> None:
     from pter_lab.study.runner import make_trials
     from pter_lab.study.spec import StudySpec
 
-    spec = StudySpec.from_yaml(ROOT / "benchmarks" / "studies" / "throughput.yaml")
+    spec = replace(StudySpec.from_yaml(ROOT / "benchmarks" / "studies" / "throughput.yaml"), noise=NOISE)
     conds = [c for c in spec.conditions if c.law == "impedance"]
     users = range(spec.n_train, spec.users)
     batches = {"apart": [BatchSession.from_scenarios([t.scenario() for t in make_trials(spec, "main", [c], users)])

@@ -86,6 +86,8 @@ def test_conditions_expand_translators_times_parameter_values():
         ({"conditions": [{"law": "free"}, {"law": "free"}]}, r"conditions: found 'free', expected condition names"),
         ({"conditions": [{"name": "x", "law": "impedance", "translator": ["cone", "naive"]}]}, r"name: found 'x'"),
         ({"baseline": "lock"}, r"baseline: found 'lock', expected one of: free,"),
+        ({"noise": "Philox"}, r"noise: found 'Philox', expected one of: mt19937, philox"),
+        ({"noise": ["philox"]}, r"noise: found \['philox'\]"),
         ({"population": {"params": {"delay": 5}}}, r"population.params.delay: found 5"),
         ({"sweep": {"law": "impedance"}}, r"sweep: .*exactly one of `grid:` or `random:`"),
         ({"sweep": {"law": "impedance", "grid": {"stiffness": 5}}}, r"sweep.grid.stiffness: found 5"),

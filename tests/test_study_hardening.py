@@ -118,6 +118,23 @@ def test_chunk_ids_of_a_bundled_device_are_the_plain_hash_of_the_trials():
     assert trials[0].device() == Trial(*[getattr(trials[0], k) for k in fields]).device()
 
 
+def test_chunk_ids_are_those_of_the_code_before_the_noise_field():
+    """A chunk id pinned from the code before studies named a noise generator (896c6f3): a
+    default-noise trial hashes as it did (older output folders resume), a philox one does not."""
+    from dataclasses import replace
+
+    from pter_lab.study.runner import chunk_id
+    from pter_lab.study.trials import Trial, freeze
+    from pter_lab.users import FollowerParams
+
+    path = freeze({"version": 1, "name": "line", "kind": "line", "start": [-0.1, 0.4], "end": [0.1, 0.4]})
+    t = Trial("main", 3, 123456789, FollowerParams(), 0, "/studies/p/line.yaml", path, "impedance+cone", "impedance",
+              "cone", (("stiffness", 1500.0),), "default", 1.0, 0.001, False)  # fmt: skip
+    assert (chunk_id([t]), chunk_id([t], "batch")) == ("1d849f2e318327f77d5a", "41c16999264f4858104a")
+    ph = replace(t, noise="philox")
+    assert chunk_id([ph]) != "1d849f2e318327f77d5a" and chunk_id([ph], "batch") != "41c16999264f4858104a"
+
+
 # -- 2. limits on the work ------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "over, needles",

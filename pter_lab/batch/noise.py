@@ -115,7 +115,7 @@ def _double(row, j):
 
 @compiled_step.kernel
 def _next4_compiled(mt, k, twist_first, out):
-    """The compiled :meth:`BatchNoise.next4`: per member, the twist (when ``twist_first``), then
+    """The compiled :meth:`MersenneBatchNoise.next4`: per member, the twist (when ``twist_first``), then
     Python's ``gauss`` twice from the 8 words of reading k, into out (N, 4)."""
     upper, lower, matrix = np.uint32(0x80000000), np.uint32(0x7FFFFFFF), np.uint32(0x9908B0DF)
     one = np.uint32(1)

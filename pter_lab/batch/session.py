@@ -186,7 +186,7 @@ class BatchSession:
         scripts: N scripts (None: empty).
         sensors_ideal: one flag, or N flags.
         seeds: N sensor-noise seeds.
-        noise: N sensor-noise generators (``mt19937`` or ``philox``); None: the default for all.
+        noise: one sensor-noise generator (``mt19937`` or ``philox``) or N; None: the default for all.
         starts: N initial poses (None: the scalar default, handle at (0, 0.40)).
         stops: joint stops active.
         names: N scenario names (for ``metrics``).
@@ -206,7 +206,7 @@ class BatchSession:
         scripts: Sequence[HandScript | None] | None = None,
         sensors_ideal: bool | Sequence[bool] = False,
         seeds: Sequence[int] | None = None,
-        noise: Sequence[str] | None = None,
+        noise: str | Sequence[str] | None = None,
         starts: Sequence[Start | None] | None = None,
         stops: bool = True,
         names: Sequence[str] | None = None,
@@ -225,6 +225,8 @@ class BatchSession:
         ideal = np.broadcast_to(np.asarray(sensors_ideal, dtype=bool), (n,)).copy()
         self.sensors_ideal = ideal
         self.seeds = tuple(int(s) for s in (seeds if seeds is not None else [0] * n))
+        if isinstance(noise, str):  # one generator for every member
+            noise = (noise,) * n
         self.noise = None if noise is None or set(noise) == {DEFAULT_NOISE} else tuple(noise)
         """The members' sensor-noise generators (None: the default for all)."""
         if noise is not None and len(noise) != n:

@@ -172,6 +172,8 @@ def test_a_guided_drag_under_philox_is_the_same_in_both_engines_and_not_the_mers
             assert d <= tol, (scs[i].noise, k, d)
     assert refs[0].sensors.noise.__class__ is PhiloxNoise and refs[1].sensors.noise.__class__ is MersenneNoise
     assert refs[0].state != refs[1].state
+    one = BatchSession([sc.device] * 2, [sc.path] * 2, BatchSession.from_scenarios([sc] * 2).law, noise="philox")
+    assert one.noise == ("philox", "philox") and isinstance(one.sensors.noise, PhiloxBatchNoise)  # one name: all
 
 
 # -- files --------------------------------------------------------------------------------------------
