@@ -30,7 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pter_lab.batch import compiled_step
-from pter_lab.physics.noise import NOISE_GENERATORS, philox_key
+from pter_lab.physics.noise import NOISE_GENERATORS, check_generator, philox_key
 
 _TWOPI = 2.0 * math.pi
 _TO_DOUBLE = 1.0 / 9007199254740992.0  # 2⁻⁵³
@@ -98,6 +98,15 @@ def box_muller(u: np.ndarray) -> np.ndarray:
 
 
 @compiled_step.kernel
+def _gauss_pair(u_angle, u_radius):
+    """Two Gaussians from two uniform doubles, ``random.gauss``'s Box–Muller (the cosine first):
+    the compiled :func:`box_muller` of one pair."""
+    x2pi = u_angle * _TWOPI
+    g2rad = math.sqrt(-2.0 * math.log(1.0 - u_radius))
+    return math.cos(x2pi) * g2rad, math.sin(x2pi) * g2rad
+
+
+@compiled_step.kernel
 def _tempered(y):
     y ^= y >> np.uint32(11)
     y ^= (y << np.uint32(7)) & np.uint32(0x9D2C5680)
@@ -130,10 +139,7 @@ def _next4_compiled(mt, k, twist_first, out):
             row[_N - 1] = row[_M - 1] ^ (y >> one) ^ (matrix if (y & one) else np.uint32(0))
         for p in range(2):
             j = k * _WORDS_PER_READ + 4 * p
-            x2pi = _double(row, j) * _TWOPI
-            g2rad = math.sqrt(-2.0 * math.log(1.0 - _double(row, j + 2)))
-            out[i, 2 * p] = math.cos(x2pi) * g2rad
-            out[i, 2 * p + 1] = math.sin(x2pi) * g2rad
+            out[i, 2 * p], out[i, 2 * p + 1] = _gauss_pair(_double(row, j), _double(row, j + 2))
 
 
 class MersenneBatchNoise:
@@ -222,14 +228,8 @@ def _philox_next4_compiled(keys, counter, out):
             hi1, lo1 = _mulhilo_compiled(_M1, c2)
             c0, c1, c2, c3 = hi1 ^ c1 ^ k0, lo1, hi0 ^ c3 ^ k1, lo0
             k0, k1 = k0 + _W0, k1 + _W1
-        x2pi = float(c0 >> s11) * _TO_DOUBLE * _TWOPI
-        g2rad = math.sqrt(-2.0 * math.log(1.0 - float(c1 >> s11) * _TO_DOUBLE))
-        out[i, 0] = math.cos(x2pi) * g2rad
-        out[i, 1] = math.sin(x2pi) * g2rad
-        x2pi = float(c2 >> s11) * _TO_DOUBLE * _TWOPI
-        g2rad = math.sqrt(-2.0 * math.log(1.0 - float(c3 >> s11) * _TO_DOUBLE))
-        out[i, 2] = math.cos(x2pi) * g2rad
-        out[i, 3] = math.sin(x2pi) * g2rad
+        out[i, 0], out[i, 1] = _gauss_pair(float(c0 >> s11) * _TO_DOUBLE, float(c1 >> s11) * _TO_DOUBLE)
+        out[i, 2], out[i, 3] = _gauss_pair(float(c2 >> s11) * _TO_DOUBLE, float(c3 >> s11) * _TO_DOUBLE)
 
 
 class PhiloxBatchNoise:
@@ -278,9 +278,8 @@ def batch_noise(kinds: Sequence[str], seeds: Sequence[int]) -> MersenneBatchNois
     """The noise of N members: member i from generator ``kinds[i]`` seeded with ``seeds[i]``."""
     if len(kinds) != len(seeds):
         raise ValueError(f"{len(kinds)} noise generators for {len(seeds)} seeds")
-    bad = sorted(set(kinds) - set(NOISE_GENERATORS))
-    if bad:
-        raise ValueError(f"noise generator {bad[0]!r}: expected one of {', '.join(NOISE_GENERATORS)}")
+    for kind in sorted(set(kinds)):
+        check_generator(kind)
     if len(set(kinds)) == 1:
         return _KINDS[kinds[0]](seeds)
     kinds_a = np.asarray(kinds)

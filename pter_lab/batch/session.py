@@ -3,8 +3,8 @@
 Interface (N is the batch size; every array has the batch axis first):
 
 - The law is a batched law of :mod:`pter_lab.batch.control` (``make_batch_law``): ``name``,
-  ``translator_name``, ``reset()`` and ``step(t, theta (N, 2), omega (N, 2), force (N, 2))``
-  (estimator, law, lag compensation: the scalar ``Law.step``; ``control`` if it has no
+  ``translator_of(i)`` (member i's translator name), ``reset()`` and ``step(t, theta (N, 2),
+  omega (N, 2), force (N, 2))`` (estimator, law, lag compensation: the scalar ``Law.step``; ``control`` if it has no
   ``step``) on the *sensed* angles (rad), velocities (rad/s) and tip force (N), returning a
   ``BatchControlOutput``: ``capacities (N, 4)`` (N·m), ``tau_desired (N, 2) | None``,
   ``reachable (N,) | None``, ``motor_torque (N, 2) | None`` (None: zero), ``extra``.
@@ -384,7 +384,7 @@ class BatchSession:
             setattr(ledger, f.name, _item(getattr(self.ledger, f.name), i))
         th = (float(self.theta1[i]), float(self.theta2[i]))
         om = (float(self.omega1[i]), float(self.omega2[i]))
-        tr_name = _translator_name(self.law, i)
+        tr_name = self.law.translator_of(i)
         view = SimpleNamespace(
             tracker=tracker,
             ledger=ledger,
@@ -428,13 +428,3 @@ def _item(value: Any, i: int) -> Any:
         return int(x) if np.issubdtype(value.dtype, np.integer) else float(x)
     return value
 
-
-def _translator_name(law: Any, i: int) -> str | None:
-    """Member i's translator name (a batched law says it per member)."""
-    of = getattr(law, "translator_of", None)
-    if of is not None:
-        return of(i)
-    name = getattr(law, "translator_name", None)
-    if name is not None:
-        return name
-    return getattr(getattr(law, "translator", None), "name", None)

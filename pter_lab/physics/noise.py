@@ -79,10 +79,14 @@ class PhiloxNoise:
         return gaussians(self._words[k : k + 4])
 
 
+def check_generator(kind: str) -> None:
+    """Raise ValueError unless ``kind`` is one of :data:`NOISE_GENERATORS` (files are checked
+    where they are read; this guards the constructors)."""
+    if kind not in NOISE_GENERATORS:
+        raise ValueError(f"noise generator {kind!r}: expected one of {', '.join(NOISE_GENERATORS)}")
+
+
 def make_noise(kind: str, seed: int) -> MersenneNoise | PhiloxNoise:
     """The generator ``kind`` (one of :data:`NOISE_GENERATORS`) seeded with ``seed``."""
-    if kind == "mt19937":
-        return MersenneNoise(seed)
-    if kind == "philox":
-        return PhiloxNoise(seed)
-    raise ValueError(f"noise generator {kind!r}: expected one of {', '.join(NOISE_GENERATORS)}")
+    check_generator(kind)
+    return MersenneNoise(seed) if kind == "mt19937" else PhiloxNoise(seed)
