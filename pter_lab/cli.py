@@ -32,6 +32,11 @@ REPO = Path(__file__).resolve().parent.parent
 DEFAULT_PATHS_DIR = REPO / "paths" if (REPO / "paths").is_dir() else Path("paths")
 
 
+NOTHING_WRITTEN = "no output written (existing files left as they were)"
+"""What a failed or interrupted ``run`` / ``compare`` says of its outputs (they are renamed into
+place only when the whole command has finished)."""
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # usage errors are bad input too: exit 2, no traceback
         self.print_usage(sys.stderr)
@@ -122,7 +127,7 @@ def run_scenario(file: str, law: str | None = None, translator: str | None = Non
         advance(session, steps, cb)
     except _step_error() as exc:
         raise _Stop(1, f"simulation failed at t = {session.k * sc.dt:.6g} s (step {session.k + 1} of {steps}): "
-                       f"{exc}") from None  # fmt: skip
+                       f"{exc}; {NOTHING_WRITTEN}") from None  # fmt: skip
     except (KeyboardInterrupt, Terminated) as exc:
         raise _Interrupted(exc, session.k, steps) from None
     finally:
@@ -218,7 +223,8 @@ def cmd_compare(args) -> int:
         try:
             rows = compare(args.scenarios, laws, translators, progress=progress)
         except _step_error() as exc:
-            raise _Stop(1, f"simulation failed in {running[-1] if running else 'a run'}: {exc}") from None
+            where = running[-1] if running else "a run"
+            raise _Stop(1, f"simulation failed in {where}: {exc}; {NOTHING_WRITTEN}") from None
         except (KeyboardInterrupt, Terminated) as exc:
             raise _Interrupted(exc) from None
         if args.json:
@@ -348,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     except _Interrupted as stop:
         where = f" after {stop.done} of {stop.total} steps" if stop.done is not None else ""
         name = "SIGTERM" if stop.sigterm else "SIGINT"
-        print(f"pter-lab: interrupted by {name}{where}: no output written (existing files left as they were)",
+        print(f"pter-lab: interrupted by {name}{where}: {NOTHING_WRITTEN}",
               file=sys.stderr)  # fmt: skip
         return 143 if stop.sigterm else 130
     except (KeyboardInterrupt, Terminated) as exc:

@@ -524,9 +524,9 @@ def test_a_step_the_physics_cannot_compute_exits_1_with_one_line(tmp_path, capsy
     sc = write(tmp_path, "version: 1\ndevice: dev.yaml\ncontroller: {law: free}\nduration: 1.0\ndt: 0.05\n"
                          "sensors: ideal\nstart: {joints_deg: [0, 90], joint_velocity_deg_s: [36000, -36000]}\n")
     err = run_err(capsys, "run", str(sc), "--json", str(tmp_path / "m.json"), code=1)
-    assert "simulation failed at t = " in err and "step 1 of 20" in err
+    assert "simulation failed at t = " in err and "step 1 of 20" in err and "no output written" in err
     err = run_err(capsys, "compare", str(sc), "--json", str(tmp_path / "m.json"), code=1)
-    assert "simulation failed in s.yaml: free: " in err
+    assert "simulation failed in s.yaml: free: " in err and "no output written" in err
     assert sorted(os.listdir(tmp_path)) == ["dev.yaml", "s.yaml"]
 
 

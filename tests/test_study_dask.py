@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import http.server
+import os
 import socket
 import struct
 import subprocess
@@ -78,6 +79,11 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
     # refused: said at once (one TCP connect), not after the Dask Client's 10 s of retries
     assert "--scheduler: found 'tcp://127.0.0.1:9' (connection refused: nothing listens at 127.0.0.1:9)" in (
         capsys.readouterr().err)  # fmt: skip
+    assert sorted(os.listdir(tmp_path)) == ["s.yaml"]  # bad input, before any work: no empty output folder left
+    (tmp_path / "o" / "chunks").mkdir(parents=True)
+    (tmp_path / "o" / "chunks" / "keep.json").write_text("{}", encoding="utf-8")
+    assert main(["study", str(f), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--quiet"]) == 2
+    assert os.listdir(tmp_path / "o" / "chunks") == ["keep.json"]  # an existing folder is the user's: kept
 
 
 @pytest.mark.parametrize(("address", "reason"), [

@@ -220,7 +220,8 @@ def _few_users_lines(n: int, k: int) -> list[str]:
     return ["", f"**Few users (n = {n}).** The exact two-sided Wilcoxon signed-rank test cannot give a p below "
             f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
             f"{verdict}. A BCa interval over {n} values is rough: its ends can move by per cents with differences "
-            "in the rows as small as round-off (the scalar and batch engines agree to ~1e-13). For tests and "
+            "in the rows as small as round-off (such as the batch engine's on numpy, without numba, against the "
+            "scalar's: ~1e-13; compiled it gives the scalar's bits). For tests and "
             f"intervals to read, run {FEW_USERS} users or more."]  # fmt: skip
 
 

@@ -52,7 +52,11 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     check_outputs(out, inputs)
     store = ChunkStore(out, verify=True)
     t0 = time.perf_counter()
-    executor = Executor(workers, scheduler, engine)
+    try:
+        executor = Executor(workers, scheduler, engine)
+    except BaseException:  # no cluster to run on: leave no empty output folder behind
+        store.remove_if_unused()
+        raise
     timing: dict = {"where": executor.where, "engine": engine, "phases": {}}
     try:
         train_rows: list[dict] = []

@@ -238,6 +238,7 @@ class ChunkStore:
         self.verify = verify
         self.damaged: list[tuple[str, str]] = []
         """``(file name, problem)`` of each chunk file found damaged (and run again)."""
+        self._created = [d for d in (*reversed(self.dir.parents), self.dir) if not d.exists()]
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
             names = sorted(os.listdir(self.dir))
@@ -253,6 +254,15 @@ class ChunkStore:
 
     def file(self, cid: str) -> Path:
         return self.dir / f"{cid}.json"
+
+    def remove_if_unused(self) -> None:
+        """Remove the folders this store created if they are still empty (the study stopped
+        before its first chunk: e.g. no scheduler at ``--scheduler``)."""
+        for d in reversed(self._created):
+            try:
+                d.rmdir()
+            except OSError:  # not empty (or not ours to remove): keep it
+                return
 
     def load(self, cid: str, engine: str = "scalar", trials: Sequence[Trial] | None = None) -> list[dict] | None:
         """The rows of chunk ``cid`` if it was written by ``engine`` (else None: run it again);
