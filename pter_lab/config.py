@@ -649,7 +649,7 @@ def check_number(
     except OverflowError:  # an int beyond the float range
         x = math.inf if value > 0 else -math.inf
     if not math.isfinite(x):
-        raise InputError(source, field, show(value, 40), f"a finite {kind[2:] if kind.startswith('a ') else kind}")
+        raise InputError(source, field, show(value, 40), f"a finite {kind.split(' ', 1)[1]}")
     if integer and x != int(x):
         raise InputError(source, field, show(value), kind)
     if isinstance(within, str):

@@ -186,7 +186,7 @@ def test_a_plan_spread_over_steps_is_the_one_step_plan_from_its_start(name, para
 
 
 @pytest.mark.parametrize("field, value, expected", [("plan_every", 0, ">= 1"), ("plan_every", 2.5, "an integer"),
-                         ("plan_every", 11, "<= 10"), ("plan_every", "fast", "a number"),
+                         ("plan_every", 11, "<= 10"), ("plan_every", "fast", "an integer"),
                          ("horizon_steps", 1.5, "an integer"), ("candidates", 0.5, "an integer")])
 def test_bad_params_are_refused_by_name(field, value, expected):
     dev = Device.default()

@@ -93,6 +93,25 @@ def test_conditions_expand_translators_times_parameter_values():
         ({"sweep": {"law": "impedance", "grid": {"stiffness": 5}}}, r"sweep.grid.stiffness: found 5"),
         ({"sweep": {"law": "impedance", "grid": {"mass": [1]}, "train_fraction": 1.0}}, r"sweep.train_fraction"),
         ({"sweep": {"law": "impedance", "random": {"samples": 3, "ranges": {"stiffness": [5, 1]}}}}, r"\[5, 1\]"),
+        ({"users": float("nan")}, r"users: found nan, expected a finite integer$"),
+        # names are how the report and the statistics tell conditions apart: never two alike
+        ({"conditions": [{"law": "impedance", "params": {"stiffness": [1000.0000001, 1000.0000002]}}]},
+         r"conditions\[0\].params: found two conditions named 'impedance\+cone stiffness=1000', expected values that "
+         r"differ within their first 6 significant digits"),
+        ({"sweep": {"law": "impedance", "grid": {"stiffness": [1000, 1000]}}},
+         r"sweep.grid: found two conditions named 'sweep impedance\+cone stiffness=1000'"),
+        ({"sweep": {"law": "impedance", "grid": {"stiffness": [1000, 2000]}},
+          "conditions": [{"law": "free"}, {"name": "sweep impedance+cone stiffness=1000", "law": "active"}]},
+         r"sweep: found a candidate named 'sweep impedance\+cone stiffness=1000', the name of a condition"),
+        ({"sweep": {"law": "impedance", "random": {"samples": 5, "ranges": {"lag_compensation": [0, 1]}}}},
+         r"sweep.random: found two conditions named .*expected random samples that differ .*on a `grid:`"),
+        # whole-number parameters are whole in every file: fractions are refused, not rounded
+        ({"conditions": [{"law": "predictive", "params": {"horizon_steps": 2.5}}]},
+         r"conditions\[0\].params.horizon_steps: found 2.5, expected an integer"),
+        ({"conditions": [{"law": "direct", "params": {"dynamic": 0.3}}]},
+         r"conditions\[0\].params.dynamic: found 0.3, expected an integer"),
+        ({"sweep": {"law": "predictive", "random": {"samples": 2, "ranges": {"horizon_steps": [2, 12.5]}}}},
+         r"sweep.random.ranges.horizon_steps\[1\]: found 12.5, expected an integer"),
     ],
 )
 def test_bad_study_files_are_reported_with_field_and_value(change, message):
@@ -108,6 +127,33 @@ def test_bad_study_file_exits_2_with_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "users: found 'many', expected an integer" in err[0]
     assert main(["study", str(f), "--workers", "0"]) == 2
+
+
+def test_random_sweep_draws_whole_number_parameters_from_the_integers_of_their_range():
+    sw = {"law": "predictive", "random": {"samples": 40, "seed": 3, "ranges": {"horizon_steps": [2, 5],
+                                                                                "lookahead": [0.01, 0.08]}}}
+    cands = spec_of(study_dict(sweep=sw)).sweep.candidates
+    horizons = [c.params_dict()["horizon_steps"] for c in cands]
+    assert set(horizons) == {2.0, 3.0, 4.0, 5.0}  # every integer of [2, 5], both ends included
+    # the continuous parameter's draws are those of the same uniform numbers as before
+    u = np.random.default_rng(3).random((40, 2))
+    assert [c.params_dict()["lookahead"] for c in cands] == [0.01 + 0.07 * x for x in u[:, 1]]
+    assert horizons == [float(min(2 + math.floor(x * 4.0), 5)) for x in u[:, 0]]
+
+
+def test_a_path_file_given_twice_is_refused_however_it_is_spelled(tmp_path):
+    (tmp_path / "link.yaml").symlink_to(PATHS / "base_arc.yaml")
+    for second in (str(PATHS / ".." / "paths" / "base_arc.yaml"), "link.yaml"):
+        with pytest.raises(InputError, match=r"paths\[1\]: found .*, the file of paths\[0\] .*expected each path file "
+                           r"once"):  # fmt: skip
+            spec_of(study_dict(paths=[str(PATHS / "base_arc.yaml"), second]), str(tmp_path / "s.yaml"))
+
+
+def test_missing_device_and_path_files_are_named_by_the_study_field(tmp_path):
+    with pytest.raises(InputError, match=r"device: found 'nodev.yaml' \(no such file\), expected an existing file"):
+        spec_of(study_dict(device="nodev.yaml"), str(tmp_path / "s.yaml"))
+    with pytest.raises(InputError, match=r"paths\[0\]: found 'nope.yaml' \(no such file\), expected an existing file"):
+        spec_of(study_dict(paths=["nope.yaml"]), str(tmp_path / "s.yaml"))
 
 
 def test_random_sweep_is_seeded_and_inside_its_ranges():

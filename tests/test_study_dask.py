@@ -322,3 +322,34 @@ print("ok")
 """
     out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+_BAD_TRIAL = """
+import sys
+from pter_lab.errors import InputError
+from pter_lab.study.runner import Executor, make_trials
+from pter_lab.study.spec import Condition, StudySpec
+spec = StudySpec.from_yaml(sys.argv[1])
+# a trial the study file could not give (its spec refuses a fraction): bad input met in a task
+bad = Condition("bad", "predictive", "cone", (("horizon_steps", 2.5),))
+ex = Executor(1, None, "scalar")
+try:
+    list(ex.map([make_trials(spec, "main", [bad], [0])], lambda n: None))
+except InputError as err:
+    print(err)
+finally:
+    ex.close()
+"""
+
+
+def test_a_tasks_bad_input_comes_back_in_one_line(tmp_path):
+    """An InputError raised in a worker reaches the study as itself; the worker does not log
+    Dask's "Compute Failed" traceback of it."""
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": 1,
+                                 "duration": 0.01, "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", _BAD_TRIAL, str(f)], capture_output=True, text=True, timeout=120,
+                          cwd=REPO)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "horizon_steps: found 2.5, expected an integer" in proc.stdout, proc.stdout
+    assert proc.stderr.strip() == "", proc.stderr

@@ -44,6 +44,9 @@ class Param:
     maximum: float = 1e4
     step: float = 1.0
     """Slider step in the UI."""
+    whole: bool = False
+    """A whole number (a count, a switch or a choice): a fraction is an error, not rounded, and a
+    study's random sweep draws it from the integers of its range."""
 
 
 class Observation(NamedTuple):
@@ -88,10 +91,10 @@ OFF: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 # 1–5 % of path error for up to 15 % more work, and puts the s_curve into its worse mode.
 ESTIMATOR = Param("estimator", 1.0, "choice", "state estimator: 0 = filter (the sensors' differentiated and "
                   "filtered velocity), 1 = kalman (model-based: physics-step prediction, angle correction)",
-                  0.0, 1.0, 1.0)  # fmt: skip
+                  0.0, 1.0, 1.0, whole=True)  # fmt: skip
 LAG_COMPENSATION = Param("lag_compensation", 0.0, "switch", "1: invert the coil's first-order lag over one step "
                          "(saturated), so the capacity is there in the step it is wanted; 0: send it as is",
-                         0.0, 1.0, 1.0)  # fmt: skip
+                         0.0, 1.0, 1.0, whole=True)  # fmt: skip
 COMMON_PARAMS: tuple[Param, ...] = (ESTIMATOR, LAG_COMPENSATION)
 """Options every law takes (appended to each law's ``params`` unless it declares its own)."""
 ESTIMATOR_NAMES: tuple[str, ...] = ("filter", "kalman")
@@ -212,12 +215,13 @@ class Law:
 
     @classmethod
     def validate(cls, params: Any, source: str, field: str) -> dict[str, float]:
-        """Check a ``params`` mapping against the declarations; unknown names are errors.
-        ``estimator`` also takes its name (``filter``, ``kalman``), ``lag_compensation``
-        on/off or a YAML boolean."""
+        """Check a ``params`` mapping against the declarations; unknown names are errors, and a
+        :attr:`Param.whole` parameter must be a whole number. ``estimator`` also takes its name
+        (``filter``, ``kalman``), ``lag_compensation`` on/off or a YAML boolean."""
         est = {n: float(i) for i, n in enumerate(ESTIMATOR_NAMES)}
         spec = {
-            q.name: (lambda v, f, q=q: check_number(v, source, f, minimum=q.minimum, maximum=q.maximum))
+            q.name: (lambda v, f, q=q: check_number(v, source, f, minimum=q.minimum, maximum=q.maximum,
+                                                    integer=q.whole))  # fmt: skip
             for q in cls.params
         }
         if any(q is ESTIMATOR for q in cls.params):

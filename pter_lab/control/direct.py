@@ -76,9 +76,9 @@ class Direct(PathLaw):
               0.0, 500.0, 1.0),  # fmt: skip
         Param("band", 0.0005, "m", "offset within which the law acts whichever side the push is to", 0.0, 0.05, 0.0001),
         Param("clutches", 0.0, "0/1", "1: let the clutches help too (an extension of the paper's brake-only law)",
-              0.0, 1.0, 1.0),  # fmt: skip
+              0.0, 1.0, 1.0, whole=True),  # fmt: skip
         Param("dynamic", 0.0, "0/1", "1: cancel the normal acceleration (M⁻¹ weighted) instead of the static force",
-              0.0, 1.0, 1.0),  # fmt: skip
+              0.0, 1.0, 1.0, whole=True),  # fmt: skip
         Param("settle_time", 0.02, "s", "dynamic variant: time over which the normal velocity is taken out",
               0.001, 1.0, 0.001),  # fmt: skip
         SLIP_DEADBAND,

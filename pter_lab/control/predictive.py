@@ -71,9 +71,7 @@ to the bit, what the law planning every step would choose from the plan's start
 from __future__ import annotations
 
 import math
-from typing import Any
 
-from pter_lab.config import check_number
 from pter_lab.control.base import OFF, ControlOutput, Law, Observation, Param
 from pter_lab.control.common import SLIP_DEADBAND, PathFrame
 from pter_lab.control.impedance import Impedance
@@ -105,15 +103,16 @@ class Predictive(Law):
               0.0, 100.0, 0.05),  # fmt: skip
         Param("effort", 0.05, "1", "weight of Σ(u_i/c_max)², in units of (1 mm)²", 0.0, 100.0, 0.01),
         Param("horizon_steps", 10.0, "steps", "prediction horizon H (1: the simulator's exact next step)",
-              1.0, 50.0, 1.0),  # fmt: skip
-        Param("chained", 0.0, "0/1", "1: chain H exact steps of dt; 0: one physics step of H·dt", 0.0, 1.0, 1.0),
+              1.0, 50.0, 1.0, whole=True),  # fmt: skip
+        Param("chained", 0.0, "0/1", "1: chain H exact steps of dt; 0: one physics step of H·dt", 0.0, 1.0, 1.0,
+              whole=True),
         Param("reference", 0.0, "0/1", "speed reference of the slowing term: 0 all actuators off, 1 the active twin",
-              0.0, 1.0, 1.0),  # fmt: skip
+              0.0, 1.0, 1.0, whole=True),  # fmt: skip
         Param("candidates", 2.0, "0/1/2", "candidate set: 0 cone only, 1 cone family, 2 full structured set",
-              0.0, 2.0, 1.0),  # fmt: skip
+              0.0, 2.0, 1.0, whole=True),  # fmt: skip
         Param("plan_every", 1.0, "steps", "real-time option: spread each plan's predictions over at most this many "
               "steps (⌈predictions / plan_every⌉ a step), the last plan's choice held meanwhile; 1: plan every step",
-              1.0, 10.0, 1.0),  # fmt: skip
+              1.0, 10.0, 1.0, whole=True),  # fmt: skip
         Param("stiffness", 3000.0, "N/m", "spring along the path normal of the cone candidate's impedance",
               0.0, 20000.0, 50.0),  # fmt: skip
         Param("damping", 60.0, "N·s/m", "damper along the path normal of the cone candidate's impedance",
@@ -131,19 +130,6 @@ class Predictive(Law):
         self.compensate_candidates = self.lag_compensation
         self.lag_compensation = False
         self.reset()
-
-    # options taken as whole numbers (a fraction is an error, not rounded)
-    INTEGER_PARAMS = ("horizon_steps", "candidates", "plan_every")
-
-    @classmethod
-    def validate(cls, params: Any, source: str, field: str) -> dict[str, float]:
-        """As :meth:`Law.validate`, and ``horizon_steps``, ``candidates`` and ``plan_every``
-        must be whole numbers."""
-        values = super().validate(params, source, field)
-        for name in cls.INTEGER_PARAMS:
-            if name in values:
-                check_number(values[name], source, f"{field}.{name}", integer=True)
-        return values
 
     def _restart(self) -> None:
         super()._restart()

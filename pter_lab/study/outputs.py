@@ -274,8 +274,9 @@ def report_markdown(summary: dict) -> str:
         lines.append("")
         lines.append(f"The picked candidate's figures above come from the {s['users_reported']} held-out users only.")
     where = md_text(s["timing"]["where"])
-    lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {where} ({s['timing']['trials_run']} trials "
-              f"run, {s['timing']['chunks_reused']} chunks reused).", ""]  # fmt: skip
+    trials, reused = s["timing"]["trials_run"], s["timing"]["chunks_reused"]
+    lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {where} ({trials} trial{'s' * (trials != 1)} run, "
+              f"{reused} chunk{'s' * (reused != 1)} reused).", ""]  # fmt: skip
     return "\n".join(lines)
 
 

@@ -52,13 +52,16 @@ import logging, signal
 signal.signal(signal.SIGINT, signal.SIG_IGN)
 logging.getLogger("distributed.worker.state_machine").addFilter(lambda r: "CancelledError" not in r.getMessage())
 logging.getLogger("distributed.worker").addFilter(lambda r: "during heartbeat" not in r.getMessage())
+logging.getLogger("distributed.worker").addFilter(
+    lambda r: not (str(r.msg).startswith("Compute Failed") and "InputError(" in r.getMessage()))
 """
 """Run by each worker of a ``LocalCluster`` as it starts (a Dask preload given as code): the
 workers ignore SIGINT, so Ctrl-C (sent to the whole process group) reaches only this process,
 which cancels the work and closes the cluster; and they do not warn of the tasks so cancelled,
 nor of a heartbeat the closing scheduler no longer answers (a 40-line traceback seen once in
 CI; a LocalCluster's scheduler lives in this process, so it only stops answering when this
-process closes it)."""
+process closes it), nor log a traceback of a task's bad input (:class:`InputError`: this process
+gets it back from the task and says it in one line, as in process)."""
 
 
 def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], users: Iterable[int]) -> list[Trial]:

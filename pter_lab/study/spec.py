@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import unicodedata
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -53,6 +54,7 @@ from pter_lab.config import (
     MAX_STEPS,
     NOT_IN_NAMES,
     Fields,
+    check_file,
     check_number,
     check_string,
     load_yaml,
@@ -194,7 +196,7 @@ class StudySpec:
         if device_spec in BUILT_IN_DEVICES:
             device = Device.load(device_spec)
         else:
-            data, dsource = load_yaml(resolve(device_spec, f.source))
+            data, dsource = load_yaml(f.file("device"))  # a missing file is named as this file's `device:`
             device = Device.from_fields(Fields(data, dsource))
             device_spec = _results_name(resolve(device_spec, f.source), f.source, "device", device_spec)
             device_data = freeze(data)  # the trials carry the contents (and chunk ids hash them)
@@ -205,16 +207,21 @@ class StudySpec:
             raise InputError(f.source, "paths", f"a list of {len(raw_paths)} path files",
                              f"at most {MAX_PATHS} path files")  # fmt: skip
         paths = []
+        seen: dict[tuple[int, int], int] = {}
         for i, p in enumerate(raw_paths):
             check_string(p, f.source, f"paths[{i}]")
+            st = os.stat(check_file(resolve(p, f.source), f.source, f"paths[{i}]", shown=p))
             pfile = _results_name(resolve(p, f.source), f.source, f"paths[{i}]", p)
+            if (st.st_dev, st.st_ino) in seen:  # the same file however it is spelled (.., a link)
+                j = seen[(st.st_dev, st.st_ino)]
+                raise InputError(f.source, f"paths[{i}]", f"{p!r}, the file of paths[{j}] ({raw_paths[j]!r})",
+                                 "each path file once")  # fmt: skip
+            seen[(st.st_dev, st.st_ino)] = i
             code, lines = check_path_files([Path(pfile)], device)
             if code != 0:
                 raise InputError(f.source, f"paths[{i}]", repr(p), "a path file inside the device workspace: "
                                  + "; ".join(lines))  # fmt: skip
             paths.append(pfile)
-        if len(set(paths)) != len(paths):
-            raise f.error("paths", raw_paths, "each path file once")
         users = int(f.number("users", minimum=1, maximum=MAX_USERS, integer=True))
         seed = int(f.number("seed", 0, minimum=0, integer=True))
         population = Population.from_fields(f.sub("population", {}), seed)
@@ -235,7 +242,8 @@ class StudySpec:
         names = [c.name for c in conditions]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            raise f.error("conditions", dup[0], "condition names that are unique (give one entry a `name:`)")
+            raise f.error("conditions", dup[0], "condition names that are unique (a condition given twice? an "
+                          "entry of one condition can take a `name:`)")  # fmt: skip
         baseline = f.string("baseline", names[0], choices=names)
         f.done()
         if sweep is not None and users < 2:
@@ -294,6 +302,11 @@ def _check_param(cls: Any, name: str, value: Any, source: str, field: str) -> fl
         raise InputError(source, field, exc.found, exc.expected) from None
 
 
+def _is_whole(cls: Any, name: str) -> bool:
+    """Whether law parameter ``name`` takes whole numbers only (:attr:`Param.whole`)."""
+    return next(p.whole for p in cls.params if p.name == name)
+
+
 def _default_name(source: str) -> str:
     """The study's name when it gives none: its file's stem, made a valid name."""
     stem = "".join(c for c in Path(source).stem if unicodedata.category(c) not in (*NOT_IN_NAMES, "Cs"))
@@ -346,6 +359,7 @@ def _expand(f: Fields, most: int = MAX_CONDITIONS) -> list[Condition]:
             ps = tuple(zip([k for k, _ in axes], combo))
             name = law + (f"+{tr}" if tr else "") + "".join(f" {k}={_fmt_value(v)}" for k, v in ps)
             out.append(Condition(name, law, tr, ps))
+    _check_distinct([c.name for c in out], f.source, f.where("params" if params else "translator"))
     if f.has("name"):
         given = f.name("name", blank="a condition name with visible text")
         if len(out) != 1:
@@ -399,11 +413,12 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
             hi = _check_param(cls, key, lohi[1], f.source, where + "[1]")
             if hi <= lo:
                 raise InputError(f.source, where, repr(lohi), "[low, high] with low < high")
-            bounds.append((str(key), lo, hi))
+            bounds.append((str(key), lo, hi, _is_whole(cls, key)))
         r.done()
         u = np.random.default_rng(seed).random((n, len(bounds)))
-        for row in u:
-            combos.append(tuple((k, float(lo + (hi - lo) * ui)) for (k, lo, hi), ui in zip(bounds, row)))
+        for row in u:  # a whole-number parameter: uniform over the integers lo … hi (the same u)
+            combos.append(tuple((k, float(min(lo + math.floor(ui * (hi - lo + 1.0)), hi)) if whole
+                                 else float(lo + (hi - lo) * ui)) for (k, lo, hi, whole), ui in zip(bounds, row)))
     train = f.number("train_fraction", 0.2, minimum=0.0, maximum=1.0)
     if not 0.0 < train < 1.0:
         raise f.error("train_fraction", train, "a fraction strictly between 0 and 1")
@@ -411,6 +426,22 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
     f.done()
     cands = []
     for ps in combos:
-        name = "sweep " + law + (f"+{tr}" if tr else "") + "".join(f" {k}={v:.6g}" for k, v in ps)
+        name = "sweep " + law + (f"+{tr}" if tr else "") + "".join(f" {k}={_fmt_value(v)}" for k, v in ps)
         cands.append(Condition(name, law, tr, ps))
+    _check_distinct([c.name for c in cands], f.source, f.where("grid" if f.has("grid") else "random"),
+                    None if f.has("grid") else "random samples that differ (whole-number parameters are drawn "
+                    "with repeats: sweep those on a `grid:`)")  # fmt: skip
+    clash = sorted({c.name for c in cands} & taken)
+    if clash:
+        raise InputError(f.source, f.prefix, f"a candidate named {clash[0]!r}, the name of a condition",
+                         "sweep candidates named apart from the conditions (rename the condition)")  # fmt: skip
     return Sweep(law, tr, tuple(cands), train, objective)
+
+
+def _check_distinct(names: list[str], source: str, field: str, expected: str | None = None) -> None:
+    """The conditions (or sweep candidates) of one entry must have names apart: their names
+    show each value to 6 significant digits, and the report and statistics go by name."""
+    dup = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if dup is not None:
+        raise InputError(source, field, f"two conditions named {dup!r}", expected or "values that differ within "
+                         "their first 6 significant digits (the names show 6), each given once")  # fmt: skip
