@@ -232,6 +232,10 @@ class Session:
         law.reset()
 
     def set_path(self, path: Any) -> None:
+        """Guide onto ``path`` from here on (the law restarts on it; a simulated user follows
+        it from where the handle is)."""
+        if self.user is not None:
+            self.user.follow(path, self.device.handle(*self.state.theta))
         self.path = path
         self.law.path = path
         self.law.reset()

@@ -231,6 +231,8 @@ def test_scenario_user_round_trips_through_its_file_format():
     "change, message",
     [
         ({"user": {"model": "robot"}}, r"user.model: found 'robot', expected one of: follower"),
+        ({"user": {"model": "script"}}, r"user.model: found 'script', expected follower \(a scripted drag is a "
+         r"scenario without `user:`"),
         ({"user": {"model": "follower", "params": {"delay": 2}}}, r"user.params.delay: found 2"),
         ({"user": {"model": "follower", "speed": 1}}, r"user.speed: found an unknown key"),
         ({"hand": {"targets": [{"t": 0, "at": [0, 0.4]}]}}, r"user: .*either `user:` or `hand.targets`"),
@@ -250,6 +252,42 @@ def test_script_user_is_the_sessions_own_scripted_hand():
     other.reset()
     other.run(1500)
     assert other.rows == ref.rows
+
+
+def test_a_follower_follows_the_new_path_when_the_session_path_changes():
+    # the browser picks another path mid-drag: the person follows it from where the handle is
+    user = {"model": "follower", "seed": 2, "params": {**QUIET, "speed": 0.05}}
+    sc = Scenario.from_fields(Fields(scenario_dict("free", user, path="base_arc", duration=4.0), "t.yaml"))
+    s = Session.from_scenario(sc)
+    s.run(1000)
+    x0 = s.device.handle(*s.state.theta)
+    line = Line((x0[0] - 0.02, x0[1] + 0.02), (x0[0] - 0.02, x0[1] + 0.2), name="new")  # 2 cm away, upward
+    s.set_path(line)
+    assert s.user.path is line and s.user._s_ref == line.nearest(*x0).s == 0.0
+    s.run(2500)
+    x = s.device.handle(*s.state.theta)
+    assert line.nearest(*x).distance < 0.004  # on the new path (the quiet person's error is mm)
+    assert line.nearest(*x).s > 0.08  # and along it, at the person's speed
+    with pytest.raises(ValueError, match="a follower needs a path"):
+        s.set_path(None)
+    assert s.path is line  # a failed change changes nothing
+
+
+def test_intent_episodes_start_after_exponential_gaps_from_the_end_of_the_last():
+    # a renewal process: gaps of mean 1/intent_rate begin when an episode ends, so episodes
+    # start at intent_rate / (1 + intent_rate·intent_duration) per second
+    p = FollowerParams(**{**QUIET, "intent_rate": 2.0, "intent_duration": 0.2, "intent_force": 1.0})
+    starts = 0
+    for seed in range(60):
+        u = Follower(p, seed)
+        u.reset(load_path(REPO / "paths" / "offset_circle.yaml"), 0.01, (0.0, 0.4))
+        ends = set()
+        for k in range(1000):  # 10 s
+            u.force(k * 0.01, (0.0, 0.4), (0.0, 0.0))
+            ends.add(u._intent_end)
+        starts += len(ends - {-math.inf})
+    rate = starts / (60 * 10.0)
+    assert rate == pytest.approx(2.0 / (1.0 + 2.0 * 0.2), rel=0.1)  # 1.43 /s, not 2 (a Poisson process)
 
 
 def test_follower_without_a_path_is_an_error():

@@ -12,9 +12,9 @@ Not vectorised, and why:
 
 * **Random draws.** Each member keeps its own three numpy ``Generator`` streams, spawned from
   its seed exactly as the scalar does. The wander and motor streams are read two numbers per
-  step for every member, so they are drawn in blocks of 4,096 per member (one loop over the
-  members every 2,048 steps) into (N, 4096) arrays; the scalar draws the same blocks, and a
-  block draw equals the same count of single draws (tested). The intent stream is read only
+  step for every member, so they are drawn in blocks of 256 per member (one loop over the
+  members every 128 steps) into (N, 256) arrays; the scalar draws blocks of 4,096, and a
+  block draw equals the same count of single draws whatever the block size (tested). The intent stream is read only
   when an episode starts, by the scalar stream object itself for just those members.
 * **Path queries** are batched per distinct path (the members that follow equal paths share
   one :func:`pter_lab.batch.paths.batch_path`): ``nearest_s``, ``point_at``, ``tangent_at``

@@ -34,6 +34,9 @@ class User(Protocol):
 
     def reset(self, path: Any, dt: float, handle: tuple[float, float]) -> None: ...
 
+    def follow(self, path: Any, handle: tuple[float, float]) -> None:
+        """Follow ``path`` from the handle position ``handle`` on (the session's path changed)."""
+
     def force(self, t: float, x: tuple[float, float], xdot: tuple[float, float]) -> tuple[float, float]: ...
 
 
@@ -50,6 +53,9 @@ class ScriptUser:
 
     def reset(self, path: Any, dt: float, handle: tuple[float, float]) -> None:
         self.target = None
+
+    def follow(self, path: Any, handle: tuple[float, float]) -> None:
+        """A script does not look at the path."""
 
     def force(self, t: float, x: tuple[float, float], xdot: tuple[float, float]) -> tuple[float, float]:
         tgt = self.script.target(t)
@@ -81,6 +87,9 @@ class UserSpec:
     @classmethod
     def from_fields(cls, f: Fields) -> UserSpec:
         f.only("model", "seed", "params")
+        if f.raw("model", None) == "script":  # the other user kind is a file without `user:`
+            raise f.error("model", "script", "follower (a scripted drag is a scenario without `user:`, its hand "
+                          "script under `hand:`)")  # fmt: skip
         model = f.string("model", choices=("follower",))
         seed = int(f.number("seed", 0, minimum=0, maximum=2**63 - 1, integer=True))
         params = check_follower_params(f.raw("params", {}), f.source, f.where("params"))

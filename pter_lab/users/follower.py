@@ -6,8 +6,9 @@ spring-damper whose force the device resists. Per control step of length ``dt``:
 1. **Seen handle.** The true handle position enters a delay line; the person sees it
    ``delay`` seconds late (rounded to whole steps; before that, the start pose).
 2. **Speed.** The commanded speed along the path rises from 0 to ``speed`` over ``onset``
-   seconds with the minimum-jerk shape 10τ³ − 15τ⁴ + 6τ⁵ (Flash & Hogan 1985: zero velocity
-   and acceleration at both ends of the ramp), then stays there.
+   seconds with the shape 10τ³ − 15τ⁴ + 6τ⁵ (Flash & Hogan's 1985 minimum-jerk position
+   profile, here applied to the speed: the acceleration and the jerk are zero at both ends of
+   the ramp), then stays there.
 3. **Reference.** A reference arc length ``s_ref`` advances at that speed, slowed when the
    handle is seen lagging: ṡ_ref = v·clip(1 − gap/lead, 0, 1), where ``gap`` is how far the
    seen handle's arc length trails the reference *as it was* ``delay`` ago (like with like:
@@ -15,16 +16,21 @@ spring-damper whose force the device resists. Per control step of length ``dt``:
 4. **Wander.** The intended point drifts off the path: a 2-D Ornstein–Uhlenbeck process
    (time constant ``wander_tau``), low-passed once more with the same time constant so the
    arm is not asked to follow white-noise velocity; scaled so the drift's stationary SD is
-   ``wander`` per axis. It starts at 0 (on the path) and builds up over ~``wander_tau``.
+   ``wander`` per axis. It starts at 0 (on the path) and builds up over ~``wander_tau``. Two
+   first-order stages in series: its autocorrelation at lag L is (1 + L/τ)·e^(−L/τ), which
+   falls to 1/e at L ≈ 2.15·``wander_tau``.
 5. **Correction.** The seen error e = (reference as it was ``delay`` ago) − (seen handle)
    drives a first-order correction c: ċ = (gain·e − c)/correction_tau. With gain < 1 the
    delayed loop is stable.
 6. **Arm.** The equilibrium point x_eq = reference + wander + c moves with velocity
    v_eq = ṡ_ref·tangent + ċ; the arm's endpoint force on the handle is
    F = sat(K·(x_eq − x) + B·(v_eq − ẋ), max_force) (K, B: endpoint stiffness and damping).
-7. **Intent.** Episodes arrive as a Poisson process (``intent_rate`` per second); during one
-   (``intent_duration`` s) the person also pushes with ``intent_force`` toward a point
-   ``intent_offset`` off the path, on a random side: intent that disagrees with the path.
+7. **Intent.** An episode starts after an exponential gap of mean 1/``intent_rate`` that
+   begins when the last episode ended (a renewal process: episodes start at
+   intent_rate/(1 + intent_rate·intent_duration) per second, 0.091/s at the defaults, and never
+   overlap); during one (``intent_duration`` s) the person also pushes with ``intent_force``
+   toward a point ``intent_offset`` off the path, on a random side: intent that disagrees with
+   the path.
 8. **Motor noise.** Signal-dependent (Harris & Wolpert 1998): the commanded force gets a 2-D
    noise whose SD is ``noise``·|F_cmd|, coloured by a first-order filter (``noise_tau``, a
    muscle-twitch time scale); the sum is saturated again.
@@ -76,7 +82,8 @@ class FollowerParams:
     wander_tau: float = 1.0
     """Time constant of the wander (s)."""
     intent_rate: float = 0.1
-    """Episodes of off-path intent per second (Poisson); 0 for none."""
+    """1 / the mean gap (s) from the end of one episode of off-path intent to the start of the
+    next (episodes start at intent_rate/(1 + intent_rate·intent_duration) per second); 0 for none."""
     intent_duration: float = 1.0
     """Length of an intent episode (s)."""
     intent_force: float = 4.0
@@ -167,10 +174,7 @@ class Follower:
         self.dt = 0.001
 
     def reset(self, path: Any, dt: float, handle: tuple[float, float]) -> None:
-        if path is None:
-            raise ValueError("a follower needs a path to follow")
         p = self.params
-        self.path = path
         self.dt = dt
         motor, wander, intent = np.random.SeedSequence(self.seed).spawn(3)
         self._motor = _Normals(motor)
@@ -190,22 +194,30 @@ class Follower:
         self._w2 = (0.0, 0.0)
         self._eta = (self._motor.next(), self._motor.next())
         self._c = (0.0, 0.0)
-        near = path.nearest(*handle)
-        self._s_hint = near.s
-        self._s_seen = near.s  # unwrapped arc length of the seen handle
-        self._s_ref = near.s  # unwrapped arc length of the reference
-        self._start_handle = handle
-        ref0 = path.point_at(near.s)
         # delay lines: the seen handle d steps ago, the (arc length, point) of the reference
         # d + 1 steps ago (read before this step's reference is appended)
         self._seen_line: deque[tuple[float, float]] = deque([handle] * self._d, maxlen=self._d + 1)
-        self._ref_line: deque[tuple[float, tuple[float, float]]] = deque(
-            [(near.s, ref0)] * (self._d + 1), maxlen=self._d + 1
-        )
+        self.follow(path, handle)
         self._next_intent = self._draw_gap()
         self._intent_end = -math.inf
         self._intent_point = (0.0, 0.0)
         self.target = None
+
+    def follow(self, path: Any, handle: tuple[float, float]) -> None:
+        """Follow ``path`` from here on, the handle being at ``handle`` (m): the reference, the
+        seen handle's arc length and the reference's delay line start at the point of ``path``
+        nearest the handle, as at :meth:`reset`; the person goes on (parameters, the speed
+        ramp's clock, what they saw of the handle, the correction, wander, noise and intent)."""
+        if path is None:
+            raise ValueError("a follower needs a path to follow")
+        self.path = path
+        near = path.nearest(*handle)
+        self._s_hint = near.s
+        self._s_seen = near.s  # unwrapped arc length of the seen handle
+        self._s_ref = near.s  # unwrapped arc length of the reference
+        self._ref_line: deque[tuple[float, tuple[float, float]]] = deque(
+            [(near.s, path.point_at(near.s))] * (self._d + 1), maxlen=self._d + 1
+        )
 
     def _draw_gap(self) -> float:
         rate = self.params.intent_rate

@@ -6,25 +6,28 @@ and uniformly from a range (or fixed). The default ranges and where they come fr
 ==================  ==============  =========================================================
 parameter           default range   source (figures, not quotes)
 ==================  ==============  =========================================================
-speed               0.06–0.14 m/s   tracing / path-following speeds, well below the 0.3–0.6
-                                    m/s peaks of fast point-to-point reaches (Flash & Hogan
-                                    1985 reaches of ~0.5 s)
-onset               0.4–0.8 s       duration of a minimum-jerk reach (Flash & Hogan 1985)
-delay               0.10–0.25 s     visuomotor feedback delay of on-line corrections,
-                                    ~100–250 ms
+speed               0.06–0.14 m/s   chosen: careful tracing, well below the peak speed of a
+                                    quick point-to-point reach
+onset               0.4–0.8 s       duration of a reach; the minimum-jerk shape (Flash & Hogan
+                                    1985) applied to the speed
+delay               0.10–0.25 s     corrections to a displaced target or view of the hand start
+                                    ~110–160 ms after it (Brenner & Smeets 1997; Saunders &
+                                    Knill 2003); using vision in a movement 135–260 ms
+                                    (Carlton 1981; Keele & Posner 1968)
 gain                0.4–0.9         chosen (< 1 keeps the delayed loop stable)
 correction_tau      0.08–0.15 s     chosen
 lead                0.03–0.06 m     chosen
-stiffness           200–600 N/m     hand endpoint stiffness, a few hundred N/m in a relaxed
-                                    posture (Mussa-Ivaldi, Hogan & Bizzi 1985; Burdet et al.
-                                    2001)
+stiffness           200–600 N/m     arm endpoint stiffness in held postures, a few hundred N/m
+                                    (Mussa-Ivaldi, Hogan & Bizzi 1985; Burdet et al. 2001);
+                                    isotropic here (measured: 2–4 times stiffer on one axis)
 damping             4–12 N·s/m      hand endpoint viscosity, a few to ~20 N·s/m (Tsuji et al.
                                     1995)
 max_force           40 N            the virtual hand's saturation
 noise               0.02–0.10       SD of force per newton commanded; motor noise grows in
-                                    proportion to the command (Harris & Wolpert 1998; force
-                                    coefficients of variation of a few per cent, Jones,
-                                    Hamilton & Wolpert 2002)
+                                    proportion to the command (Harris & Wolpert 1998); force
+                                    coefficients of variation of a few per cent (Jones,
+                                    Hamilton & Wolpert 2002) give the lower half, the upper
+                                    half is chosen
 noise_tau           0.03–0.08 s     chosen (muscle twitch time scale)
 wander              0.003–0.012 m   chosen
 wander_tau          0.5–2.0 s       chosen
