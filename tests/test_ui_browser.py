@@ -332,7 +332,12 @@ def test_record_a_live_drag_and_replay_it(make_lab, page_on, paths_dir, tmp_path
     rec_dir.write_text("a file where the recordings folder should be")  # the first save must fail
     page.get_by_role("button", name="Stop and save recording", exact=True).click()
     page.get_by_text("Recording not saved").first.wait_for(timeout=10_000)
-    assert lab.panel.pending_recording is not None  # kept, not lost
+    kept = lab.panel.pending_recording
+    assert kept is not None  # kept, not lost
+    # a second recording would take its place: refused until the first is saved
+    page.get_by_role("button", name="Start recording", exact=True).click()
+    page.get_by_text("Last recording not saved yet").first.wait_for(timeout=10_000)
+    assert not lab.runner.snapshot.recording and lab.panel.pending_recording is kept
     rec_dir.unlink()
     page.get_by_role("button", name="Retry saving recording", exact=True).click()
     file = wait_until(lambda: rec_dir.is_dir() and next(iter(rec_dir.glob("*.yaml")), None), 10.0,
@@ -609,3 +614,35 @@ def test_a_full_draft_and_an_unknown_law_are_refused_with_a_notification(make_la
     page.get_by_text("no law 'nope'").first.wait_for(timeout=10_000)
     wait_until(lambda: lab.panel.law.value == "manual", 5.0, what="the dropdown put back")
     assert lab.runner.snapshot.session.law.name == "manual"
+
+
+@pytest.mark.browser
+def test_messages_viser_could_not_take_are_refused_before_it(make_lab, page_on):
+    """A string for a slider's number, a property other than `value`, a click ray of strings
+    (viser's own casts and asserts would raise: a traceback, a closed connection) and a
+    translator the dropdown does not offer: each is refused with a note to its sender; the
+    page stays connected, the physics keeps stepping, and law changes still work."""
+    from viser import _messages
+
+    lab = make_lab(law="manual")
+    page, client = page_on(lab)
+    slider = lab.panel.param_handles["brake1"]
+    b0 = lab.runner.snapshot.session.law.p["brake1"]
+    for msg in (_messages.GuiUpdateMessage(slider._impl.uuid, {"value": "x"}),
+                _messages.GuiUpdateMessage(lab.panel.law._impl.uuid, {"options": "lock"}),
+                _messages.GuiUpdateMessage(lab.panel.law._impl.uuid, {"value": 3}),
+                _messages.ScenePointerMessage("click", ("a", "b", "c"), (0.0, 0.0, -1.0), ((0.5, 0.5),), None),
+                _messages.ScenePointerMessage("click", None, None, ((0.5, 0.5),), None)):  # fmt: skip
+        dispatch(lab, msg, client)  # no exception: viser's handler never sees it
+    assert lab.messages.refused == 5
+    page.get_by_text("Input ignored").first.wait_for(timeout=10_000)
+    assert lab.runner.snapshot.session.law.p["brake1"] == b0 and lab.panel.law.value == "manual"
+    assert isinstance(lab.panel.law.options, tuple) and "manual" in lab.panel.law.options  # not replaced
+    # a translator the dropdown does not offer: refused, put back; the next law change works
+    dispatch(lab, _messages.GuiUpdateMessage(lab.panel.translator._impl.uuid, {"value": "nope"}), client)
+    page.get_by_text("no translator 'nope'").first.wait_for(timeout=10_000)
+    wait_until(lambda: lab.panel.translator.value == "cone", 5.0, what="the translator dropdown put back")
+    dispatch(lab, _messages.GuiUpdateMessage(lab.panel.law._impl.uuid, {"value": "impedance"}), client)
+    wait_until(lambda: lab.runner.snapshot.session.law.name == "impedance", 10.0, what="the law change")
+    assert lab.runner.snapshot.session.law.translator.name == "cone"
+    assert lab.runner.alive and not lab.runner.errors and client.client_id in lab.server.get_clients()

@@ -46,7 +46,7 @@ def make_law(
     if cls.uses_translator:
         from pter_lab.control.translators import get_translator
 
-        tr = get_translator(translator or "cone")
+        tr = get_translator(translator or "cone", source, f"{field}.translator")
     return cls(device, path, values, tr, dt)
 
 

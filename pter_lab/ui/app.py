@@ -47,7 +47,7 @@ from pter_lab.scenario import Controller, Scenario, Start
 from pter_lab.session import Session
 from pter_lab.ui import files
 from pter_lab.ui.camera import PlanarCamera
-from pter_lab.ui.guard import UploadGuard, clean_text, is_clean
+from pter_lab.ui.guard import MessageGuard, UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
 from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml
 from pter_lab.ui.physics_process import PhysicsError, PhysicsProcess, build_session, live_spec, scenario_spec
@@ -219,6 +219,8 @@ class Lab:
         self.panel = Panel(self)
         self.uploads = UploadGuard(self.server, files.MAX_UPLOAD_BYTES, self._on_upload_refused)
         """Bounds every upload before viser buffers it (see :mod:`pter_lab.ui.guard`)."""
+        self.messages = MessageGuard(self.server, self._on_message_refused)
+        """Refuses GUI updates and scene clicks viser itself could not take (see :mod:`pter_lab.ui.guard`)."""
         self.plots = self.panel.plots
         self.replay = ReplayPlayer(self, self.server.gui)
         """The replay player (a recorded run shown instead of the live session)."""
@@ -347,6 +349,9 @@ class Lab:
 
     def _on_upload_refused(self, client_id: int, message: str) -> None:
         notify_error(self.server.get_clients().get(client_id), "Upload rejected", message)
+
+    def _on_message_refused(self, client_id: int, message: str) -> None:
+        notify_error(self.server.get_clients().get(client_id), "Input ignored", message)
 
     def notify_all(self, title: str, body: str, color: str = "red") -> None:
         title, body = clean_text(title, 80), clean_text(body, 600)

@@ -279,4 +279,95 @@ class UploadGuard:
         return len(late)
 
 
-__all__ = ["MAX_TARGET_M", "UploadGuard", "clean_text", "hand_target", "is_clean", "md"]
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _fits(value: object, current: object) -> bool:
+    """Whether viser can take ``value`` for an input whose value is ``current`` (its own cast,
+    ``type(current)(value)``, raises on a string for a number, or casts a number to a string)."""
+    if isinstance(current, bool):
+        return isinstance(value, bool)
+    if _is_number(current):
+        return _is_number(value)
+    if isinstance(current, str):
+        return isinstance(value, str)
+    if isinstance(current, tuple):
+        return (isinstance(value, (list, tuple)) and len(value) == len(current)
+                and all(_fits(v, c) for v, c in zip(value, current)))  # fmt: skip
+    return True  # other inputs (none in the lab) are viser's to cast
+
+
+def _vector(x: object, n: int) -> bool:
+    return isinstance(x, (list, tuple)) and len(x) == n and all(_is_number(v) for v in x)
+
+
+class MessageGuard:
+    """Sits in front of viser's handlers of GUI updates and scene clicks, whose own casts and
+    asserts (viser 1.1.1) would raise on a hostile message — a string for a slider's number, a
+    property other than ``value``, a click ray of strings — and print a traceback on the
+    server's stderr (a click's closes that browser's connection). Such a message is refused
+    here with a note to its sender; everything else goes on to viser unchanged. The lab's own
+    callbacks then check the values themselves (ranges, finiteness, the options offered).
+
+    Args:
+        server: the viser server.
+        on_reject: ``(client_id, message)`` called when a message is refused.
+    """
+
+    def __init__(self, server, on_reject: Callable[[int, str], None] | None = None) -> None:
+        from viser import _messages
+
+        self._on_reject = on_reject
+        self._gui = server.gui
+        self.refused = 0
+        """Messages refused (tests read it)."""
+        self._wrap(server.gui._websock_interface, _messages.GuiUpdateMessage, server.gui._handle_gui_updates,
+                   self._gui_problem)  # fmt: skip
+        self._wrap(server.scene._websock_interface, _messages.ScenePointerMessage,
+                   server.scene._handle_scene_pointer_updates, self._pointer_problem)  # fmt: skip
+
+    def _wrap(self, ws, message_cls, original, problem: Callable[[object], str | None]) -> None:
+        async def guarded(client_id, message) -> None:
+            why = problem(message)
+            if why is not None:
+                self.refused += 1
+                if self._on_reject is not None:
+                    try:
+                        self._on_reject(client_id, why)
+                    except Exception:
+                        pass
+                return
+            await original(client_id, message)
+
+        ws.unregister_handler(message_cls, original)
+        ws.register_handler(message_cls, guarded)
+
+    def _gui_problem(self, message) -> str | None:
+        handle = self._gui._gui_input_handle_from_uuid.get(message.uuid, None) if isinstance(message.uuid, str) \
+            else None  # fmt: skip
+        if handle is None:
+            return None  # viser ignores an update of no input
+        label = clean_text(getattr(handle._impl, "label", "?"), 60)
+        updates = message.updates
+        if not isinstance(updates, dict) or set(updates) != {"value"}:
+            keys = sorted(map(str, updates)) if isinstance(updates, dict) else type(updates).__name__
+            return f"browser: {label}: found an update of {clean_text(repr(keys), 80)}, expected a new value"
+        if not _fits(updates["value"], handle._impl.value):
+            return (f"browser: {label}: found {clean_text(repr(updates['value']), 40)}, expected a "
+                    f"{type(handle._impl.value).__name__} value")  # fmt: skip
+        return None
+
+    @staticmethod
+    def _pointer_problem(message) -> str | None:
+        rays = (message.ray_origin, message.ray_direction)
+        ok = (message.event_type in ("click", "rect-select")
+              and all(r is None or _vector(r, 3) for r in rays)
+              and (message.event_type != "click" or None not in rays)
+              and isinstance(message.screen_pos, (list, tuple)) and 1 <= len(message.screen_pos) <= 2
+              and all(_vector(p, 2) for p in message.screen_pos)
+              and (message.modifier is None or isinstance(message.modifier, str)))  # fmt: skip
+        return None if ok else "browser: scene click: found a malformed pointer message, expected a click ray"
+
+
+__all__ = ["MAX_TARGET_M", "MessageGuard", "UploadGuard", "clean_text", "hand_target", "is_clean", "md"]

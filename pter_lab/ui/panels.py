@@ -163,6 +163,8 @@ class Panel:
             tr = getattr(session.law.translator, "name", None) or "cone"
             self.translator = gui.add_dropdown("Translator", tuple(TRANSLATORS), initial_value=tr,
                                                disabled=not type(session.law).uses_translator)  # fmt: skip
+            self._translator = tr
+            """The translator the dropdown last showed by the lab's choice (a refused value goes back to it)."""
             self.law_doc = gui.add_markdown("")
             self.params_folder = gui.add_folder("Parameters")
         # law changes run in order on viser's event loop (async), so the last slider value wins
@@ -267,6 +269,7 @@ class Panel:
             cls = type(law)
             if law.translator is not None:
                 self._set_quietly(self.translator, law.translator.name)
+                self._translator = law.translator.name
             self.translator.disabled = not cls.uses_translator
             self.tuned[law.name] = dict(law.p)
             self._build_params(cls, law.p)
@@ -365,8 +368,15 @@ class Panel:
     def _on_translator(self, event) -> None:
         if self._is_quiet(event):
             return
+        name = self.translator.value
         with self._lock:
-            self._apply_law(event.client, self.law.value, self._current_params())
+            if name not in TRANSLATORS:  # a dropdown offers only the translators; a client could send anything
+                notify_error(event.client, "Translator not changed", f"no translator {clean_text(str(name), 60)!r}")
+                self._set_quietly(self.translator, self._translator)
+            elif self._apply_law(event.client, self.law.value, self._current_params()):
+                self._translator = name
+            else:
+                self._set_quietly(self.translator, self._translator)
 
     def _on_param(self, event) -> None:
         if self._is_quiet(event):
@@ -690,6 +700,10 @@ class Panel:
             return
         if snap.recording or snap.recording_interrupted:
             notify_error(event.client, "Already recording", "stop and save the current recording first")
+            return
+        if self.pending_recording is not None:  # a second recording would take its place: one is kept at a time
+            notify_error(event.client, "Last recording not saved yet", "the last recording could not be saved and "
+                         "is kept: fix the problem and press *Retry saving recording* first")  # fmt: skip
             return
         self.lab.runner.start_recording()
         limit = recording_limit_s(snap.session.dt) / 60

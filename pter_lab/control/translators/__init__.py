@@ -23,12 +23,13 @@ TRANSLATORS: dict[str, Translator] = {
 }
 
 
-def get_translator(name: str) -> Translator:
-    """The translator called ``name``; raises :class:`InputError` for an unknown name."""
+def get_translator(name: str, source: str = "command line", field: str = "translator") -> Translator:
+    """The translator called ``name``; raises :class:`InputError` (at ``source: field``) for an
+    unknown name."""
     try:
         return TRANSLATORS[name]
     except (KeyError, TypeError):
-        raise InputError("command line", "translator", name, "one of: cone, geometric, naive") from None
+        raise InputError(source, field, name, "one of: " + ", ".join(TRANSLATORS)) from None
 
 
 __all__ = [
