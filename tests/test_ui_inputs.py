@@ -65,6 +65,14 @@ def test_the_hand_spring_stays_finite_at_the_largest_accepted_target():
 
 
 # -- strings that reach the page --------------------------------------------------------------------
+_FORMAT = re.compile("[\u061c\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u2069\ufeff]")
+"""Bidirectional overrides and isolates, zero-width characters: written out here, not imported."""
+
+
+def test_shown_text_loses_bidirectional_and_zero_width_characters():
+    assert guard.clean_text("evil\u202egnp.yaml") == "evil\ufffdgnp.yaml"
+    assert guard.clean_text("a\u200bb\u2066c\ufeff") == "a\ufffdb\ufffdc\ufffd"
+
 @settings(max_examples=300, deadline=None)
 @given(st.text(alphabet=st.characters(min_codepoint=0, max_codepoint=0x10FFFF), max_size=400))
 def test_cleaned_text_always_encodes_for_the_websocket(s):
@@ -72,7 +80,8 @@ def test_cleaned_text_always_encodes_for_the_websocket(s):
     msgpack.packb(out)  # a lone surrogate here would raise, and viser would close every websocket
     out.encode("utf-8")
     assert len(out) <= 100 and guard.is_clean(out)
-    if guard.is_clean(s) and len(s) <= 100:
+    assert _FORMAT.search(out) is None  # nothing that reorders or hides what is shown
+    if guard.is_clean(s) and _FORMAT.search(s) is None and len(s) <= 100:
         assert out == s  # clean text passes unchanged
     escaped = guard.md(s)
     msgpack.packb(escaped)

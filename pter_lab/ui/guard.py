@@ -49,6 +49,10 @@ MAX_UPLOADS_IN_FLIGHT = 4
 """Uploads buffered at once, all browsers together (each at most the size limit)."""
 
 _SURROGATE_OR_CONTROL = re.compile(r"[\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
+# shown text also loses the invisible format characters that reorder or hide what it shows
+# (bidirectional overrides and isolates, zero-width characters): a name cannot pose as another
+_NOT_SHOWN = re.compile(r"[\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f\u061c\u200b-\u200f\u202a-\u202e"
+                        r"\u2060-\u2064\u2066-\u2069\ufeff]")
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
 
 
@@ -70,13 +74,13 @@ def hand_target(position: object, source: str = "browser", field: str = "hand gi
 
 
 def clean_text(text: object, limit: int = MAX_TEXT) -> str:
-    """``text`` made safe to send to a browser: lone surrogates and control characters (other
-    than tab and newline) become U+FFFD, and it is cut to ``limit`` characters (``…`` marks a
-    cut)."""
+    """``text`` made safe to send to a browser: lone surrogates, control characters (other
+    than tab and newline) and bidirectional or zero-width format characters become U+FFFD, and
+    it is cut to ``limit`` characters (``…`` marks a cut)."""
     s = text if isinstance(text, str) else str(text)
     if len(s) > 4 * limit:  # bound the work before the regex
         s = s[: 4 * limit]
-    s = _SURROGATE_OR_CONTROL.sub("\ufffd", s)
+    s = _NOT_SHOWN.sub("\ufffd", s)
     return s if len(s) <= limit else s[: limit - 1] + "…"
 
 
