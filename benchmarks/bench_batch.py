@@ -319,15 +319,9 @@ def profiles(quick: bool) -> None:
         print(f"profile {label}, N = {n:,}, steps {MOVING_FROM}+: {1e3 * tot:.1f} ms/step = {parts} (ms, CPU)")
 
 
-def kernel_call(n: int = 10_000, repeats: int = 7) -> None:
-    """The compiled physics kernel alone: the arguments of every ``step_members`` call of one
-    session step of N guided-square ``impedance``+``cone`` members at step MOVING_FROM (the
-    device's step and the Kalman estimator's prediction), replayed; best of ``repeats``."""
-    if not compiled_step.enabled():
-        print("kernel: numba is not installed (or --engine numpy)")
-        return
-    b = build(n, "impedance", "cone")
-    b.run(MOVING_FROM)
+def captured_kernel_calls(session) -> list[list]:
+    """The arguments (copied) of every ``step_members`` call of the next step of ``session``
+    (a :class:`BatchSession`), which it takes."""
     calls: list[list] = []
     real = compiled_step.step_members
 
@@ -337,9 +331,23 @@ def kernel_call(n: int = 10_000, repeats: int = 7) -> None:
 
     compiled_step.step_members = capture
     try:
-        b.step()
+        session.step()
     finally:
         compiled_step.step_members = real
+    return calls
+
+
+def kernel_call(n: int = 10_000, repeats: int = 7) -> None:
+    """The compiled physics kernel alone: the arguments of every ``step_members`` call of one
+    session step of N guided-square ``impedance``+``cone`` members at step MOVING_FROM (the
+    device's step and the Kalman estimator's prediction), replayed; best of ``repeats``."""
+    if not compiled_step.enabled():
+        print("kernel: numba is not installed (or --engine numpy)")
+        return
+    b = build(n, "impedance", "cone")
+    b.run(MOVING_FROM)
+    calls = captured_kernel_calls(b)
+    real = compiled_step.step_members
     best = []
     for a in calls:
         real(*a)

@@ -22,8 +22,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
@@ -31,26 +29,13 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 def captured_calls(members: int, law: str, translator: str | None, warm: int) -> list[list]:
     """The arguments of every kernel call of one session step (after ``warm`` steps) of a batch
     of ``members`` bundled-study members under ``law``."""
+    from bench_batch import captured_kernel_calls
     from bench_study_engines import study_session
-
-    from pter_lab.batch import compiled_step
 
     s = study_session(members, law, translator)
     for _ in range(warm):
         s.step()
-    calls: list[list] = []
-    real = compiled_step.step_members
-
-    def capture(*args):
-        calls.append([a.copy() if isinstance(a, np.ndarray) else a for a in args])
-        return real(*args)
-
-    compiled_step.step_members = capture
-    try:
-        s.step()
-    finally:
-        compiled_step.step_members = real
-    return calls
+    return captured_kernel_calls(s)
 
 
 def no_libm_copy(folder: Path):
