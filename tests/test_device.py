@@ -196,3 +196,22 @@ def test_bad_device_files_name_the_field(tmp_path, patch, field):
     with pytest.raises(InputError) as e:
         Device.from_yaml(f)
     assert str(f) in str(e.value) and field in str(e.value)
+
+
+@pytest.mark.parametrize(("m11", "m22", "m12", "ok"), [
+    ("1.0e-6", "1.0e-6", "-0.999e-6", True),  # exactly at the bound, written as a decimal: accepted
+    ("100", "100", "99.9", True),
+    ("0.06", "0.045", "0.0519", True),
+    ("1.0e-6", "1.0e-6", "0.99901e-6", False),  # above it
+    ("100", "100", "99.91", False),
+])  # fmt: skip
+def test_the_coupling_bound_holds_at_its_written_value(tmp_path, m11, m22, m12, ok):
+    text = open(Device.default().source).read()
+    old = next(line for line in text.splitlines() if line.startswith("inertia:"))
+    f = tmp_path / "dev.yaml"
+    f.write_text(text.replace(old, f"inertia: {{m11: {m11}, m22: {m22}, m12: {m12}}}", 1))
+    if ok:
+        Device.from_yaml(f)
+    else:
+        with pytest.raises(InputError, match=r"inertia.m12: .*expected \|m12\| <= 0.999"):
+            Device.from_yaml(f)

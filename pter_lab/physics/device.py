@@ -175,7 +175,8 @@ class Device:
             if not (MIN_INERTIA <= m11 and MIN_INERTIA <= m22):
                 raise InputError(f.source, where, f"m11 = {m11:g}, m22 = {m22:g} kg·m²",
                                  f"bodies giving m11 and m22 of at least {MIN_INERTIA:g} kg·m²")  # fmt: skip
-        if abs(m12) > MAX_COUPLING * math.sqrt(m11 * m22):
+        # (a few ulps of slack: |m12| written as exactly 0.999·√(m11·m22) rounds either way)
+        if abs(m12) > MAX_COUPLING * math.sqrt(m11 * m22) * (1.0 + 4e-16):
             raise InputError(f.source, where, f"m12 = {m12:g} with m11 = {m11:g}, m22 = {m22:g} kg·m²",
                              f"|m12| <= {MAX_COUPLING}·√(m11·m22) (a well-conditioned inertia)")  # fmt: skip
         limits = _limits_from(f)
