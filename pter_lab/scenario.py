@@ -46,7 +46,7 @@ from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
-from pter_lab.users import UserSpec
+from pter_lab.users import UserSpec, check_correction_step
 
 
 @dataclass(frozen=True)
@@ -156,7 +156,7 @@ class Scenario:
         noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
         start = _start(f, device)
         hand, script = _hand(f, duration)
-        user = _user(f, path, script)
+        user = _user(f, path, script, dt)
         f.done()
         return cls(name, device, path, Controller(law, translator, params), duration, dt, sensors == "ideal",
                    seed, start, hand, script, f.source, device_spec, path_spec, user, noise)  # fmt: skip
@@ -248,11 +248,12 @@ def _start(f: Fields, device: Device) -> Start:
     return Start(theta, (math.radians(w[0]), math.radians(w[1])))
 
 
-def _user(f: Fields, path: Any, script: HandScript) -> UserSpec | None:
+def _user(f: Fields, path: Any, script: HandScript, dt: float) -> UserSpec | None:
     """``user: {model: follower, seed: 3, params: {...}}``: a simulated person instead of a script."""
     if not f.has("user"):
         return None
     spec = UserSpec.from_fields(f.sub("user"))
+    check_correction_step(spec.params.correction_tau, dt, f.source, "user.params.correction_tau")
     if path is None:
         raise f.error("user", f.data["user"], "a `path:` for the follower to follow")
     if script.targets or script.forces:

@@ -94,6 +94,8 @@ def test_conditions_expand_translators_times_parameter_values():
         ({"sweep": {"law": "impedance", "grid": {"mass": [1]}, "train_fraction": 1.0}}, r"sweep.train_fraction"),
         ({"sweep": {"law": "impedance", "random": {"samples": 3, "ranges": {"stiffness": [5, 1]}}}}, r"\[5, 1\]"),
         ({"users": float("nan")}, r"users: found nan, expected a finite integer$"),
+        ({"dt": 0.004, "population": {"params": {"correction_tau": [0.002, 0.1]}}},
+         r"population.params.correction_tau: found 0.002 s with dt = 0.004 s"),
         # names are how the report and the statistics tell conditions apart: never two alike
         ({"conditions": [{"law": "impedance", "params": {"stiffness": [1000.0000001, 1000.0000002]}}]},
          r"conditions\[0\].params: found two conditions named 'impedance\+cone stiffness=1000', expected values that "

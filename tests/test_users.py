@@ -233,6 +233,10 @@ def test_scenario_user_round_trips_through_its_file_format():
         ({"user": {"model": "robot"}}, r"user.model: found 'robot', expected one of: follower"),
         ({"user": {"model": "script"}}, r"user.model: found 'script', expected follower \(a scripted drag is a "
          r"scenario without `user:`"),
+        # the correction's Euler update diverges (NaN forces) when its time constant is under dt/2
+        ({"dt": 0.004, "user": {"model": "follower", "params": {"correction_tau": 0.003}}},
+         r"user.params.correction_tau: found 0.003 s with dt = 0.004 s, expected a correction time constant of at "
+         r"least one step"),
         ({"user": {"model": "follower", "params": {"delay": 2}}}, r"user.params.delay: found 2"),
         ({"user": {"model": "follower", "speed": 1}}, r"user.speed: found an unknown key"),
         ({"hand": {"targets": [{"t": 0, "at": [0, 0.4]}]}}, r"user: .*either `user:` or `hand.targets`"),

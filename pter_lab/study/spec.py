@@ -62,7 +62,7 @@ from pter_lab.config import (
 )
 from pter_lab.errors import InputError
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
-from pter_lab.users import Population
+from pter_lab.users import Population, check_correction_step
 
 METRICS: dict[str, tuple[str, float, str]] = {
     # key: (results CSV column, scale to the unit, label with unit); statistics are over users
@@ -230,6 +230,8 @@ class StudySpec:
         if dt > duration:
             raise f.error("dt", dt, f"a step no longer than the duration ({duration:g} s)")
         _check_steps(duration, dt, f.source, "dt")
+        check_correction_step(population.ranges["correction_tau"][0], dt, f.source,
+                              "population.params.correction_tau")  # fmt: skip
         sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
         noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
         chunk = int(f.number("chunk", 8, minimum=1, integer=True))

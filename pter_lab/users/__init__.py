@@ -22,7 +22,13 @@ from typing import Any, Protocol
 from pter_lab.config import Fields
 from pter_lab.physics.hand import HandParams, HandScript
 from pter_lab.users.follower import PARAM_BOUNDS, PARAM_NAMES, Follower, FollowerParams, min_jerk_ramp
-from pter_lab.users.population import DEFAULT_RANGES, Population, check_follower_params, user_seed
+from pter_lab.users.population import (
+    DEFAULT_RANGES,
+    Population,
+    check_correction_step,
+    check_follower_params,
+    user_seed,
+)
 
 USER_MODELS: tuple[str, ...] = ("script", "follower")
 
@@ -108,6 +114,7 @@ __all__ = [
     "ScriptUser",
     "User",
     "UserSpec",
+    "check_correction_step",
     "min_jerk_ramp",
     "user_seed",
 ]

@@ -133,6 +133,15 @@ class Population:
         return cls(ranges, seed, model)
 
 
+def check_correction_step(correction_tau: float, dt: float, source: str, field: str) -> None:
+    """A follower's ``correction_tau`` must be at least the step ``dt`` (s): the correction's
+    update c += (gain·e − c)·dt/correction_tau overshoots above dt/correction_tau = 1 and
+    diverges above 2 (the force becomes NaN)."""
+    if correction_tau < dt:
+        raise InputError(source, field, f"{correction_tau:g} s with dt = {dt:g} s",
+                         "a correction time constant of at least one step (dt)")  # fmt: skip
+
+
 def check_follower_params(params: Any, source: str, field: str) -> FollowerParams:
     """A ``params`` mapping of a scenario's ``user:`` (missing names take the defaults)."""
     if params is None:
