@@ -196,9 +196,10 @@ class StudySpec:
         if device_spec in BUILT_IN_DEVICES:
             device = Device.load(device_spec)
         else:
-            data, dsource = load_yaml(f.file("device"))  # a missing file is named as this file's `device:`
+            dfile = f.file("device")  # a missing file is named as this file's `device:`
+            data, dsource = load_yaml(dfile)
             device = Device.from_fields(Fields(data, dsource))
-            device_spec = _results_name(resolve(device_spec, f.source), f.source, "device", device_spec)
+            device_spec = _results_name(dfile, f.source, "device", device_spec)
             device_data = freeze(data)  # the trials carry the contents (and chunk ids hash them)
         raw_paths = f.raw("paths")
         if not isinstance(raw_paths, list) or not raw_paths or not all(isinstance(p, str) for p in raw_paths):
@@ -210,13 +211,14 @@ class StudySpec:
         seen: dict[tuple[int, int], int] = {}
         for i, p in enumerate(raw_paths):
             check_string(p, f.source, f"paths[{i}]")
-            st = os.stat(check_file(resolve(p, f.source), f.source, f"paths[{i}]", shown=p))
-            pfile = _results_name(resolve(p, f.source), f.source, f"paths[{i}]", p)
-            if (st.st_dev, st.st_ino) in seen:  # the same file however it is spelled (.., a link)
-                j = seen[(st.st_dev, st.st_ino)]
-                raise InputError(f.source, f"paths[{i}]", f"{p!r}, the file of paths[{j}] ({raw_paths[j]!r})",
-                                 "each path file once")  # fmt: skip
-            seen[(st.st_dev, st.st_ino)] = i
+            pf = check_file(resolve(p, f.source), f.source, f"paths[{i}]", shown=p)
+            pfile = _results_name(pf, f.source, f"paths[{i}]", p)
+            st = os.stat(pf)
+            key = (st.st_dev, st.st_ino)  # the same file however it is spelled (.., a link)
+            if key in seen:
+                raise InputError(f.source, f"paths[{i}]", f"{p!r}, the file of paths[{seen[key]}] "
+                                 f"({raw_paths[seen[key]]!r})", "each path file once")  # fmt: skip
+            seen[key] = i
             code, lines = check_path_files([Path(pfile)], device)
             if code != 0:
                 raise InputError(f.source, f"paths[{i}]", repr(p), "a path file inside the device workspace: "

@@ -48,11 +48,13 @@ UPLOAD_TIMEOUT_S = 30.0
 MAX_UPLOADS_IN_FLIGHT = 4
 """Uploads buffered at once, all browsers together (each at most the size limit)."""
 
-_SURROGATE_OR_CONTROL = re.compile(r"[\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
-# shown text also loses the invisible format characters that reorder or hide what it shows
-# (bidirectional overrides and isolates, zero-width characters): a name cannot pose as another
-_NOT_SHOWN = re.compile(r"[\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f\u061c\u200b-\u200f\u202a-\u202e"
-                        r"\u2060-\u2064\u2066-\u2069\ufeff]")
+_SURROGATES_AND_CONTROLS = r"\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f"
+# the invisible format characters that reorder or hide what text shows (bidirectional
+# overrides and isolates, zero-width characters): shown text loses them too, so that a name
+# cannot pose as another
+_HIDDEN_FORMAT = r"\u061c\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u2069\ufeff"
+_SURROGATE_OR_CONTROL = re.compile(f"[{_SURROGATES_AND_CONTROLS}]")
+_NOT_SHOWN = re.compile(f"[{_SURROGATES_AND_CONTROLS}{_HIDDEN_FORMAT}]")
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
 
 
@@ -184,11 +186,7 @@ class UploadGuard:
             pass
 
     def _reject(self, client_id: int, text: str) -> None:
-        if self._on_reject is not None:
-            try:
-                self._on_reject(client_id, text)
-            except Exception:
-                pass
+        _tell(self._on_reject, client_id, text)
 
     def _on_start(self, client_id, message) -> None:
         self.sweep()
@@ -283,6 +281,15 @@ class UploadGuard:
         return len(late)
 
 
+def _tell(on_reject: Callable[[int, str], None] | None, client_id: int, text: str) -> None:
+    """Say why a browser's input was refused, best effort (the client may have left)."""
+    if on_reject is not None:
+        try:
+            on_reject(client_id, text)
+        except Exception:
+            pass
+
+
 def _is_number(x: object) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
@@ -336,11 +343,7 @@ class MessageGuard:
             why = problem(message)
             if why is not None:
                 self.refused += 1
-                if self._on_reject is not None:
-                    try:
-                        self._on_reject(client_id, why)
-                    except Exception:
-                        pass
+                _tell(self._on_reject, client_id, why)
                 return
             await original(client_id, message)
 
