@@ -84,6 +84,9 @@ def test_conditions_expand_translators_times_parameter_values():
         ({"conditions": [{"law": "impedance", "params": {"stifness": 1}}]}, r"params.stifness: found an unknown"),
         ({"conditions": [{"law": "impedance", "params": {"stiffness": [1, -1]}}]}, r"stiffness\[1\]: found -1"),
         ({"conditions": [{"law": "free"}, {"law": "free"}]}, r"conditions: found 'free', expected condition names"),
+        # the first repeat in file order is named (not the alphabetically first)
+        ({"conditions": [{"law": "free"}, {"law": "active"}, {"law": "free"}, {"law": "active"}]},
+         r"conditions: found 'free', expected condition names"),
         ({"conditions": [{"name": "x", "law": "impedance", "translator": ["cone", "naive"]}]}, r"name: found 'x'"),
         ({"baseline": "lock"}, r"baseline: found 'lock', expected one of: free,"),
         ({"noise": "Philox"}, r"noise: found 'Philox', expected one of: mt19937, philox"),

@@ -244,9 +244,9 @@ class StudySpec:
             raise f.error("conditions", [], "at least one condition")
         sweep = _sweep(f.sub("sweep"), {c.name for c in conditions}) if f.has("sweep") else None
         names = [c.name for c in conditions]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise f.error("conditions", dup[0], "condition names that are unique (a condition given twice? an "
+        dup = _first_repeat(names)
+        if dup is not None:
+            raise f.error("conditions", dup, "condition names that are unique (a condition given twice? an "
                           "entry of one condition can take a `name:`)")  # fmt: skip
         baseline = f.string("baseline", names[0], choices=names)
         f.done()
@@ -442,10 +442,20 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
     return Sweep(law, tr, tuple(cands), train, objective)
 
 
+def _first_repeat(names: list[str]) -> str | None:
+    """The first name (in file order) given a second time, or None."""
+    seen: set[str] = set()
+    for n in names:
+        if n in seen:
+            return n
+        seen.add(n)
+    return None
+
+
 def _check_distinct(names: list[str], source: str, field: str, expected: str | None = None) -> None:
     """The conditions (or sweep candidates) of one entry must have names apart: their names
     show each value to 6 significant digits, and the report and statistics go by name."""
-    dup = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    dup = _first_repeat(names)
     if dup is not None:
         raise InputError(source, field, f"two conditions named {dup!r}", expected or "values that differ within "
                          "their first 6 significant digits (the names show 6), each given once")  # fmt: skip
