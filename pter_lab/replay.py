@@ -3,7 +3,9 @@
 :func:`load_replay` reads
 
 - a **trace** written by ``pter-lab run --trace OUT.csv`` (one row per step, the columns of
-  :data:`~pter_lab.session.TRACE_COLUMNS`; other columns are ignored). A trace does not say
+  :data:`~pter_lab.session.TRACE_COLUMNS`, and the hand's target point
+  :data:`~pter_lab.session.HAND_COLUMNS` where the trace has them (NaN: no target); other
+  columns are ignored). A trace does not say
   which device made it: the default device is assumed unless one is given. It holds the
   kinetic energy and the human work, not the other books: those are NaN (not drawn);
 - a **scenario file** (``*.yaml``: a recording saved by the browser lab, a trial written by
@@ -30,7 +32,7 @@ from pter_lab.config import MAX_RECORDED_STEPS, open_regular, text_lines
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
 from pter_lab.physics.dynamics import StepError
-from pter_lab.session import RECORD_EXTRA, TRACE_COLUMNS
+from pter_lab.session import HAND_COLUMNS, RECORD_EXTRA, TRACE_COLUMNS
 
 MAX_TRACE_BYTES = 512 * 1024 * 1024
 """Largest trace file read (bytes): about MAX_RECORDED_STEPS rows."""
@@ -40,7 +42,8 @@ MAX_TRACE_LINE = 65_536
 # what a trace's numbers can be (the rest: |v| ≤ _ANY): times of a run, handle coordinates
 # of the path files, joint angles of many turns; the slider and the scene are built from them
 _RANGES = {"t": (0.0, 3600.0), "x": (-10.0, 10.0), "y": (-10.0, 10.0), "theta1": (-100.0, 100.0),
-           "theta2": (-100.0, 100.0)}  # fmt: skip
+           "theta2": (-100.0, 100.0), "hand_x": (-100.0, 100.0), "hand_y": (-100.0, 100.0)}  # fmt: skip
+_MAY_BE_NAN = {"path_error", *HAND_COLUMNS}  # nan without a path; nan while the hand holds no target
 _ANY = 1e9
 _DT = (1e-6, 1.0)
 """Step of a replayed trace (s): its first two times."""
@@ -55,7 +58,8 @@ class Replay:
     kind: str
     """``"trace"`` or ``"scenario"``."""
     columns: dict[str, np.ndarray]
-    """:data:`~pter_lab.session.TRACE_COLUMNS` and :data:`~pter_lab.session.RECORD_EXTRA`."""
+    """:data:`~pter_lab.session.TRACE_COLUMNS`, :data:`~pter_lab.session.RECORD_EXTRA` and
+    :data:`~pter_lab.session.HAND_COLUMNS`."""
     device: Device
     path: Any = None
     dt: float = 0.001
@@ -135,10 +139,11 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
             found = "no column " + ", ".join(missing[:5]) + ("…" if len(missing) > 5 else "")
             expected = "the columns of `pter-lab run --trace`: " + ",".join(TRACE_COLUMNS)
             raise InputError(source, "header", found, expected)
-        idx = [header.index(c) for c in TRACE_COLUMNS]
+        names = TRACE_COLUMNS + (HAND_COLUMNS if all(c in header for c in HAND_COLUMNS) else ())
+        idx = [header.index(c) for c in names]
         # one array of doubles a column, 8 bytes a number (a list of rows of floats held ~5x
         # that; one flat array then needed a transposed copy: twice the trace's numbers at once)
-        columns = [array("d") for _ in TRACE_COLUMNS]
+        columns = [array("d") for _ in names]
         n = 0
         t_first = t_last = math.nan
         line = 1
@@ -152,13 +157,13 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
                 if len(rec) < len(header):
                     raise InputError(source, f"line {line}", f"{len(rec)} cells", f"{len(header)} cells (one a column)")
                 vals = []
-                for name, j in zip(TRACE_COLUMNS, idx, strict=True):
+                for name, j in zip(names, idx, strict=True):
                     cell = rec[j]
                     try:
                         v = float(cell)
                     except ValueError:
                         raise InputError(source, f"line {line}, column {name}", repr(cell[:40]), "a number") from None
-                    if not math.isfinite(v) and name != "path_error":  # path_error is nan without a path
+                    if not math.isfinite(v) and not (math.isnan(v) and name in _MAY_BE_NAN):
                         raise InputError(source, f"line {line}, column {name}", cell[:40], "a finite number")
                     lo, hi = _RANGES.get(name, (-_ANY, _ANY))
                     if not (lo <= v <= hi or math.isnan(v)):
@@ -181,11 +186,11 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
             raise InputError(source, f"line {line}", f"unreadable text ({err})", "a UTF-8 CSV trace") from None
     if not n:
         raise InputError(source, "", "a header and no rows", "at least one row")
-    cols = {name: np.frombuffer(col, dtype=float) for name, col in zip(TRACE_COLUMNS, columns)}
+    cols = {name: np.frombuffer(col, dtype=float) for name, col in zip(names, columns)}
     unknown = np.full(n, np.nan)  # what a trace does not hold: one array, read-only, for each
     unknown.flags.writeable = False
-    for name in RECORD_EXTRA:
-        cols[name] = unknown
+    for name in (*RECORD_EXTRA, *HAND_COLUMNS):
+        cols.setdefault(name, unknown)
     t = cols["t"]
     dt = float(t[1] - t[0]) if n > 1 else 0.001
     return Replay(source, "trace", cols, device, None, dt)
@@ -206,7 +211,7 @@ def _run_scenario(p: Path) -> Replay:
     if not session.rows:
         raise InputError(str(p), "duration", "a run of 0 steps", "a scenario of at least one step")
     data = np.asarray(session.rows, dtype=float).T
-    names = (*TRACE_COLUMNS, *RECORD_EXTRA)
+    names = (*TRACE_COLUMNS, *RECORD_EXTRA, *HAND_COLUMNS)
     cols = {name: data[i] for i, name in enumerate(names)}
     return Replay(str(p), "scenario", cols, sc.device, sc.path, sc.dt)
 

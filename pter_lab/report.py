@@ -11,7 +11,7 @@ from typing import IO
 
 from pter_lab.errors import InputError
 from pter_lab.physics.device import ACTUATORS
-from pter_lab.session import RECORD_EXTRA, TRACE_COLUMNS, Session
+from pter_lab.session import HAND_COLUMNS, RECORD_EXTRA, TRACE_COLUMNS, Session
 
 CHUNK = 500
 """Steps between two looks at the clock in :func:`advance`."""
@@ -146,17 +146,18 @@ def summary(m: dict) -> str:
 
 
 def write_trace(session: Session, file: str | Path) -> None:
-    """One row per step with the columns of :data:`~pter_lab.session.TRACE_COLUMNS`.
+    """One row per step with the columns of :data:`~pter_lab.session.TRACE_COLUMNS`, then
+    :data:`~pter_lab.session.HAND_COLUMNS`.
 
     Raises:
         OSError: the file cannot be written.
     """
-    n = len(TRACE_COLUMNS)
+    n, h = len(TRACE_COLUMNS), len(HAND_COLUMNS)
     with open(file, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(TRACE_COLUMNS)
+        w.writerow(TRACE_COLUMNS + HAND_COLUMNS)
         for row in session.rows:
-            w.writerow([repr(float(v)) for v in row[:n]])
+            w.writerow([repr(float(v)) for v in (*row[:n], *row[-h:])])
 
 
 def write_plot(session: Session, file: str | Path, title: str, fmt: str | None = None) -> None:

@@ -42,6 +42,15 @@ RECORD_EXTRA: tuple[str, ...] = (
     "stopping", "joint_stops", "transfer_direct", "transfer_inverting", "motor_work",
 )  # fmt: skip
 
+HAND_COLUMNS: tuple[str, ...] = ("hand_x", "hand_y")
+"""The point the hand pulls the handle toward in a step (m): the scripted or live target, a
+simulated person's arm equilibrium point; NaN when the hand holds no target (a released live
+hand, a script of forces only). Written in the trace after :data:`TRACE_COLUMNS`; a trace
+without them still replays (then no hand is drawn)."""
+
+
+_NO_TARGET = (math.nan, math.nan)
+
 
 class Frame(NamedTuple):
     """What one step produced, published for viewers (immutable)."""
@@ -140,7 +149,8 @@ class Session:
         noise: the sensor-noise generator (:data:`pter_lab.physics.noise.NOISE_GENERATORS`).
         start: initial pose.
         stops: joint stops active.
-        record: keep one row per step (for ``--trace`` and ``--plot``).
+        record: keep one row per step (for ``--trace`` and ``--plot``) in :attr:`rows`:
+            :data:`TRACE_COLUMNS`, :data:`RECORD_EXTRA`, :data:`HAND_COLUMNS`.
         user: a simulated user (``pter_lab.users``) whose force replaces the script's.
     """
 
@@ -309,6 +319,7 @@ class Session:
                     self.ledger.joint_stops,
                     *self.ledger.transfer,
                     self.ledger.motor_work,
+                    *(tgt[0] if tgt is not None else _NO_TARGET),
                 )  # fmt: skip
             )
         self.frame = Frame(self.k, st, info, out, reading, force, tgt[0] if tgt else None, err)

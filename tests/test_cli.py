@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pter_lab.cli import main
-from pter_lab.session import TRACE_COLUMNS
+from pter_lab.session import HAND_COLUMNS, TRACE_COLUMNS
 
 REPO = Path(__file__).resolve().parent.parent
 SCEN = REPO / "scenarios"
@@ -59,9 +61,53 @@ def test_run_writes_metrics_trace_and_plot(tmp_path, capsys):
     assert m["passivity"]["violations"] == 0
     assert all(v <= 0 for v in m["energy_J"]["dissipated"].values())
     rows = list(csv.reader(out_csv.open()))
-    assert tuple(rows[0]) == TRACE_COLUMNS and len(rows) == 301
+    assert tuple(rows[0]) == TRACE_COLUMNS + HAND_COLUMNS and len(rows) == 301
     assert float(rows[-1][0]) == pytest.approx(0.3)
     assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _trace_columns(file: Path) -> dict[str, list[float]]:
+    with file.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return {k: [float(r[k]) for r in rows] for k in rows[0]}
+
+
+def test_the_trace_names_the_point_the_hand_pulls_toward(tmp_path):
+    # a scripted hand: the target keyed in the file, linearly interpolated, at each step's start
+    sc = short_scenario(tmp_path)
+    out = tmp_path / "t.csv"
+    assert main(["run", str(sc), "--trace", str(out)]) == 0
+    c = _trace_columns(out)
+    for k in (0, 1, 150, 299):
+        t = k * 0.001  # the row of step k is written at its end, t = (k + 1)·dt
+        assert c["t"][k] == pytest.approx(t + 0.001)
+        assert c["hand_x"][k] == pytest.approx(0.03 * t / 0.3, abs=1e-12)
+        assert c["hand_y"][k] == pytest.approx(0.35 + 0.02 * t / 0.3, abs=1e-12)
+    # a script of forces only holds no target: NaN, and the trace still replays, with no hand drawn
+    forces = short_scenario(tmp_path, hand="{forces: [{from: 0.0, to: 0.3, constant: [1.0, 0.0]}]}")
+    assert main(["run", str(forces), "--trace", str(out)]) == 0
+    c = _trace_columns(out)
+    assert all(v != v for v in c["hand_x"] + c["hand_y"])
+    from pter_lab.replay import load_replay
+
+    rep = load_replay(out)
+    assert np.isnan(rep.columns["hand_x"]).all() and rep.n == 300
+
+
+def test_a_simulated_persons_trace_holds_the_arm_equilibrium_point(tmp_path):
+    # the follower's arm pulls toward x_eq; with no motor noise, no intent and zero arm damping
+    # its force is exactly the spring's, stiffness·(x_eq − x), below saturation
+    user = "{model: follower, seed: 4, params: {noise: 0.0, intent_rate: 0.0, damping: 0.0, stiffness: 300.0}}"
+    sc = short_scenario(tmp_path, hand="DROP", user=user)
+    out = tmp_path / "t.csv"
+    assert main(["run", str(sc), "--trace", str(out)]) == 0
+    c = _trace_columns(out)
+    x = [0.0] + c["x"]  # the handle at each step's start: the start pose, then the rows before
+    y = [0.0] + c["y"]
+    for k in (50, 150, 299):
+        assert math.isfinite(c["hand_x"][k]) and math.isfinite(c["hand_y"][k])
+        assert c["fx"][k] == pytest.approx(300.0 * (c["hand_x"][k] - x[k]), rel=1e-9, abs=1e-12)
+        assert c["fy"][k] == pytest.approx(300.0 * (c["hand_y"][k] - y[k]), rel=1e-9, abs=1e-12)
 
 
 def test_law_and_translator_override(tmp_path):

@@ -252,6 +252,11 @@ def test_scrubbing_a_replay_moves_the_handle_to_the_recorded_position(make_lab, 
         want = (float(rows[i]["x"]), float(rows[i]["y"]))
         wait_until(lambda want=want: math.dist(tuple(lab.scene.handle.position[:2]), want) < 1e-6, 5.0,
                    what=f"the handle at the row of t = {t}")  # fmt: skip
+        # the hand's target (the trace's hand_x, hand_y) is drawn with its spring to the handle
+        hand = (float(rows[i]["hand_x"]), float(rows[i]["hand_y"]))
+        wait_until(lambda hand=hand: lab.scene.target.visible and lab.scene.spring.visible
+                   and math.dist(tuple(lab.scene.target.position[:2]), hand) < 1e-6, 5.0,
+                   what=f"the hand target at the row of t = {t}")  # fmt: skip
         page.get_by_text(re.compile(rf"t = {float(rows[i]['t']):.3f} s of")).first.wait_for(timeout=15_000)
         caps = tuple(float(rows[i][f"cap_{a}"]) for a in ("brake1", "brake2", "clutch_direct", "clutch_inverting"))
         if lab.scene.show_forces:  # the achievable-force set is drawn from the row's capacities

@@ -218,7 +218,9 @@ class ReplayPlayer:
         theta = (float(c["theta1"][i]), float(c["theta2"][i]))
         omega = (float(c["omega1"][i]), float(c["omega2"][i]))
         state = State(theta, omega)
-        frame = Frame(i + 1, state, recorded_step(c, i), None, None, (float(c["fx"][i]), float(c["fy"][i])), None,
+        hx, hy = float(c["hand_x"][i]), float(c["hand_y"][i])
+        target = (hx, hy) if math.isfinite(hx) and math.isfinite(hy) else None  # NaN: the hand held no target
+        frame = Frame(i + 1, state, recorded_step(c, i), None, None, (float(c["fx"][i]), float(c["fy"][i])), target,
                       float(c["path_error"][i]))  # fmt: skip
         return SimpleNamespace(session=SimpleNamespace(device=rep.device, path=rep.path), generation=self._generation,
                                frame=frame, t=float(c["t"][i]), row=i)  # fmt: skip
