@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -204,7 +205,7 @@ def test_paired_comparison_matches_direct_computation():
     base = rng.normal(5.0, 1.0, 25)
     values = {"a": dict(enumerate(base)), "b": dict(enumerate(base - 0.4 + rng.normal(0, 0.3, 25))),
               "c": dict(enumerate(base + rng.normal(0, 0.3, 25)))}  # fmt: skip
-    out = stats.compare(values, ["a", "b", "c"], "a")
+    out = stats.compare(values, ["a", "b", "c"], "a", "x/overall")
     d = np.array([values["b"][u] - values["a"][u] for u in range(25)])
     assert out["b"]["diff_mean"] == pytest.approx(d.mean(), rel=1e-12)
     assert out["b"]["p_wilcoxon"] == pytest.approx(sps.wilcoxon(d).pvalue, rel=1e-12)
@@ -222,14 +223,54 @@ def test_paired_comparison_matches_direct_computation():
 
 
 def test_constant_values_give_a_point_interval_and_no_test():
-    out = stats.compare({"a": {0: 0.0, 1: 0.0, 2: 0.0}, "b": {0: 0.0, 1: 0.0, 2: 0.0}}, ["a", "b"], "a")
+    out = stats.compare({"a": {0: 0.0, 1: 0.0, 2: 0.0}, "b": {0: 0.0, 1: 0.0, 2: 0.0}}, ["a", "b"], "a", "x")
     assert out["b"]["ci95"] == [0.0, 0.0] and out["b"]["diff_ci95"] == [0.0, 0.0]
-    assert out["b"]["p_wilcoxon"] is None and out["b"]["p_holm"] is None
+    assert out["b"]["p_wilcoxon"] is None and out["b"]["p_holm"] is None and out["b"]["holm_family"] == 0
+
+
+def test_one_user_gives_a_mean_and_no_interval():
+    out = stats.compare({"a": {0: 1.0}, "b": {0: 3.0}}, ["a", "b"], "a", "x")
+    assert out["b"]["mean"] == 3.0 and out["b"]["ci95"] == [None, None]
+    assert out["b"]["diff_mean"] == 2.0 and out["b"]["diff_ci95"] == [None, None]
+
+
+def test_holm_counts_only_the_conditions_with_a_test():
+    # b equals the baseline (no test): the family is c and d, so c's smaller p is doubled, not tripled
+    rng = np.random.default_rng(3)
+    base = rng.normal(5.0, 1.0, 12)
+    values = {"a": dict(enumerate(base)), "b": dict(enumerate(base)),
+              "c": dict(enumerate(base - 0.5 + rng.normal(0, 0.2, 12))),
+              "d": dict(enumerate(base + rng.normal(0, 1.0, 12)))}  # fmt: skip
+    out = stats.compare(values, ["a", "b", "c", "d"], "a", "x")
+    pc, pd = out["c"]["p_wilcoxon"], out["d"]["p_wilcoxon"]
+    assert pc < pd and out["b"]["p_holm"] is None
+    assert out["c"]["p_holm"] == pytest.approx(2.0 * pc) and out["c"]["holm_family"] == 2
+    # a NaN p (no test) is left out too, and does not push the others to 1
+    assert holm([0.01, float("nan"), 0.03]) == [pytest.approx(0.02), None, pytest.approx(0.03)]
+
+
+def test_every_interval_resamples_with_its_own_generator():
+    # two conditions of equal values get their own resampling (one seed for all had moved every
+    # interval's ends the same way); the same name gives the same ends on every run
+    rng = np.random.default_rng(5)
+    v = dict(enumerate(rng.gamma(3.0, 4.0, 40)))
+    out = stats.compare({"a": v, "b": dict(v), "c": dict(v)}, ["a", "b", "c"], "a", "x/overall")
+    assert out["b"]["mean"] == out["c"]["mean"] and out["b"]["ci95"] != out["c"]["ci95"]
+    again = stats.compare({"a": v, "b": dict(v), "c": dict(v)}, ["a", "b", "c"], "a", "x/overall")
+    assert again["b"]["ci95"] == out["b"]["ci95"] and again["c"]["ci95"] == out["c"]["ci95"]
+    x = np.array(list(v.values()))
+    r = sps.bootstrap((x,), np.mean, n_resamples=stats.N_RESAMPLES, method="BCa",
+                      rng=np.random.default_rng(zlib.crc32(b"x/overall/b/mean")))  # fmt: skip
+    assert out["b"]["ci95"] == [r.confidence_interval.low, r.confidence_interval.high]
 
 
 def test_users_are_the_unit_a_users_value_is_its_mean_over_paths():
-    rows = [{"condition": "a", "user": u, "x": v} for u, v in ((0, 1.0), (0, 3.0), (1, 5.0), (1, None))]
-    assert stats.per_user(rows, "x", 10.0) == {"a": {0: 20.0, 1: 50.0}}
+    # user 1 has no value on path q, user 2 an infinite one: a mean over fewer paths would pair
+    # unlike things, so they are left out of the condition
+    rows = [{"condition": "a", "user": u, "path_file": p, "x": v}
+            for u, p, v in ((0, "p", 1.0), (0, "q", 3.0), (1, "p", 5.0), (1, "q", None), (2, "p", 1.0),
+                            (2, "q", float("inf")))]  # fmt: skip
+    assert stats.per_user(rows, "x", 10.0) == {"a": {0: 20.0}}
 
 
 # -- running -------------------------------------------------------------------------------------

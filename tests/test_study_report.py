@@ -108,3 +108,57 @@ def test_a_report_over_few_users_says_the_smallest_p_its_test_can_give():
         assert f"n = {n}" in text and f"{2.0 / 2**n:.3g}" in text and f"{min(1.0, 4 * 2.0 / 2**n):.3g}" in text
     assert "no difference can be significant" in _few_users_lines(3, 4)[1]
     assert _few_users_lines(FEW_USERS, 4) == []
+
+
+def test_the_caution_also_comes_when_many_conditions_keep_holm_above_005():
+    from pter_lab.study.outputs import FEW_USERS, _few_users_lines
+
+    # 10 users: the smallest Wilcoxon p is 2/1024; across 26 conditions Holm cannot go below 0.0508
+    assert _few_users_lines(FEW_USERS, 25) == []
+    text = _few_users_lines(FEW_USERS, 26)[1]
+    assert "no difference can be significant at 0.05" in text and "0.0508" in text and "compare fewer" in text
+
+
+def test_the_report_names_the_holm_family_and_the_conditions_short_of_users(tmp_path):
+    # free2 is free again: its differences are all zero, so no test, and Holm counts 2 conditions
+    d = study_dict(users=3, duration=0.2, sensors="ideal",
+                   conditions=[{"law": "free"}, {"name": "free2", "law": "free"}, {"law": "damping"},
+                               {"law": "impedance", "translator": "cone"}])  # fmt: skip
+    summary = run_study(spec_of(d), tmp_path, progress=False)
+    report = (tmp_path / "report.md").read_text()
+    e = summary["metrics"]["rms_error_mm"]["overall"]
+    assert e["free2"]["p_holm"] is None and e["damping"]["holm_family"] == 2
+    assert "Holm-corrected per metric across the other conditions that have a test (3 other conditions; fewer " \
+           "where a condition's differences are all zero (no test, —): RMS path error (mm): 2" in report
+    assert "nor Holm's correction across 2 conditions below 0.5" in report
+    assert "Fewer users" not in report
+    # a summary with a condition short of users says which and how many
+    from pter_lab.study.outputs import report_markdown
+
+    e["damping"]["n_users"] = 2
+    assert "the smallest n of any metric: damping (n = 2)" in report_markdown(summary)
+
+
+def _tool(name: str):
+    import importlib.util
+
+    file = Path(__file__).parents[1] / "tools" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, file)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_paired_tool_gives_the_reports_difference_against_the_baseline(ran, tmp_path, capsys):
+    summary, rows, _ = ran
+    out = tmp_path / "results.csv"
+    with open(out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    tool = _tool("paired")
+    assert tool.main([str(out), "damping", "free"]) == 0
+    e = summary["metrics"]["rms_error_mm"]["overall"]["damping"]
+    text = capsys.readouterr().out
+    assert f"damping − free: {e['diff_mean']:.4g} " in text and f"Wilcoxon p = {e['p_wilcoxon']:.2g}" in text
+    assert tool.main([str(out), "damping", "nope"]) == 2

@@ -184,7 +184,7 @@ def per_path_metrics(rows: Sequence[dict], path_files: Sequence[str], conditions
     keys = path_keys(path_files)
     return {
         m: {k: stats.compare(stats.per_user([r for r in main if r["path_file"] == p], col, scale), conditions,
-                             baseline) for k, p in zip(keys, path_files)}
+                             baseline, f"{m}/path {k}") for k, p in zip(keys, path_files)}
         for m, (col, scale, _) in METRICS.items()
     }  # fmt: skip
 
@@ -210,19 +210,59 @@ FEW_USERS = 10
 
 
 def _few_users_lines(n: int, k: int) -> list[str]:
-    """The caution of a report over ``n`` < :data:`FEW_USERS` users and ``k`` compared
-    conditions (none otherwise): the smallest p its tests can give, and how rough its intervals are."""
-    if n >= FEW_USERS:
-        return []
+    """The caution of a report over ``n`` users whose Holm families count at least ``k``
+    conditions, when ``n`` < :data:`FEW_USERS` or its tests cannot reach 0.05 (none otherwise):
+    the smallest p its tests can give, and how rough its intervals are."""
     smallest = 2.0 / 2.0**n
     holm = min(1.0, max(k, 1) * smallest)
+    if n >= FEW_USERS and holm <= 0.05:
+        return []
     verdict = "no difference can be significant at 0.05" if holm > 0.05 else "only the clearest can be significant"
-    return ["", f"**Few users (n = {n}).** The exact two-sided Wilcoxon signed-rank test cannot give a p below "
-            f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
-            f"{verdict}. A BCa interval over {n} values is rough: its ends can move by per cents with differences "
-            "in the rows as small as round-off (such as the batch engine's on numpy, without numba, against the "
-            "scalar's: ~1e-13; compiled it gives the scalar's bits). For tests and "
-            f"intervals to read, run {FEW_USERS} users or more."]  # fmt: skip
+    lines = ["", f"**Few users (n = {n}).** The exact two-sided Wilcoxon signed-rank test cannot give a p below "
+             f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
+             f"{verdict}."]  # fmt: skip
+    if n < FEW_USERS:
+        lines[-1] += (f" A BCa interval over {n} values is rough: its ends can move by per cents with differences "
+                      "in the rows as small as round-off (such as the batch engine's on numpy, without numba, against "
+                      "the scalar's: ~1e-13; compiled it gives the scalar's bits). For tests and "
+                      f"intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
+    else:
+        lines[-1] += " For tests that can reach 0.05, run more users or compare fewer conditions."
+    return lines
+
+
+def _fewer_users_lines(s: dict, conds: list[str]) -> list[str]:
+    """Conditions whose figures (or pairs with the baseline) rest on fewer users than the
+    study reports: a user with no finite value on a path is left out of that condition."""
+    short = []
+    for c in conds:
+        n = min(min(e["overall"][c]["n_users"], e["overall"][c].get("n_pairs", e["overall"][c]["n_users"]))
+                for e in s["metrics"].values())  # fmt: skip
+        if n < s["users_reported"]:
+            short.append(f"{md_text(c)} (n = {n})")
+    if not short:
+        return []
+    return ["", f"**Fewer users in some conditions.** A user with no finite value on one of the paths is left out "
+            f"of that condition's figures and pairs; the smallest n of any metric: {', '.join(short)}."]  # fmt: skip
+
+
+def _families(s: dict, base: str, others: int) -> str:
+    """How many conditions each metric's Holm correction counted, in words."""
+    fams = {m: next((e["overall"][c]["holm_family"] for c in e["overall"] if c != base), 0)
+            for m, e in s["metrics"].items()}  # fmt: skip
+    fams = {m: f for m, f in fams.items() if f}  # a metric with no test at all shows — throughout
+    if all(f == others for f in fams.values()):
+        return f"all {others} other conditions"
+    parts = [f"{METRICS[m][2]}: {f}" for m, f in fams.items() if f != others]
+    return (f"{others} other conditions; fewer where a condition's differences are all zero (no test, —): "
+            + "; ".join(parts))
+
+
+def _holm_family(s: dict, base: str) -> int:
+    """The fewest conditions any metric's Holm correction counted (those with a test)."""
+    fams = [e["overall"][c]["holm_family"] for e in s["metrics"].values() for c in e["overall"] if c != base]
+    fams = [f for f in fams if f > 0]
+    return min(fams) if fams else 0
 
 
 def report_markdown(summary: dict) -> str:
@@ -237,9 +277,10 @@ def report_markdown(summary: dict) -> str:
                   f"{_noise_note(s)}. Each user's value is its mean over the paths; means and paired "
                   f"differences with 95 % bootstrap CIs (BCa, "
                   f"{s['n_resamples']} resamples, over users); p: two-sided Wilcoxon signed-rank against "
-                  f"{_code(base)}, Holm-corrected across the {len(conds) - 1} other conditions, "
-                  f"per metric.")  # fmt: skip
-    lines += _few_users_lines(s["users_reported"], len(conds) - 1)
+                  f"{_code(base)}, Holm-corrected per metric across the other conditions that have a test "
+                  f"({_families(s, base, len(conds) - 1)}).")  # fmt: skip
+    lines += _few_users_lines(s["users_reported"], _holm_family(s, base))
+    lines += _fewer_users_lines(s, conds)
     lines += ["", "## Per condition: mean [95 % CI]", ""]
     head = "| condition | " + " | ".join(METRICS[m][2] for m in METRICS) + " |"
     lines += [head, "|" + "---|" * (len(METRICS) + 1)]
@@ -354,7 +395,8 @@ def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:
                 lo, hi = e["diff_ci95"] if diff else e["ci95"]
                 if mean is None:
                     continue
-                ax.errorbar([mean], [y], xerr=[[mean - lo], [hi - mean]], fmt="o", color="C0", capsize=3)
+                xerr = None if lo is None else [[mean - lo], [hi - mean]]  # one user: no interval
+                ax.errorbar([mean], [y], xerr=xerr, fmt="o", color="C0", capsize=3)
             if diff:
                 ax.axvline(0.0, color="0.5", lw=1)
             ax.set_yticks(ys)

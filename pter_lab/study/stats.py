@@ -4,39 +4,56 @@ The unit of analysis is the simulated user: a user's value of a metric under a c
 its mean over the study's paths. Everything paired is paired by user (the same person, the
 same seeds, under two conditions).
 
-- mean and 95 % CI: ``scipy.stats.bootstrap`` (BCa, a seeded generator) of the mean over users;
+- mean and 95 % CI: ``scipy.stats.bootstrap`` (BCa, :data:`N_RESAMPLES` resamples) of the mean
+  over users, each interval with its own generator, seeded from the interval's name (metric,
+  path, condition, mean or difference): reruns give the same ends, and the resampling noise of
+  two intervals is independent (one shared seed moved every interval the same way);
 - paired difference against the baseline: the per-user differences, their mean and its
   bootstrap CI (resampling users, i.e. pairs);
 - ``scipy.stats.wilcoxon`` signed-rank p-value of those differences (two-sided);
-- Holm's step-down correction of those p-values across the conditions, per metric
-  (:func:`holm`: scipy has none).
+- Holm's step-down correction of those p-values across the conditions that have a test, per
+  metric (:func:`holm`: scipy has none); a condition whose differences are all zero has none.
+
+A user's value is the mean over the paths only when the user has a finite value on every path
+of that condition (a mean over fewer paths would pair unlike things); otherwise the user is
+left out of that condition, and of its pairs.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+import zlib
 from collections.abc import Sequence
 
 import numpy as np
 from scipy import stats
 
-N_RESAMPLES = 2000
-"""Bootstrap resamples per interval."""
+N_RESAMPLES = 10_000
+"""Bootstrap resamples per interval: an end's resampling noise is ~0.02 standard errors of the
+mean (it was ~0.06 at 2,000, a last printed digit of the bundled study's max error)."""
+
+
+def interval_rng(name: str) -> np.random.Generator:
+    """The generator of the interval called ``name`` (the same on every machine and run)."""
+    return np.random.default_rng(zlib.crc32(name.encode("utf-8")))
 
 
 def holm(pvalues: Sequence[float | None]) -> list[float | None]:
-    """Holm (1979) adjusted p-values; ``None`` entries are left out and stay ``None``.
+    """Holm (1979) adjusted p-values; ``None`` (and NaN) entries are left out of the family and
+    come back ``None``.
 
     With the m p-values sorted ascending, p_(1) ≤ … ≤ p_(m), the adjusted value of the i-th
     is max_{j ≤ i} min(1, (m − j + 1)·p_(j)); rejecting every hypothesis whose adjusted p is
     ≤ α is Holm's step-down test at family-wise level α.
     """
-    idx = [i for i, p in enumerate(pvalues) if p is not None]
+    idx = [i for i, p in enumerate(pvalues) if p is not None and not math.isnan(p)]
     m = len(idx)
     order = sorted(idx, key=lambda i: pvalues[i])  # type: ignore[arg-type, return-value]
     out: list[float | None] = [None] * len(pvalues)
     running = 0.0
+    if m == 0:
+        return out
     for rank, i in enumerate(order):
         p = pvalues[i]
         assert p is not None
@@ -45,23 +62,24 @@ def holm(pvalues: Sequence[float | None]) -> list[float | None]:
     return out
 
 
-def mean_ci(x: np.ndarray, seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
-    """(mean, low, high): the BCa bootstrap interval of the mean (a point if all values agree)."""
+def mean_ci(x: np.ndarray, name: str, level: float = 0.95) -> tuple[float, float | None, float | None]:
+    """(mean, low, high): the BCa bootstrap interval of the mean, resampled by the generator
+    :func:`interval_rng` of ``name``; a point if all values agree; no interval (None, None)
+    over one value."""
     x = np.asarray(x, dtype=float)
     m = float(np.mean(x))
-    if len(x) < 2 or np.all(x == x[0]):
+    if len(x) < 2:
+        return m, None, None
+    if np.all(x == x[0]):
         return m, m, m
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # BCa's degenerate-jackknife warnings: fall back below
-        r = stats.bootstrap((x,), np.mean, confidence_level=level, n_resamples=N_RESAMPLES, method="BCa",
-                            rng=np.random.default_rng(seed))  # fmt: skip
-    lo, hi = float(r.confidence_interval.low), float(r.confidence_interval.high)
-    if not (math.isfinite(lo) and math.isfinite(hi)):
+    for method in ("BCa", "percentile"):  # BCa's jackknife can degenerate (NaN ends): percentile then
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = stats.bootstrap((x,), np.mean, confidence_level=level, n_resamples=N_RESAMPLES,
-                                method="percentile", rng=np.random.default_rng(seed))  # fmt: skip
+            r = stats.bootstrap((x,), np.mean, confidence_level=level, n_resamples=N_RESAMPLES, method=method,
+                                rng=interval_rng(name))  # fmt: skip
         lo, hi = float(r.confidence_interval.low), float(r.confidence_interval.high)
+        if math.isfinite(lo) and math.isfinite(hi):
+            break
     return m, lo, hi
 
 
@@ -73,42 +91,51 @@ def wilcoxon_p(d: np.ndarray) -> float | None:
         return None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return float(stats.wilcoxon(d).pvalue)
+        p = float(stats.wilcoxon(d).pvalue)
+    return p if math.isfinite(p) else None
 
 
 def per_user(rows: Sequence[dict], column: str, scale: float = 1.0) -> dict[str, dict[int, float]]:
-    """condition → {user: mean over paths of ``column``·scale} (users missing a value are dropped)."""
+    """condition → {user: mean over paths of ``column``·scale}: a user with no finite value on
+    one of the condition's paths (a path of any row of that condition) is left out."""
     acc: dict[str, dict[int, list[float]]] = {}
+    paths: dict[str, set] = {}
     for r in rows:
+        c = r["condition"]
+        paths.setdefault(c, set()).add(r.get("path_file"))
         v = r.get(column)
-        if v is None or (isinstance(v, float) and math.isnan(v)):
+        if v is None or not math.isfinite(float(v)):
             continue
-        acc.setdefault(r["condition"], {}).setdefault(int(r["user"]), []).append(float(v) * scale)
-    return {c: {u: float(np.mean(vs)) for u, vs in us.items()} for c, us in acc.items()}
+        acc.setdefault(c, {}).setdefault(int(r["user"]), []).append(float(v) * scale)
+    return {c: {u: float(np.mean(vs)) for u, vs in us.items() if len(vs) == len(paths[c])} for c, us in acc.items()}
 
 
-def compare(values: dict[str, dict[int, float]], conditions: Sequence[str], baseline: str, seed: int = 0) -> dict:
-    """Per condition: n, mean, CI; against the baseline: paired mean difference, CI, p, Holm p."""
+def compare(values: dict[str, dict[int, float]], conditions: Sequence[str], baseline: str, scope: str) -> dict:
+    """Per condition: n, mean, CI; against the baseline: paired mean difference, CI, p, Holm p
+    (and ``holm_family``, the number of conditions Holm's correction counted). ``scope`` names
+    the comparison (metric and path) in the names of its intervals' generators."""
     out: dict[str, dict] = {}
     base = values.get(baseline, {})
     raw_p: list[float | None] = []
     for c in conditions:
         v = values.get(c, {})
         users = sorted(v)
-        m, lo, hi = mean_ci(np.array([v[u] for u in users]), seed) if users else (None, None, None)
+        m, lo, hi = mean_ci(np.array([v[u] for u in users]), f"{scope}/{c}/mean") if users else (None, None, None)
         entry: dict = {"n_users": len(users), "mean": m, "ci95": [lo, hi]}
         if c != baseline:
             paired = sorted(set(v) & set(base))
             d = np.array([v[u] - base[u] for u in paired])
-            dm, dlo, dhi = mean_ci(d, seed) if len(d) else (None, None, None)
+            dm, dlo, dhi = mean_ci(d, f"{scope}/{c}/diff") if len(d) else (None, None, None)
             p = wilcoxon_p(d) if len(d) else None
             entry.update({"n_pairs": len(paired), "diff_mean": dm, "diff_ci95": [dlo, dhi], "p_wilcoxon": p})
             raw_p.append(p)
         out[c] = entry
     adj = holm(raw_p)
+    family = sum(p is not None for p in raw_p)
     k = 0
     for c in conditions:
         if c != baseline:
             out[c]["p_holm"] = adj[k]
+            out[c]["holm_family"] = family
             k += 1
     return out
