@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -205,7 +204,7 @@ def test_paired_comparison_matches_direct_computation():
     base = rng.normal(5.0, 1.0, 25)
     values = {"a": dict(enumerate(base)), "b": dict(enumerate(base - 0.4 + rng.normal(0, 0.3, 25))),
               "c": dict(enumerate(base + rng.normal(0, 0.3, 25)))}  # fmt: skip
-    out = stats.compare(values, ["a", "b", "c"], "a", "x/overall")
+    out = stats.compare(values, ["a", "b", "c"], "a")
     d = np.array([values["b"][u] - values["a"][u] for u in range(25)])
     assert out["b"]["diff_mean"] == pytest.approx(d.mean(), rel=1e-12)
     assert out["b"]["p_wilcoxon"] == pytest.approx(sps.wilcoxon(d).pvalue, rel=1e-12)
@@ -223,13 +222,13 @@ def test_paired_comparison_matches_direct_computation():
 
 
 def test_constant_values_give_a_point_interval_and_no_test():
-    out = stats.compare({"a": {0: 0.0, 1: 0.0, 2: 0.0}, "b": {0: 0.0, 1: 0.0, 2: 0.0}}, ["a", "b"], "a", "x")
+    out = stats.compare({"a": {0: 0.0, 1: 0.0, 2: 0.0}, "b": {0: 0.0, 1: 0.0, 2: 0.0}}, ["a", "b"], "a")
     assert out["b"]["ci95"] == [0.0, 0.0] and out["b"]["diff_ci95"] == [0.0, 0.0]
     assert out["b"]["p_wilcoxon"] is None and out["b"]["p_holm"] is None and out["b"]["holm_family"] == 0
 
 
 def test_one_user_gives_a_mean_and_no_interval():
-    out = stats.compare({"a": {0: 1.0}, "b": {0: 3.0}}, ["a", "b"], "a", "x")
+    out = stats.compare({"a": {0: 1.0}, "b": {0: 3.0}}, ["a", "b"], "a")
     assert out["b"]["mean"] == 3.0 and out["b"]["ci95"] == [None, None]
     assert out["b"]["diff_mean"] == 2.0 and out["b"]["diff_ci95"] == [None, None]
 
@@ -241,7 +240,7 @@ def test_holm_counts_only_the_conditions_with_a_test():
     values = {"a": dict(enumerate(base)), "b": dict(enumerate(base)),
               "c": dict(enumerate(base - 0.5 + rng.normal(0, 0.2, 12))),
               "d": dict(enumerate(base + rng.normal(0, 1.0, 12)))}  # fmt: skip
-    out = stats.compare(values, ["a", "b", "c", "d"], "a", "x")
+    out = stats.compare(values, ["a", "b", "c", "d"], "a")
     pc, pd = out["c"]["p_wilcoxon"], out["d"]["p_wilcoxon"]
     assert pc < pd and out["b"]["p_holm"] is None
     assert out["c"]["p_holm"] == pytest.approx(2.0 * pc) and out["c"]["holm_family"] == 2
@@ -249,19 +248,23 @@ def test_holm_counts_only_the_conditions_with_a_test():
     assert holm([0.01, float("nan"), 0.03]) == [pytest.approx(0.02), None, pytest.approx(0.03)]
 
 
-def test_every_interval_resamples_with_its_own_generator():
-    # two conditions of equal values get their own resampling (one seed for all had moved every
-    # interval's ends the same way); the same name gives the same ends on every run
+def test_every_interval_resamples_with_a_generator_of_its_own_values():
+    # the interval is a function of the values alone: equal values, equal interval (a one-path
+    # study's overall and per-path tables agree); other values get another generator (one seed
+    # shared by all had moved every interval's ends the same way)
     rng = np.random.default_rng(5)
     v = dict(enumerate(rng.gamma(3.0, 4.0, 40)))
-    out = stats.compare({"a": v, "b": dict(v), "c": dict(v)}, ["a", "b", "c"], "a", "x/overall")
-    assert out["b"]["mean"] == out["c"]["mean"] and out["b"]["ci95"] != out["c"]["ci95"]
-    again = stats.compare({"a": v, "b": dict(v), "c": dict(v)}, ["a", "b", "c"], "a", "x/overall")
-    assert again["b"]["ci95"] == out["b"]["ci95"] and again["c"]["ci95"] == out["c"]["ci95"]
+    w = dict(enumerate(rng.gamma(3.0, 4.0, 40)))
+    out = stats.compare({"a": w, "b": v, "c": dict(v)}, ["a", "b", "c"], "a")
+    assert out["b"]["ci95"] == out["c"]["ci95"]
     x = np.array(list(v.values()))
-    r = sps.bootstrap((x,), np.mean, n_resamples=stats.N_RESAMPLES, method="BCa",
-                      rng=np.random.default_rng(zlib.crc32(b"x/overall/b/mean")))  # fmt: skip
+    r = sps.bootstrap((x,), np.mean, n_resamples=stats.N_RESAMPLES, method="BCa", rng=stats.interval_rng(x))
     assert out["b"]["ci95"] == [r.confidence_interval.low, r.confidence_interval.high]
+    shared = sps.bootstrap((x,), np.mean, n_resamples=stats.N_RESAMPLES, method="BCa",
+                           rng=stats.interval_rng(np.array(list(w.values()))))  # fmt: skip
+    assert out["b"]["ci95"] != [shared.confidence_interval.low, shared.confidence_interval.high]
+    seeds = {int(stats.interval_rng(np.array(d)).integers(2**62)) for d in ([1.0, 2.0], [2.0, 1.0], [1.0, 2.5])}
+    assert len(seeds) == 3
 
 
 def test_users_are_the_unit_a_users_value_is_its_mean_over_paths():

@@ -55,8 +55,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{a.results}: no condition {name!r} (found: {', '.join(found) or 'none'})", file=sys.stderr)
             return 2
     col, scale, label = METRICS[a.metric]
-    out = stats.compare(stats.per_user(rows, col, scale), [a.b, a.a], a.b, f"{a.metric}/paired")[a.a]
-    base = stats.compare(stats.per_user(rows, col, scale), [a.b], a.b, f"{a.metric}/paired")[a.b]
+    both = stats.compare(stats.per_user(rows, col, scale), [a.b, a.a], a.b)
+    out, base = both[a.a], both[a.b]
 
     def f(x: float | None) -> str:
         return "—" if x is None or not math.isfinite(x) else f"{x:.4g}"

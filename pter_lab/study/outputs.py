@@ -184,7 +184,7 @@ def per_path_metrics(rows: Sequence[dict], path_files: Sequence[str], conditions
     keys = path_keys(path_files)
     return {
         m: {k: stats.compare(stats.per_user([r for r in main if r["path_file"] == p], col, scale), conditions,
-                             baseline, f"{m}/path {k}") for k, p in zip(keys, path_files)}
+                             baseline) for k, p in zip(keys, path_files)}
         for m, (col, scale, _) in METRICS.items()
     }  # fmt: skip
 

@@ -92,8 +92,7 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     per_path = outputs.per_path_metrics(main, spec.paths, names, spec.baseline)  # keyed by outputs.path_keys
     metrics = {}
     for m, (col, scale, label) in METRICS.items():
-        entry = {"label": label, "overall": stats.compare(stats.per_user(main, col, scale), names, spec.baseline,
-                                                          f"{m}/overall")}  # fmt: skip
+        entry = {"label": label, "overall": stats.compare(stats.per_user(main, col, scale), names, spec.baseline)}
         entry["per_path"] = per_path[m]
         metrics[m] = entry
     ph = timing["phases"]

@@ -5,9 +5,10 @@ its mean over the study's paths. Everything paired is paired by user (the same p
 same seeds, under two conditions).
 
 - mean and 95 % CI: ``scipy.stats.bootstrap`` (BCa, :data:`N_RESAMPLES` resamples) of the mean
-  over users, each interval with its own generator, seeded from the interval's name (metric,
-  path, condition, mean or difference): reruns give the same ends, and the resampling noise of
-  two intervals is independent (one shared seed moved every interval the same way);
+  over users, each interval resampled by a generator seeded from its own values
+  (:func:`interval_rng`): the interval is a function of the data alone (reruns, and a one-path
+  study's overall and per-path tables, agree), and the resampling noise of two intervals is
+  independent (one seed shared by every interval had moved them all the same way);
 - paired difference against the baseline: the per-user differences, their mean and its
   bootstrap CI (resampling users, i.e. pairs);
 - ``scipy.stats.wilcoxon`` signed-rank p-value of those differences (two-sided);
@@ -21,22 +22,25 @@ left out of that condition, and of its pairs.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import math
 import warnings
-import zlib
 from collections.abc import Sequence
 
 import numpy as np
 from scipy import stats
 
 N_RESAMPLES = 10_000
-"""Bootstrap resamples per interval: an end's resampling noise is ~0.02 standard errors of the
-mean (it was ~0.06 at 2,000, a last printed digit of the bundled study's max error)."""
+"""Bootstrap resamples per interval: an end's resampling noise is ~0.03 standard errors of the
+mean (~0.06 at 2,000; ``benchmarks/bench_bootstrap.py``)."""
 
 
-def interval_rng(name: str) -> np.random.Generator:
-    """The generator of the interval called ``name`` (the same on every machine and run)."""
-    return np.random.default_rng(zlib.crc32(name.encode("utf-8")))
+def interval_rng(x: np.ndarray) -> np.random.Generator:
+    """The generator that resamples the values ``x`` (float64, in the users' order): seeded
+    from their bytes, so the same values get the same interval on every machine and run."""
+    digest = hashlib.blake2b(np.ascontiguousarray(x, dtype=np.float64).tobytes(), digest_size=16).digest()
+    return np.random.default_rng(int.from_bytes(digest, "little"))
 
 
 def holm(pvalues: Sequence[float | None]) -> list[float | None]:
@@ -62,11 +66,18 @@ def holm(pvalues: Sequence[float | None]) -> list[float | None]:
     return out
 
 
-def mean_ci(x: np.ndarray, name: str, level: float = 0.95) -> tuple[float, float | None, float | None]:
-    """(mean, low, high): the BCa bootstrap interval of the mean, resampled by the generator
-    :func:`interval_rng` of ``name``; a point if all values agree; no interval (None, None)
-    over one value."""
+def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float | None, float | None]:
+    """(mean, low, high): the BCa bootstrap interval of the mean, resampled by
+    :func:`interval_rng` of ``x``; a point if all values agree; no interval (None, None) over
+    one value."""
     x = np.asarray(x, dtype=float)
+    return _mean_ci(x.tobytes(), level)
+
+
+@functools.lru_cache(maxsize=1024)
+def _mean_ci(data: bytes, level: float) -> tuple[float, float | None, float | None]:
+    # cached by value: a one-path study's per-path figures are its overall ones, computed once
+    x = np.frombuffer(data, dtype=np.float64)
     m = float(np.mean(x))
     if len(x) < 2:
         return m, None, None
@@ -76,7 +87,7 @@ def mean_ci(x: np.ndarray, name: str, level: float = 0.95) -> tuple[float, float
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = stats.bootstrap((x,), np.mean, confidence_level=level, n_resamples=N_RESAMPLES, method=method,
-                                rng=interval_rng(name))  # fmt: skip
+                                rng=interval_rng(x))  # fmt: skip
         lo, hi = float(r.confidence_interval.low), float(r.confidence_interval.high)
         if math.isfinite(lo) and math.isfinite(hi):
             break
@@ -110,22 +121,21 @@ def per_user(rows: Sequence[dict], column: str, scale: float = 1.0) -> dict[str,
     return {c: {u: float(np.mean(vs)) for u, vs in us.items() if len(vs) == len(paths[c])} for c, us in acc.items()}
 
 
-def compare(values: dict[str, dict[int, float]], conditions: Sequence[str], baseline: str, scope: str) -> dict:
+def compare(values: dict[str, dict[int, float]], conditions: Sequence[str], baseline: str) -> dict:
     """Per condition: n, mean, CI; against the baseline: paired mean difference, CI, p, Holm p
-    (and ``holm_family``, the number of conditions Holm's correction counted). ``scope`` names
-    the comparison (metric and path) in the names of its intervals' generators."""
+    (and ``holm_family``, the number of conditions Holm's correction counted)."""
     out: dict[str, dict] = {}
     base = values.get(baseline, {})
     raw_p: list[float | None] = []
     for c in conditions:
         v = values.get(c, {})
         users = sorted(v)
-        m, lo, hi = mean_ci(np.array([v[u] for u in users]), f"{scope}/{c}/mean") if users else (None, None, None)
+        m, lo, hi = mean_ci(np.array([v[u] for u in users])) if users else (None, None, None)
         entry: dict = {"n_users": len(users), "mean": m, "ci95": [lo, hi]}
         if c != baseline:
             paired = sorted(set(v) & set(base))
             d = np.array([v[u] - base[u] for u in paired])
-            dm, dlo, dhi = mean_ci(d, f"{scope}/{c}/diff") if len(d) else (None, None, None)
+            dm, dlo, dhi = mean_ci(d) if len(d) else (None, None, None)
             p = wilcoxon_p(d) if len(d) else None
             entry.update({"n_pairs": len(paired), "diff_mean": dm, "diff_ci95": [dlo, dhi], "p_wilcoxon": p})
             raw_p.append(p)
