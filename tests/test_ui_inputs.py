@@ -15,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import msgpack
@@ -292,6 +293,32 @@ def test_serve_on_a_busy_port_says_which_port_it_took(paths_dir):
         assert m is not None, "".join(lines) + out + err
         assert int(m.group(1)) == port and int(m.group(2)) != port
         assert proc.returncode == 0 and "Traceback" not in err
+
+
+def test_a_signal_to_the_whole_process_group_stops_serve_without_a_restart(paths_dir):
+    # Ctrl-C at a terminal, `timeout`, systemd and docker signal the process group: the physics
+    # process ignores it and the server stops it (it died first, and was restarted while the
+    # server shut down, 2 times in 9 with `predictive`)
+    proc = subprocess.Popen([sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--law", "free",
+                             "--paths-dir", str(paths_dir)], cwd=REPO, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    lines: list[str] = []
+    try:
+        m = _read_until(proc, r"physics in process (\d+)", lines)
+        assert m is not None, "".join(lines)
+        child = int(m.group(1))
+        os.kill(child, signal.SIGTERM)  # the child alone: ignored, so it lives and is not restarted
+        time.sleep(1.0)
+        os.kill(child, 0)
+        os.killpg(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    text = "".join(lines) + out + err
+    assert proc.returncode == 0 and "Traceback" not in err, text
+    assert "restarted" not in text and "the physics process" not in err and "stopping after" in out, text
 
 
 # -- shutdown keeps what was recorded ---------------------------------------------------------------

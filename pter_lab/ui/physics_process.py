@@ -42,6 +42,7 @@ import multiprocessing
 import os
 import pickle
 import queue
+import signal
 import struct
 import threading
 import time
@@ -393,6 +394,12 @@ def child_main(commands, replies, shm_name: str, first: tuple, options: dict) ->
     """Entry point of the physics process (and of the physics thread in ``mode="thread"``)."""
     try:
         if options.get("process"):
+            # Ctrl-C and SIGTERM reach the whole process group (a terminal, `timeout`, systemd,
+            # docker): the server alone decides, and stops this process with "stop" after it
+            # saved what it must; a child dying of the group's signal first was restarted by the
+            # watcher while the server shut down. A server that dies closes the pipe: we stop.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
             raise_thread_priority(options["nice_boost"])  # the process: its threads inherit it
         child = _Child(commands, replies, shm_name, first, options)
     except BaseException as exc:
@@ -753,8 +760,6 @@ class PhysicsProcess:
         proc.join(2.0)  # its pipe closes a moment before its exit status is known
         code = proc.exitcode
         if code is not None and code < 0:
-            import signal
-
             try:
                 name = signal.Signals(-code).name
             except ValueError:
