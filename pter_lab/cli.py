@@ -22,14 +22,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pter_lab import __version__
+from pter_lab.bundled import bundled
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs
 from pter_lab.signals import Terminated, sigterm_raises
 
-REPO = Path(__file__).resolve().parent.parent
 # a source checkout's bundled paths (make serve, pip install -e); installed without the
-# source, the folder `paths` where the command runs
-DEFAULT_PATHS_DIR = REPO / "paths" if (REPO / "paths").is_dir() else Path("paths")
+# source, the folder `paths` where the command runs, else the wheel's copy (pter_lab.bundled)
+DEFAULT_PATHS_DIR = bundled("paths")
 
 
 NOTHING_WRITTEN = "no output written (existing files left as they were)"
@@ -280,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("serve", help="the browser lab")
-    s.add_argument("--path", help="path file to start on (default: paths/base_arc.yaml)")
+    s.add_argument("--path", help="path file to start on (default: base_arc.yaml of --paths-dir)")
     s.add_argument("--law", help="control law (default: the scenario's, else impedance)")
     s.add_argument("--translator", help="torque translator (default: the scenario's, else cone)")
     s.add_argument("--scenario", help="scenario file to load (its device, path, law and script)")
@@ -288,7 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--paths-dir", default=str(DEFAULT_PATHS_DIR), help="the folder the browser may list, load and save paths in"
     )
     s.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1: this machine only)")
-    s.add_argument("--port", type=int, default=8080)
+    s.add_argument("--port", type=int, default=8080,
+                   help="TCP port (default: 8080; 0: any free port; a busy port: the next free one)")  # fmt: skip
     s.add_argument("--replay", metavar="FILE",
                    help="open on a replay: a trace (.csv, from run --trace) or a scenario/recording/trial (.yaml)")
     s.add_argument("--physics", choices=("process", "thread"), default="process",

@@ -2,8 +2,7 @@
 
 Runs every bundled guided drag under the laws and translators below, writes the rows to
 results/results.json and the table between the README's `results:start/end` markers. Wall
-times are left out of both, so a rerun on unchanged code leaves the table unchanged (the JSON's
-last digits may follow the installed scipy: the damping law's NNLS is scipy's).
+times are left out of both, so a rerun on unchanged code leaves the table unchanged.
 """
 
 from __future__ import annotations

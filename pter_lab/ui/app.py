@@ -36,6 +36,7 @@ from pathlib import Path
 import viser
 import yaml
 
+from pter_lab.bundled import bundled
 from pter_lab.control import law_class
 from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
@@ -56,9 +57,8 @@ from pter_lab.ui.replay import ReplayPlayer
 from pter_lab.ui.scene import SceneView
 from pter_lab.ui.serve_args import check_address
 
-REPO = Path(__file__).resolve().parent.parent.parent
-DEFAULT_PATHS_DIR = REPO / "paths"
-DEFAULT_SCENARIOS_DIR = REPO / "scenarios"
+DEFAULT_PATHS_DIR = bundled("paths")
+DEFAULT_SCENARIOS_DIR = bundled("scenarios")
 DEFAULT_PATH_FILE = "base_arc.yaml"
 DEFAULT_LAW = "impedance"
 
