@@ -364,7 +364,9 @@ _FLOAT = re.compile(
     |\.(?:nan|NaN|NAN))$""",
     re.X,
 )
-_BOOL_TAG, _INT_TAG, _FLOAT_TAG, _TIME_TAG = (f"tag:yaml.org,2002:{t}" for t in ("bool", "int", "float", "timestamp"))
+_BOOL_TAG, _INT_TAG, _FLOAT_TAG, _TIME_TAG, _MERGE_TAG = (
+    f"tag:yaml.org,2002:{t}" for t in ("bool", "int", "float", "timestamp", "merge")
+)  # (YAML 1.1's merge key `<<` is not in 1.2's core schema: it is a key like any other, refused)
 _MAX_INT_DIGITS = 4000
 """Longest integer read (digits; Python refuses to convert more than 4300)."""
 
@@ -373,7 +375,8 @@ class _Checks:
     is built) and while constructing; mixed into a loader next to a parser."""
 
     yaml_implicit_resolvers = {
-        first: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL_TAG, _INT_TAG, _FLOAT_TAG, _TIME_TAG)]
+        first: [(tag, rx) for tag, rx in resolvers
+                if tag not in (_BOOL_TAG, _INT_TAG, _FLOAT_TAG, _TIME_TAG, _MERGE_TAG)]
         for first, resolvers in Resolver.yaml_implicit_resolvers.items()
     }
     source = "YAML"
@@ -392,6 +395,10 @@ class _Checks:
             what = "an alias (*" if isinstance(event, AliasEvent) else "an anchor (&"
             raise self._refuse(event.start_mark, f"{what}{_cut(event.anchor, 40)})",
                                "plain YAML: anchors (&) and aliases (*) are not accepted")  # fmt: skip
+        if getattr(event, "tag", None) is not None:  # `!!bool x`, `!!float ''`: PyYAML's 1.1 constructors
+            tag = event.tag.replace("tag:yaml.org,2002:", "!!", 1)
+            raise self._refuse(event.start_mark, f"an explicit tag ({_cut(tag, 40)})",
+                               "plain YAML: values without tags (!!int, !!float, !...) are read by the field")  # fmt: skip
         self._nodes += 1
         if self._nodes > MAX_NODES:
             raise self._refuse(event.start_mark, f"more than {MAX_NODES} values", f"at most {MAX_NODES} in a file")

@@ -8,6 +8,7 @@ into one line on stderr and exit code 2; the browser lab shows it as a notificat
 from __future__ import annotations
 
 import reprlib
+import unicodedata
 
 MAX_SHOWN = 300
 """Longest ``found`` text in a message (characters); longer ones are cut."""
@@ -16,6 +17,20 @@ MAX_SHOWN = 300
 def _bounded(found: object) -> str:
     text = found if isinstance(found, str) else reprlib.repr(found)
     return text if len(text) <= MAX_SHOWN else text[: MAX_SHOWN - 3] + "..."
+
+
+_HIDDEN = ("Cc", "Cf", "Zl", "Zp", "Cs")
+"""Unicode categories a message shows escaped: controls (a terminal obeys ESC sequences and
+carriage returns), format characters (U+202E reverses the text shown, U+200B is not seen), line
+separators, and lone surrogates."""
+
+
+def printable(text: str) -> str:
+    """``text`` with every character of :data:`_HIDDEN` written as its escape (``\\x1b``,
+    ``\\n``, ``\\u202e``): a message is one line that reads as what the file holds."""
+    if text.isprintable():
+        return text
+    return "".join(repr(c)[1:-1] if unicodedata.category(c) in _HIDDEN else c for c in text)
 
 
 class InputError(ValueError):
@@ -36,7 +51,9 @@ class InputError(ValueError):
         super().__init__(self.message())
 
     def message(self) -> str:
-        return f"{self.source}: {self.reason()}"
+        """``source: field: found …, expected …`` as one printable line (file names and keys are
+        the user's text: control and format characters in them are shown escaped)."""
+        return printable(f"{self.source}: {self.reason()}")
 
     def reason(self) -> str:
         """The message without its source: ``field: found …, expected …``."""

@@ -300,6 +300,32 @@ def test_yaml_1_1_readings_are_gone(loader):
         parse_yaml("a: 1\nb: " + "7" * 5000 + "\n", "f", loader=loader)
 
 
+@pytest.mark.parametrize("loader", LOADERS, ids=[c.__name__ for c in LOADERS])
+@pytest.mark.parametrize("value", ["!!bool maybe", "!!timestamp bogus", "!!float ''", "!!float '_'", "!!int 1_000",
+                                   "!!float 1:30", "!!str 5", "! x", "!!python/object:os.system x", "!!map {a: 1}",
+                                   "!!seq [1]", "!local 3"])  # fmt: skip
+def test_explicit_tags_are_refused_where_they_stand(loader, value):
+    # PyYAML's YAML 1.1 constructors crashed on some (a KeyError for !!bool maybe) and read
+    # others the 1.1 way (!!int 1_000 as 1000): a tag is refused, with its line and column
+    with pytest.raises(InputError, match=r"^f: line 2, column 7: found an explicit tag \(!"):
+        parse_yaml(f"version: 1\nseed: {value}\n", "f", loader=loader)
+
+
+@pytest.mark.parametrize("loader", LOADERS, ids=[c.__name__ for c in LOADERS])
+def test_a_merge_key_is_a_key_like_any_other(loader):
+    # YAML 1.1's `<<` merge is not in 1.2's core schema: the key stays, and the file's fields refuse it by name
+    assert parse_yaml("a: 1\n<<: {b: 2}\n", "f", loader=loader) == {"a": 1, "<<": {"b": 2}}
+
+
+def test_a_tag_in_any_file_kind_exits_2_with_one_line(tmp_path, capsys):
+    p = tmp_path / "p.yaml"
+    p.write_text("version: 1\nshape: circle\ncenter: [0, 0.35]\nradius: !!bool nope\n")
+    err = run_err(capsys, "paths", "check", str(p))
+    assert "radius" not in err and "line 4, column 9: found an explicit tag (!!bool)" in err
+    p.write_text("version: 1\nshape: circle\n<<: {center: [0, 0.35], radius: 0.1}\n")
+    assert "p.yaml: <<: found an unknown key, expected one of" in run_err(capsys, "paths", "check", str(p))
+
+
 def test_a_yaml_1_1_boolean_is_refused_by_its_field(tmp_path, capsys):
     p = tmp_path / "p.yaml"
     p.write_text("version: 1\nshape: polyline\npoints: [[0, 0.3], [0.1, 0.3], [0.1, 0.4]]\nclosed: yes\n")
@@ -781,3 +807,13 @@ def test_a_scenario_with_a_user_writes_no_hand_block_and_reads_back_the_same(tmp
     sc.save(back)
     again = Scenario.from_yaml(back)
     assert again.user == sc.user and again.hand == sc.hand
+
+
+def test_messages_show_control_and_format_characters_escaped(tmp_path, capsys):
+    # an unknown key (or a file name) is the user's text: ESC sequences cleared the terminal,
+    # a carriage return overwrote the message, a newline broke the one line, U+202E reversed it
+    p = tmp_path / "p.yaml"
+    p.write_text('version: 1\nshape: circle\ncenter: [0, 0.35]\nradius: 0.1\n"\\e[2J\\e[31mRED\\r\\u202eX\\nY": 1\n')
+    err = run_err(capsys, "paths", "check", str(p))
+    assert "\\x1b[2J\\x1b[31mRED\\r\\u202eX\\nY: found an unknown key" in err
+    assert "\n" not in err.strip() and not any(c in err for c in "\x1b\r\u202e")
