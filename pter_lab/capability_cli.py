@@ -16,6 +16,7 @@ from pathlib import Path
 
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs
+from pter_lab.plotting import pyplot
 
 
 def add_parser(sub) -> None:
@@ -57,25 +58,29 @@ def cmd_capability(args: argparse.Namespace) -> int:
 
 
 def write_figure(device, xy, area, radius, out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import matplotlib.tri as mtri
     import numpy as np
+
+    plt = pyplot()
+    import matplotlib.tri as mtri
 
     from pter_lab.ui.draw import workspace_outline
 
     caps = ", ".join(f"{a.max_torque:g}" for a in device.actuators)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
-    tri = mtri.Triangulation(xy[:, 0], xy[:, 1])
-    # drop the long triangles that bridge the workspace's concave parts
-    p = xy[tri.triangles]
-    longest = np.max(np.hypot(*(p - np.roll(p, 1, axis=1)).transpose(2, 0, 1)), axis=1)
-    tri.set_mask(longest > 4.0 * np.median(longest))
+    try:
+        tri = mtri.Triangulation(xy[:, 0], xy[:, 1])
+        # drop the long triangles that bridge the workspace's concave parts
+        p = xy[tri.triangles]
+        longest = np.max(np.hypot(*(p - np.roll(p, 1, axis=1)).transpose(2, 0, 1)), axis=1)
+        tri.set_mask(longest > 4.0 * np.median(longest))
+    except (ValueError, RuntimeError):  # fewer than 3 poses, or all on a line (a coarse grid, a narrow device)
+        tri = None
     for ax, values, label, cmap in ((axes[0], area, "area of the force set (N²)", "Purples"),
                                     (axes[1], radius, "force held in every direction (N)", "Greens")):  # fmt: skip
-        m = ax.tricontourf(tri, values, levels=14, cmap=cmap)
+        if tri is not None:
+            m = ax.tricontourf(tri, values, levels=14, cmap=cmap)
+        else:  # the poses themselves, coloured
+            m = ax.scatter(xy[:, 0], xy[:, 1], c=values, cmap=cmap, s=40)
         for o in workspace_outline(device):
             ax.plot(o[:, 0], o[:, 1], color="0.4", lw=1)
         ax.plot([0], [0], "ko", ms=5)

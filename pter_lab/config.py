@@ -398,7 +398,7 @@ class _Checks:
         if getattr(event, "tag", None) is not None:  # `!!bool x`, `!!float ''`: PyYAML's 1.1 constructors
             tag = event.tag.replace("tag:yaml.org,2002:", "!!", 1)
             raise self._refuse(event.start_mark, f"an explicit tag ({_cut(tag, 40)})",
-                               "plain YAML: values without tags (!!int, !!float, !...) are read by the field")  # fmt: skip
+                               "plain YAML: values without tags (!!int, !...) are read by the field")  # fmt: skip
         self._nodes += 1
         if self._nodes > MAX_NODES:
             raise self._refuse(event.start_mark, f"more than {MAX_NODES} values", f"at most {MAX_NODES} in a file")

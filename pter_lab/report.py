@@ -11,6 +11,7 @@ from typing import IO
 
 from pter_lab.errors import InputError
 from pter_lab.physics.device import ACTUATORS
+from pter_lab.plotting import pyplot
 from pter_lab.session import HAND_COLUMNS, RECORD_EXTRA, TRACE_COLUMNS, Session
 
 CHUNK = 500
@@ -169,12 +170,9 @@ def write_plot(session: Session, file: str | Path, title: str, fmt: str | None =
     Raises:
         OSError: the file cannot be written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
+    plt = pyplot()
     cols = {c: i for i, c in enumerate(TRACE_COLUMNS + RECORD_EXTRA)}
     data = np.array(session.rows) if session.rows else np.zeros((0, len(cols)))
     t = data[:, cols["t"]] if len(data) else np.zeros(0)

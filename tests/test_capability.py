@@ -164,4 +164,6 @@ def test_capability_command_writes_the_map_and_refuses_bad_arguments(tmp_path, c
     assert main(["capability", "--out", str(tmp_path / "map.txt")]) == 2
     assert "--out" in capsys.readouterr().err
     assert main(["capability", "--out", str(out), "--grid", "1"]) == 2
+    # the coarsest grid allowed gives too few poses to triangulate: the poses are drawn themselves
+    assert main(["capability", "--out", str(out), "--grid", "2"]) == 0 and out.read_bytes()[:4] == b"\x89PNG"
     assert main(["capability", "--out", str(tmp_path / "no" / "map.png")]) == 2

@@ -276,3 +276,11 @@ def test_serve_refuses_a_translator_for_a_law_that_takes_none(capsys, law, trans
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert ("--translator" if translator else "--law") in err and "Traceback" not in err
+
+
+def test_names_in_figures_are_shown_literally_not_as_math_text(tmp_path):
+    # matplotlib's math text parsed `$...$` in a name: `$\frac{ $` crashed the figure
+    sc = short_scenario(tmp_path, name='"bad $\\\\frac{ $ and $\\\\alpha$"')
+    out = tmp_path / "p.png"
+    assert main(["run", str(sc), "--plot", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

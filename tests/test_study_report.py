@@ -162,3 +162,12 @@ def test_paired_tool_gives_the_reports_difference_against_the_baseline(ran, tmp_
     text = capsys.readouterr().out
     assert f"damping − free: {e['diff_mean']:.4g} " in text and f"Wilcoxon p = {e['p_wilcoxon']:.2g}" in text
     assert tool.main([str(out), "damping", "nope"]) == 2
+
+
+def test_a_condition_named_with_math_text_gets_its_figures(tmp_path):
+    # the figures came last, after every trial: `$\frac{ $` crashed them and no results were written
+    d = study_dict(users=2, duration=0.1, sensors="ideal",
+                   conditions=[{"law": "free"}, {"name": "x $\\frac{ $", "law": "damping"}])  # fmt: skip
+    summary = run_study(spec_of(d), tmp_path, progress=False)
+    assert summary["figures"] == ["ci.png", "differences.png"]
+    assert (tmp_path / "results.csv").is_file() and (tmp_path / "ci.png").read_bytes()[:4] == b"\x89PNG"

@@ -30,6 +30,7 @@ from typing import Any
 from pter_lab.config import open_regular, text_lines
 from pter_lab.errors import InputError
 from pter_lab.physics.noise import DEFAULT_NOISE
+from pter_lab.plotting import pyplot
 from pter_lab.study.spec import METRICS
 from pter_lab.study.trials import ID_COLUMNS
 from pter_lab.users import PARAM_NAMES
@@ -375,10 +376,7 @@ def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:
     """:data:`FIGURES`: ``ci.png`` (means) and ``differences.png`` (paired differences), each to
     ``files[name]`` (PNG whatever its suffix); returns their names ([] without matplotlib)."""
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        plt = pyplot()
     except ImportError:
         return []
     conds = [c["name"] for c in summary["conditions"]]
