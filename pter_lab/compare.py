@@ -11,6 +11,7 @@ from pter_lab.errors import InputError
 from pter_lab.report import Progress, advance
 from pter_lab.scenario import Scenario
 from pter_lab.session import Session
+from pter_lab.study.outputs import md_text
 
 ProgressFactory = Callable[[str, int], Callable[[int], None]]
 """``make(label, total_steps)`` → a ``progress(done)`` callback (e.g. :class:`pter_lab.report.Progress`)."""
@@ -93,7 +94,7 @@ def format_table(rows: list[dict], *, wall: bool = True) -> str:
         pe = m["path_error_m"]
         tt = m["torque_tracking"]
         vals = (
-            Path(m["file"]).stem if "file" in m else m["scenario"],
+            md_text(Path(m["file"]).stem if "file" in m else m["scenario"]),  # a file name's `|`, `<`, ESC: literal
             m["law"],
             m["translator"] or "—",
             _fmt(pe["rms"] * 1e3 if pe["rms"] is not None else None, ".2f"),

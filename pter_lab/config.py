@@ -494,6 +494,24 @@ NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp")
 U+200B is not seen), line and paragraph separators."""
 
 
+def flag_int(text: str) -> int:
+    """An integer flag's value (argparse ``type=``): Python's ``int`` without its underscores
+    (``--users 1_0`` was 10; the files' YAML 1.2 numbers have none)."""
+    if "_" in text:
+        raise ValueError(text)
+    return int(text)
+
+
+def flag_float(text: str) -> float:
+    """A number flag's value (argparse ``type=``): Python's ``float`` without underscores."""
+    if "_" in text:
+        raise ValueError(text)
+    return float(text)
+
+
+flag_int.__name__, flag_float.__name__ = "int", "float"  # argparse's message: "invalid int value: '1_0'"
+
+
 def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_STRING_CHARS, name: bool = False) -> str:
     """A string that is valid Unicode and at most ``max_chars`` long; with ``name`` also one
     line without control characters (names are shown in the terminal and the browser)."""

@@ -45,6 +45,9 @@ _RANGES = {"t": (0.0, 3600.0), "x": (-10.0, 10.0), "y": (-10.0, 10.0), "theta1":
            "theta2": (-100.0, 100.0), "hand_x": (-100.0, 100.0), "hand_y": (-100.0, 100.0)}  # fmt: skip
 _MAY_BE_NAN = {"path_error", *HAND_COLUMNS}  # nan without a path; nan while the hand holds no target
 _ANY = 1e9
+# a capacity and a distance are never negative
+_RANGES.update({c: (0.0, _ANY) for c in ("path_error", "cap_brake1", "cap_brake2", "cap_clutch_direct",
+                                         "cap_clutch_inverting")})  # fmt: skip
 _DT = (1e-6, 1.0)
 """Step of a replayed trace (s): its first two times."""
 _EXPECTED_TRACE = "a trace written by `pter-lab run --trace`"
@@ -134,6 +137,9 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
         except csv.Error as err:
             raise InputError(source, "header", f"unreadable text ({err})", "a UTF-8 CSV trace") from None
         header = [h.strip() for h in header]
+        twice = next((h for i, h in enumerate(header) if h in header[:i]), None)
+        if twice is not None:
+            raise InputError(source, "header", f"the column {twice!r} twice", "each column once")
         missing = [c for c in TRACE_COLUMNS if c not in header]
         if missing:
             found = "no column " + ", ".join(missing[:5]) + ("…" if len(missing) > 5 else "")
@@ -154,12 +160,14 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
                 if n >= MAX_RECORDED_STEPS:
                     raise InputError(source, f"line {line}", f"more than {MAX_RECORDED_STEPS} rows",
                                      f"at most {MAX_RECORDED_STEPS} rows")  # fmt: skip
-                if len(rec) < len(header):
+                if len(rec) != len(header):
                     raise InputError(source, f"line {line}", f"{len(rec)} cells", f"{len(header)} cells (one a column)")
                 vals = []
                 for name, j in zip(names, idx, strict=True):
                     cell = rec[j]
                     try:
+                        if "_" in cell:  # Python reads 1_0 as 10; a trace never holds one
+                            raise ValueError(cell)
                         v = float(cell)
                     except ValueError:
                         raise InputError(source, f"line {line}, column {name}", repr(cell[:40]), "a number") from None

@@ -202,6 +202,16 @@ def test_usage_errors_exit_2_without_traceback():
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
 
+@pytest.mark.parametrize("args", [["study", "s.yaml", "--users", "1_0"], ["study", "s.yaml", "--duration", "1_0"],
+                                  ["study", "s.yaml", "--workers", "2_0"], ["capability", "--out", "m.png", "--grid",
+                                  "1_0"], ["serve", "--port", "8_080"]])  # fmt: skip
+def test_number_flags_refuse_pythons_underscores(args, capsys):
+    # int("1_0") is 10: a flag is read as the files' numbers are, without underscores
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "invalid" in err and "_0" in err and "Traceback" not in err
+
+
 def test_console_script_runs_a_bundled_scenario(tmp_path):
     exe = Path(sys.executable).parent / "pter-lab"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pter_lab.cli"]

@@ -283,6 +283,18 @@ def test_md_text_leaves_plain_names_alone_and_escapes_the_rest():
     assert md_text("a & b <i>") == "a &amp; b &lt;i&gt;"
     assert md_text("x\\|y") == "x\\\\\\|y"  # a backslash cannot un-escape the pipe
     assert md_text("a\r\nb\tc\x1b[31m\ud800") == "a  b c\ufffd\\[31m\ufffd"
+    assert md_text("arc\u202ecri\u200b") == "arc\ufffdcri\ufffd"  # a bidi override reversed the row shown
+
+
+def test_compare_table_shows_a_file_name_literally(tmp_path, capsys):
+    # a scenario's file name is the first cell of compare's Markdown table: `|` split the row,
+    # `<script>` and ESC reached stdout as they were
+    sc = tmp_path / "a|b<script>\x1b[2J.yaml"
+    text = (REPO / "scenarios" / "lock_holds.yaml").read_text().replace("path: ../paths/", f"path: {PATHS}/")
+    sc.write_text(text.replace("duration: 3.0", "duration: 0.05"))
+    assert main(["compare", str(sc)]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if "script" in line)
+    assert "a\\|b&lt;script&gt;\ufffd\\[2J" in row and "\x1b" not in row
 
 
 def test_two_path_files_with_one_stem_keep_their_own_statistics(hostile):
@@ -311,3 +323,42 @@ def test_path_keys_are_stems_unless_stems_repeat():
     assert path_keys(["/a/p/arc.yaml", "/b/p/arc.yaml", "/c/arc.yml"]) == ["arc (0)", "arc (1)", "c/arc"]
     keys = path_keys(["/a/p/arc.yaml", "/b/p/arc.yaml", "/c/arc (0).yaml"])
     assert len(set(keys)) == 3
+
+
+# -- what export refuses, found by an attacker pass -----------------------------------------------------
+def test_export_refuses_the_study_flags_it_would_ignore(study, capsys, tmp_path):
+    _, results, _ = study
+    for extra in (["--duration", "5"], ["--users", "3"], ["--workers", "3"], ["--quiet"], ["--engine", "batch"]):
+        capsys.readouterr()
+        code = main(["study", "export", str(results), "0", "--out", str(tmp_path / "t.yaml"), *extra])
+        err = capsys.readouterr().err
+        assert code == 2 and f"{extra[0]}: found" in err and "no study flag with `study export`" in err, err
+    assert not (tmp_path / "t.yaml").exists()
+
+
+def test_export_reads_the_row_number_as_the_row_column_writes_it(study, capsys, tmp_path):
+    _, results, rows = study
+    for row in ("01", "1.0", "+1", "1_0", "-1"):
+        code, err = _export(capsys, results, row, tmp_path / "t.yaml")
+        assert code == 2 and f"ROW: found {row!r}, expected a row number as in the `row` column" in err, err
+    # two rows numbered alike (an edited file): which one is meant is not guessed
+    twice = _write(tmp_path / "r.csv", rows + [dict(rows[2], row="1")])
+    code, err = _export(capsys, twice, 1, tmp_path / "t.yaml")
+    assert code == 2 and "row 1: found two rows numbered so" in err
+
+
+def test_export_writes_only_a_scenario_file_the_replayers_read(study, capsys, tmp_path):
+    _, results, _ = study
+    code, err = _export(capsys, results, 0, tmp_path / "t.txt")
+    assert code == 2 and "--out: found" in err and "ending in .yaml or .yml" in err
+    assert _export(capsys, results, 0, tmp_path / "t.YML")[0] == 0
+
+
+def test_export_refuses_an_unknown_user_column_and_underscored_numbers(study, capsys, tmp_path):
+    _, results, rows = study
+    bogus = _write(tmp_path / "u.csv", [dict(r, **{"user.bogus": "1"}) for r in rows])
+    code, err = _export(capsys, bogus, 0, tmp_path / "t.yaml")
+    assert code == 2 and "user.bogus: found an unknown column" in err
+    under = _write(tmp_path / "d.csv", [dict(r, duration="0_05") for r in rows])
+    code, err = _export(capsys, under, 0, tmp_path / "t.yaml")
+    assert code == 2 and "duration: found '0_05', expected a number" in err, err

@@ -205,6 +205,12 @@ def test_replay_of_a_scenario_is_its_trace(tmp_path):
         (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 21 + ["-2e9", "0", "0"]) + "\n", "column kinetic", "-2e9"),
         (",".join(TRACE_COLUMNS) + "\n" + "," * 200_000 + "\n", "line 2", "a line of more than"),
         (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 24) + "\n0,\xe9\n", "line 3, byte 3", "not UTF-8"),
+        # found by an attacker pass: accepted before
+        (",".join(TRACE_COLUMNS + ("x",)) + "\n" + ",".join(["0"] * 25) + "\n", "header", "the column 'x' twice"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 25) + "\n", "line 2", "25 cells"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 9 + ["-5"] + ["0"] * 14) + "\n", "column cap_brake1", "-5"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 23 + ["-1"]) + "\n", "column path_error", "-1"),
+        (",".join(TRACE_COLUMNS) + "\n" + ",".join(["0"] * 5 + ["1_0"] + ["0"] * 18) + "\n", "column x", "'1_0'"),
     ],
 )
 def test_bad_traces_are_refused_with_file_field_and_value(tmp_path, text, field, found):

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from pter_lab.config import flag_float, flag_int
 from pter_lab.errors import InputError
 from pter_lab.signals import Terminated
 
@@ -27,11 +28,11 @@ def add_parser(sub) -> None:
     s.add_argument("study", metavar="STUDY.yaml", help="the study file, or `export`")
     s.add_argument("rest", nargs="*", metavar="ARG", help="for export: RESULTS_CSV ROW")
     s.add_argument("--out", help="output folder (default: out/<study file name>); for export: the scenario file")
-    s.add_argument("--workers", type=int,
+    s.add_argument("--workers", type=flag_int,
                    help=f"run on a local Dask cluster of N worker processes (at most {MAX_WORKERS})")  # fmt: skip
     s.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:8786)")
-    s.add_argument("--users", type=int, help="override the number of users (e.g. a quick look)")
-    s.add_argument("--duration", type=float, help="override the trial duration (s)")
+    s.add_argument("--users", type=flag_int, help="override the number of users (e.g. a quick look)")
+    s.add_argument("--duration", type=flag_float, help="override the trial duration (s)")
     s.add_argument("--engine", choices=("scalar", "batch"), default="scalar",
                    help="run each chunk trial by trial on the scalar session (default, the reference) or as one "
                         "batch session (the same rows: to the bit with numba, the fast extra; to 1e-9 "
@@ -75,11 +76,16 @@ def _export(args: argparse.Namespace) -> int:
         raise InputError("command line", "study export", " ".join(args.rest) or "nothing", "RESULTS_CSV ROW")
     if not args.out:
         raise InputError("command line", "--out", "nothing", "the scenario file to write (--out scenario.yaml)")
+    for flag in ("workers", "scheduler", "users", "duration", "quiet"):  # a study's flags: export would ignore them
+        if getattr(args, flag) not in (None, False):
+            raise InputError("command line", f"--{flag}", str(getattr(args, flag)),
+                             "no study flag with `study export` (the row's trial is written as it ran)")  # fmt: skip
+    if args.engine != "scalar":
+        raise InputError("command line", "--engine", args.engine, "no study flag with `study export`")
     results, row = args.rest
-    try:
-        n = int(row)
-    except ValueError:
-        raise InputError("command line", "ROW", repr(row), "a row number (the `row` column)") from None
+    if not row.isdigit() or (len(row) > 1 and row[0] == "0") or len(row) > 9:
+        raise InputError("command line", "ROW", repr(row), "a row number as in the `row` column (0, 1, 2, ...)")
+    n = int(row)
     export_row(results, n, args.out)
     print(f"wrote {args.out}: replay it with `pter-lab run {args.out}`")
     return 0

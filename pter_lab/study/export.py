@@ -57,6 +57,8 @@ def _num(row: dict[str, str], key: str, source: str, cast: Any = float) -> Any:
     if key not in row:
         raise InputError(source, key, "no such column", "a results.csv written by pter-lab study")
     try:
+        if "_" in row[key]:  # Python reads 1_0 as 10; a results.csv never holds one (nor does YAML 1.2)
+            raise ValueError(row[key])
         return cast(row[key])
     except (ValueError, OverflowError):
         kind = "an integer" if cast is int else "a number"
@@ -97,6 +99,10 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
     for k, v in row.items():
         if k.startswith("param.") and v != "":
             params.append((k[len("param.") :], _num(row, k, source)))
+    unknown = sorted(k for k in row if k.startswith("user.") and k[len("user.") :] not in (*PARAM_NAMES, "model"))
+    if unknown:  # as an unknown param.* column is (the law refuses it): a column the trial would not read
+        raise InputError(source, unknown[0], "an unknown column",
+                         "user.model and user.<parameter> for: " + ", ".join(PARAM_NAMES))  # fmt: skip
     user = FollowerParams(**{p: _num(row, f"user.{p}", source) for p in PARAM_NAMES})
     if row.get("user.model", "follower") != "follower":
         raise InputError(source, _where(n, "user.model"), _cell(row["user.model"]), "follower")
@@ -135,7 +141,9 @@ def _find_row(results: str | Path, row: int) -> tuple[dict[str, str], set[str], 
         n += 1
         devices.add(r["device"])
         files.add(r["path_file"])
-        if match is None and r["row"] == str(row):
+        if r["row"] == str(row):
+            if match is not None:  # an edited file: which trial is meant is not for us to guess
+                raise InputError(source, f"row {row}", "two rows numbered so", "one row per number in the `row` column")
             match = r
     if n == 0:
         raise InputError(source, "", "a header but no data rows", "a results.csv with one row per trial")
@@ -189,6 +197,9 @@ def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]
     out = Path(out)
     inputs = {str(results): f"the results file {results}"}
     check_target("--out", out, inputs)  # before the results are read
+    if out.suffix.lower() not in (".yaml", ".yml"):
+        raise InputError("command line", "--out", str(out), "a scenario file ending in .yaml or .yml (what `run`, "
+                         "`serve --scenario` and `serve --replay` read)")  # fmt: skip
     r, devices, files = _find_row(results, row)
     trial = trial_from_row(r, source)
     device = trial.device_spec

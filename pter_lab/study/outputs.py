@@ -135,10 +135,14 @@ _MD_SPECIAL = re.compile(r"([\\`|*\[\]])")
 _BLANKS = dict.fromkeys(map(ord, "\t\n\r\x0b\x0c\x1c\x1d\x1e\x1f\x85\u2028\u2029"), " ")
 
 
+_NOT_SHOWN = ("Cc", "Cs", "Cf")  # controls, lone surrogates, format characters (U+202E reversed a table row)
+
+
 def md_text(text: object) -> str:
     """A user-supplied text for ``report.md``, to read literally wherever it is put (a heading,
-    a paragraph, a table cell): line breaks and tabs become spaces, other control characters
-    and lone surrogates U+FFFD, ``&``, ``<`` and ``>`` HTML entities (no element is made), and
+    a paragraph, a table cell): line breaks and tabs become spaces, other control characters,
+    lone surrogates and format characters (U+202E, U+200B) U+FFFD, ``&``, ``<`` and ``>`` HTML
+    entities (no element is made), and
     ``\\``, backtick, ``|``, ``*``, ``[`` and ``]`` are backslash-escaped (no code span,
     table cell, emphasis or link is opened or closed). Plain names come back unchanged.
 
@@ -146,8 +150,8 @@ def md_text(text: object) -> str:
     ``+``, which would change every report of the bundled study, and cuts at 200 characters.)
     """
     s = (text if isinstance(text, str) else str(text)).translate(_BLANKS)
-    if any(unicodedata.category(c) in ("Cc", "Cs") for c in s):
-        s = "".join("\ufffd" if unicodedata.category(c) in ("Cc", "Cs") else c for c in s)
+    if any(unicodedata.category(c) in _NOT_SHOWN for c in s):
+        s = "".join("\ufffd" if unicodedata.category(c) in _NOT_SHOWN else c for c in s)
     return _MD_SPECIAL.sub(r"\\\1", html.escape(s, quote=False))
 
 
