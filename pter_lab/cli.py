@@ -199,12 +199,16 @@ def cmd_run(args) -> int:
 def _names(text: str | None, flag: str, known) -> list[str] | None:
     if text is None:
         return None
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    if not names:
+    names = [n.strip() for n in text.split(",")]
+    if not any(names):
         raise InputError("command line", flag, repr(text), "one or more comma-separated names of: " + ", ".join(known))
-    for n in names:
+    for i, n in enumerate(names):
+        if not n:  # `free,,lock`: a name left out, or a comma too many
+            raise InputError("command line", flag, repr(text), "comma-separated names, none empty")
         if n not in known:
             raise InputError("command line", flag, repr(n), "one of: " + ", ".join(known))
+        if n in names[:i]:  # run twice, the rows would count twice in any reading of the table
+            raise InputError("command line", flag, repr(text), f"each name once ({n!r} is given twice)")
     return names
 
 

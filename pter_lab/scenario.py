@@ -115,7 +115,7 @@ class Scenario:
         f.only("version", "name", "device", "path", "controller", "duration", "dt", "sensors", "seed", "noise", "start",
                "hand", "user")  # fmt: skip
         f.version()
-        name = f.name("name", Path(f.source).stem[:100])
+        name = f.name("name", Path(f.source).stem[:100], blank="a name with visible text (or no `name:`: the file's)")
         device_spec = f.string("device", "default")
         if device_spec not in BUILT_IN_DEVICES:
             f.file("device")  # a missing file is named as this file's `device:` field

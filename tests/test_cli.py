@@ -212,6 +212,24 @@ def test_number_flags_refuse_pythons_underscores(args, capsys):
     assert "invalid" in err and "_0" in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize(("laws", "found"), [("free,free", "each name once ('free' is given twice)"),
+                                             ("free,,lock", "comma-separated names, none empty"),
+                                             ("free,", "comma-separated names, none empty")])  # fmt: skip
+def test_compare_refuses_a_law_twice_or_an_empty_name(laws, found, tmp_path, capsys):
+    assert main(["compare", str(short_scenario(tmp_path)), "--laws", laws]) == 2
+    assert f"--laws: found {laws!r}, expected {found}" in capsys.readouterr().err
+
+
+def test_a_scenario_or_path_named_with_no_visible_text_is_refused(tmp_path, capsys):
+    for name in ('""', '"   "'):
+        assert main(["run", str(short_scenario(tmp_path, name=name))]) == 2
+        assert "name: found" in capsys.readouterr().err
+    p = tmp_path / "p.yaml"
+    p.write_text("version: 1\nname: ''\nshape: circle\ncenter: [0, 0.35]\nradius: 0.05\n")
+    assert main(["paths", "check", str(p)]) != 0
+    assert "name: found ''" in capsys.readouterr().err
+
+
 def test_console_script_runs_a_bundled_scenario(tmp_path):
     exe = Path(sys.executable).parent / "pter-lab"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pter_lab.cli"]

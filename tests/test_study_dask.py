@@ -91,7 +91,7 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
     ("tcp://no-such-host.invalid:8786", "unknown host 'no-such-host.invalid'"),
     ("tls://127.0.0.1:9", None),  # another scheme: the Client decides
     ("tcp://127.0.0.1", None),  # no port (Dask's default): the Client decides
-    ("tcp://127.0.0.1:99999", None),  # a port out of range: the Client's own error
+    ("tcp://127.0.0.1:99999", "not an address: Port out of range"),  # said at once (the Client waited 10 s)
 ])  # fmt: skip
 def test_unreachable_tells_refused_ports_and_unknown_hosts(address, reason):
     from pter_lab.study.runner import _unreachable

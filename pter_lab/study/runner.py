@@ -338,7 +338,8 @@ _SYNC_CANCEL = _SyncCancelFilter()
 
 def _unreachable(address: str) -> str | None:
     """Why a plain-TCP scheduler address (``tcp://host:port``, or ``host:port``) cannot be
-    reached at all, found by one TCP connect: a refused port or an unknown host. None when a
+    reached at all, found by one TCP connect: a refused port or an unknown host (or no address:
+    a port out of range). None when a
     connection opens, or when the address is something else (another scheme, no port, a host
     that does not answer at once): the Dask Client then decides, within its timeout."""
     import socket
@@ -348,8 +349,8 @@ def _unreachable(address: str) -> str | None:
     try:
         u = urlsplit(text if "://" in text else "tcp://" + text)
         host, port = u.hostname, u.port
-    except ValueError:  # e.g. a port out of range: the Client's own error says what
-        return None
+    except ValueError as exc:  # e.g. a port out of range (the Client waited out its timeout on it)
+        return f"not an address: {exc}"
     if u.scheme != "tcp" or not host or port is None:
         return None
     try:
