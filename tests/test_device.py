@@ -185,6 +185,10 @@ actuators:
         ("inertia: {m11: zero, m22: 0.045, m12: 0.0}", "inertia.m11"),
         ("colour: red", "colour"),
         ("joint_limits_deg: {theta1: [10, -10], theta2: [30, 240], elbow: [25, 155]}", "joint_limits_deg.theta1"),
+        # the open ranges the message names: an elbow stop at 0 or 180 deg is a pose with aligned links
+        ("joint_limits_deg: {theta1: [-60, 150], theta2: [30, 240], elbow: [0, 155]}", "joint_limits_deg.elbow"),
+        ("joint_limits_deg: {theta1: [-60, 150], theta2: [30, 240], elbow: [25, 180]}", "joint_limits_deg.elbow"),
+        ("joint_limits_deg: {theta1: [-60, 150], theta2: [30, 240], elbow: [-180, -20]}", "joint_limits_deg.elbow"),
     ],
 )
 def test_bad_device_files_name_the_field(tmp_path, patch, field):

@@ -464,3 +464,17 @@ def test_a_folder_whose_name_is_not_utf8_is_refused_before_the_work(tmp_path, ca
     f = write(folder, tiny(paths=["line.yaml"]))
     bad([str(f), "--out", str(folder / "o"), "--quiet"], capsys, "paths[0]", "UTF-8", "rename the folder")
     assert not (folder / "o").exists()
+
+
+def test_an_out_whose_chunks_is_a_file_names_that_file(tmp_path, capsys):
+    from pter_lab.cli import main
+
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": 1,
+                                 "duration": 0.01, "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "chunks").write_text("mine", encoding="utf-8")
+    assert main(["study", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"({tmp_path / 'o' / 'chunks'}: File exists), expected a writable folder whose `chunks` is a folder" in err
+    assert (tmp_path / "o" / "chunks").read_text() == "mine"

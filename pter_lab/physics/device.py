@@ -344,7 +344,7 @@ def _limits_from(f: Fields) -> JointLimits | None:
         out[key] = (math.radians(lo), math.radians(hi))
     lim.done()
     elo, ehi = out["elbow"]
-    if elo < 0.0 < ehi or elo < -math.pi or ehi > math.pi or elo == 0.0 == ehi:
+    if not (0.0 < elo and ehi < math.pi) and not (-math.pi < elo and ehi < 0.0):  # 0 and ±180 deg: aligned links
         raise lim.error("elbow", [math.degrees(elo), math.degrees(ehi)],
                         "an elbow range inside (0, 180) or (-180, 0) deg: the links must not align")  # fmt: skip
     return JointLimits(**out)

@@ -246,7 +246,9 @@ class ChunkStore:
             self.dir.mkdir(parents=True, exist_ok=True)
             names = sorted(os.listdir(self.dir))
         except OSError as exc:
-            raise InputError("command line", "--out", str(out), f"a writable folder ({exc.strerror})") from None
+            where = exc.filename or self.dir  # the folder, or its chunks folder (a file of that name: File exists)
+            raise InputError("command line", "--out", f"{out} ({where}: {exc.strerror})",
+                             "a writable folder whose `chunks` is a folder") from None  # fmt: skip
         for name in names:
             if name.endswith(".json"):
                 kind = entry_kind(self.dir / name)
