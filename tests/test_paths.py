@@ -557,3 +557,24 @@ def test_a_spline_that_swings_far_wider_than_its_points_is_refused():
     with pytest.raises(ValueError, match=f"at most {MAX_CURVE_LENGTH:g} m"):
         Spline([[0.0, 0.0], [30.0, 0.0], [60.0, 1.0], [90.0, 0.0], [120.0, 0.5]])
     assert Spline([[0.0, 0.3], [0.1, 0.35], [0.2, 0.3]]).length < 1.0
+
+
+def test_a_spline_that_crowds_its_curve_into_a_few_mm_is_refused(tmp_path):
+    # every point apart, every limit kept: 9,999 points cycling round a 1.1 µm square took
+    # 150-240 ms a step (the exact search refined ~5,000 intervals a query); a circle retraced
+    # 101 times 23 ms
+    cyc = [[-0.05 + 1.1e-6 * (i % 2), 0.4 + 1.1e-6 * ((i // 2) % 2)] for i in range(9999)]
+    retrace = [[0.05 * math.cos(a), 0.35 + 0.05 * math.sin(a)] for a in np.linspace(0, 2 * math.pi * 101, 9999)]
+    for pts in (cyc, retrace):
+        f = tmp_path / "p.yaml"
+        f.write_text(yaml.safe_dump({"version": 1, "shape": "spline", "points": pts}))
+        with pytest.raises(InputError, match=r"p.yaml: points: found 9999 points, expected a curve with at most 64 "
+                                             r"of its table points in any 5 mm square \(this one: \d+\)"):  # fmt: skip
+            load_path(f)
+    # what is not crowded loads: a spiral of 1 mm pitch, a small closed spline, the bundled ones
+    radius = [(a, 0.02 + 0.001 * a / (2 * math.pi)) for a in np.linspace(0, 20 * math.pi, 400)]
+    spiral = [[r * math.cos(a), 0.35 + r * math.sin(a)] for a, r in radius]
+    small = [[0.02 * math.cos(a), 0.35 + 0.02 * math.sin(a)] for a in np.linspace(0, 2 * math.pi, 20, endpoint=False)]
+    assert Spline(spiral).length > 1.2 and Spline(small, closed=True).closed
+    for f in (REPO / "paths").glob("*.yaml"):
+        load_path(f)

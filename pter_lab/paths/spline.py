@@ -45,6 +45,15 @@ _BLOCK = 8
 """Table intervals per certificate block."""
 MIN_SPACING = 1e-6
 """Consecutive spline points must be at least this far apart (m)."""
+CROWD_CELL = 5e-3
+"""Side of the squares the crowding check counts table points in (m)."""
+MAX_CROWD = 64
+"""Most table points of a curve in one :data:`CROWD_CELL` square. The exact nearest-point
+search refines every table interval that could hold the nearest point: a curve that retraces
+itself or winds tighter than a few mm puts hundreds of them within reach of every query (a
+9,999-point spline cycling round a 1.1 µm square took 150–240 ms a step, 17,497 points in one
+square). The bundled splines have at most 4, a closed spline of radius 2 cm 11, a spiral of
+1 mm pitch 15."""
 MAX_CURVE_LENGTH = 100.0
 """Longest curve (m): its table has ~250 intervals a metre (~0.5 MB); path files are held to
 50 m along their points (``pter_lab.config.MAX_PATH_LENGTH``), and a spline can swing wider."""
@@ -137,6 +146,11 @@ class Spline(Path):
         self._chtx, self._chty = ch_t[:, 0].copy(), ch_t[:, 1].copy()
         self._chlen = ch_len
         pts = np.vstack([p0, p1[-1:]])
+        _, crowd = np.unique(np.floor(pts / CROWD_CELL), axis=0, return_counts=True)
+        if crowd.max() > MAX_CROWD:
+            raise ValueError(f"a curve with at most {MAX_CROWD} of its table points in any {CROWD_CELL * 1e3:g} mm "
+                             f"square (this one: {int(crowd.max())}): one that retraces itself many times or winds "
+                             "tighter than a few mm makes every nearest-point query slow")  # fmt: skip
         self._tab_x, self._tab_y = pts[:, 0].copy(), pts[:, 1].copy()
         self._tab_k = tab_k.tolist()
         self._tab_ta = ta.tolist()
