@@ -353,3 +353,135 @@ def test_a_tasks_bad_input_comes_back_in_one_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "horizon_steps: found 2.5, expected an integer" in proc.stdout, proc.stdout
     assert proc.stderr.strip() == "", proc.stderr
+
+
+# -- a real `dask scheduler` and `dask worker`s, as on a cluster -------------------------------------------
+_DASK = Path(sys.executable).parent / "dask"
+_BLOCKER = '''"""A worker preload: this worker cannot import pter_lab (a machine where it is not installed)."""
+import sys
+
+
+class _Block:
+    def find_spec(self, name, path=None, target=None):
+        if name == "pter_lab" or name.startswith("pter_lab."):
+            raise ModuleNotFoundError(f"No module named {name!r}")
+
+
+sys.meta_path.insert(0, _Block())
+'''
+
+
+@contextlib.contextmanager
+def _cluster(tmp_path: Path, workers: list[dict]):
+    """A `dask scheduler` and one `dask worker` per entry of ``workers`` (extra env, args), each a
+    process group of its own; yields the scheduler's address; everything is killed after."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    addr = f"tcp://127.0.0.1:{port}"
+    procs = []
+    try:
+        procs.append(subprocess.Popen([str(_DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      start_new_session=True))  # fmt: skip
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), timeout=1):
+                break
+            time.sleep(0.2)
+        for w in workers:
+            env = {**os.environ, **w.get("env", {})}
+            procs.append(subprocess.Popen([str(_DASK), "worker", addr, "--nthreads", "1", *w.get("args", [])],
+                                          env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                          start_new_session=True))  # fmt: skip
+        if workers:
+            with distributed.Client(addr, timeout="20s") as c:
+                c.wait_for_workers(len(workers), timeout=60)
+        yield addr, procs
+    finally:
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, 9)
+            p.wait(10)
+
+
+def _tiny_study(tmp_path: Path, users: int = 1, duration: float = 0.01) -> Path:
+    f = tmp_path / "s.yaml"
+    study = {"version": 1, "paths": [str(REPO / "paths" / "base_arc.yaml")], "users": users, "duration": duration,
+             "chunk": 1, "conditions": [{"law": "free"}, {"law": "damping"}]}  # fmt: skip
+    f.write_text(yaml.safe_dump(study), encoding="utf-8")
+    return f
+
+
+@pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
+def test_a_scheduler_with_no_worker_is_bad_input(tmp_path, capsys, monkeypatch):
+    from pter_lab.study.runner import Executor
+
+    monkeypatch.setattr(Executor, "WORKERS_WAIT_S", 2.0)
+    with _cluster(tmp_path, []) as (addr, _):
+        assert main(["study", str(_tiny_study(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler", addr,
+                     "--quiet"]) == 2  # fmt: skip  (before: it waited for ever, saying nothing)
+    assert f"--scheduler: found '{addr}' (no worker joined within 2 s), expected a cluster whose workers run the " \
+           "pter-lab this command runs" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
+def test_a_worker_without_pter_lab_or_with_other_code_is_bad_input(tmp_path, capsys):
+    # without pter-lab a worker failed its first task and left: the study waited for ever
+    blocker = tmp_path / "blocker.py"
+    blocker.write_text(_BLOCKER, encoding="utf-8")
+    with _cluster(tmp_path, [{"args": ["--preload", str(blocker)]}]) as (addr, _):
+        assert main(["study", str(_tiny_study(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler", addr,
+                     "--quiet"]) == 2  # fmt: skip
+    assert "(a worker cannot run pter-lab: ModuleNotFoundError(\"No module named 'pter_lab'\"))" in (
+        capsys.readouterr().err)  # fmt: skip
+    # another pter-lab (here a copy whose device file differs: rows of another model, kept as chunks)
+    other = tmp_path / "other"
+    import shutil
+
+    shutil.copytree(REPO / "pter_lab", other / "pter_lab", ignore=shutil.ignore_patterns("__pycache__", "*.nb[ic]"))
+    dev = other / "pter_lab" / "data" / "pter.yaml"
+    dev.write_text(dev.read_text().replace("m11: 0.060", "m11: 0.061"), encoding="utf-8")
+    with _cluster(tmp_path, [{"env": {"PYTHONPATH": str(other)}}]) as (addr, _):
+        assert main(["study", str(_tiny_study(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler", addr,
+                     "--quiet"]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "runs pter-lab 0.1.0 with code" in err and "; this command 0.1.0 with code" in err
+    assert not (tmp_path / "o" / "chunks").exists() or not os.listdir(tmp_path / "o" / "chunks")
+
+
+@pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
+def test_a_scheduler_lost_mid_study_is_one_line_and_keeps_the_chunks(tmp_path):
+    f = _tiny_study(tmp_path, users=6, duration=0.3)
+    out = tmp_path / "o"
+    with _cluster(tmp_path, [{}]) as (addr, procs):
+        cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--scheduler", addr]
+        run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not ((out / "chunks").is_dir() and os.listdir(out / "chunks")):
+            time.sleep(0.1)  # the first chunk is in
+        os.killpg(procs[0].pid, 9)  # the scheduler
+        _, err = run.communicate(timeout=120)
+    assert run.returncode == 1 and "Traceback" not in err, err
+    assert "pter-lab study: lost the Dask scheduler (" in err and "finished chunks are kept in" in err, err
+    assert os.listdir(out / "chunks")
+
+
+@pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
+def test_a_study_whose_workers_all_die_says_so_and_keeps_the_chunks(tmp_path):
+    # (before: a chunk's result held by the dead worker was waited for, for ever, saying nothing)
+    f = _tiny_study(tmp_path, users=6, duration=0.3)
+    out = tmp_path / "o"
+    with _cluster(tmp_path, [{}]) as (addr, procs):
+        cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--scheduler", addr]
+        run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, "PTER_LAB_WORKERS_WAIT_S": "3"})  # fmt: skip
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not ((out / "chunks").is_dir() and os.listdir(out / "chunks")):
+            time.sleep(0.05)
+        os.killpg(procs[1].pid, 9)  # the worker and its nanny
+        _, err = run.communicate(timeout=120)
+    assert run.returncode == 1 and "Traceback" not in err, err
+    assert "pter-lab study: the Dask cluster has had no worker for 3 s (they left or died); finished chunks are kept" \
+           in err, err
+    assert os.listdir(out / "chunks")

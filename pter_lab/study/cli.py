@@ -51,6 +51,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
         raise InputError("command line", "--workers", args.workers, f"an integer from 1 to {MAX_WORKERS}")
     from pter_lab.study.run import run_study
+    from pter_lab.study.runner import ClusterLost
     from pter_lab.study.spec import StudySpec
 
     spec = StudySpec.from_yaml(args.study).with_overrides(users=args.users, duration=args.duration)
@@ -58,6 +59,10 @@ def cmd_study(args: argparse.Namespace) -> int:
     try:
         summary = run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                             engine=args.engine)  # fmt: skip
+    except ClusterLost as exc:
+        print(f"pter-lab study: {exc}; finished chunks are kept in {out / 'chunks'} — rerun the same command "
+              "(on a cluster with workers) to resume", file=sys.stderr)  # fmt: skip
+        return 1
     except (KeyboardInterrupt, Terminated) as exc:
         name = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
         print(f"\npter-lab study: interrupted by {name}; finished chunks are kept in {out / 'chunks'} — rerun the same "

@@ -318,6 +318,25 @@ class ChunkStore:
             raise InputError("command line", "--out", str(f), f"a writable chunk file ({exc.strerror})") from None
 
 
+class ClusterLost(RuntimeError):
+    """The Dask cluster went away mid-study (its scheduler, or every worker); the chunks that
+    finished are kept, and a rerun resumes."""
+
+
+def code_fingerprint() -> tuple[str, str]:
+    """``(version, digest)`` of the pter-lab this process runs: a SHA-256 over every module and
+    bundled data file of the package (names and contents). A worker with another pter-lab (a
+    changed device file, another checkout) gives rows of another model, which its chunk files
+    would keep: the study compares each worker's with its own before any work."""
+    import pter_lab
+
+    root = Path(pter_lab.__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted([*root.rglob("*.py"), *root.glob("data/*.yaml")]):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return pter_lab.__version__, h.hexdigest()[:16]
+
+
 def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float]:
     t0 = time.perf_counter()
     rows = run_chunk(trials, engine)
@@ -336,6 +355,21 @@ class _SyncCancelFilter(logging.Filter):
 
 
 _SYNC_CANCEL = _SyncCancelFilter()
+
+
+class _AllExitFilter(logging.Filter):
+    """Drops asyncio's "Task exception was never retrieved" record of distributed's ``AllExit``:
+    a chunk's result waited for with a timeout (:meth:`Executor._result`) leaves, when the study
+    gives up on a dead cluster, a gather task that ends in ``AllExit`` and is reported with a
+    traceback when it is collected, at any time up to the process's exit. The study has said why
+    it stopped. Installed on ``asyncio`` for the rest of the process once a Dask client opened."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        return not (exc is not None and type(exc).__name__ == "AllExit")
+
+
+_ALL_EXIT = _AllExitFilter()
 
 
 def _unreachable(address: str) -> str | None:
@@ -384,9 +418,11 @@ class Executor:
                 raise InputError("command line", "--scheduler" if scheduler else "--workers", scheduler or workers,
                                  "dask.distributed installed (pip install 'pter-lab[dist]')")  # fmt: skip
             logging.getLogger("tornado.application").addFilter(_SYNC_CANCEL)
+            logging.getLogger("asyncio").addFilter(_ALL_EXIT)  # (idempotent: a filter is added once)
             try:
                 if scheduler is not None:
                     self.client = self._connect(scheduler)
+                    self._check_workers(scheduler)
                 else:
                     self._start_cluster(int(workers))
                     from dask.distributed import Client
@@ -397,6 +433,36 @@ class Executor:
                 raise
 
     CONNECT_TIMEOUT_S = 10.0
+    WORKERS_WAIT_S = float(os.environ.get("PTER_LAB_WORKERS_WAIT_S", "30"))
+    """How long a cluster with no worker is waited on (s), before any work and mid-study:
+    ``PTER_LAB_WORKERS_WAIT_S`` in the environment, default 30 (longer where workers start
+    slowly, e.g. from a batch queue)."""
+
+    def _check_workers(self, scheduler: str) -> None:
+        """Every worker of the cluster imports pter-lab and runs the same code as this process
+        (:func:`code_fingerprint`); a scheduler with no worker gets :data:`WORKERS_WAIT_S` to
+        see one join. Otherwise :class:`InputError` (before: a worker without pter-lab failed its
+        first task and left, and the study waited for ever; one with a changed device file gave
+        rows of another model, kept as chunks)."""
+        expected = ("a cluster whose workers run the pter-lab this command runs (the same checkout or "
+                    "wheel, with the dist extra: docs/studies.md)")  # fmt: skip
+        try:
+            self.client.wait_for_workers(1, timeout=self.WORKERS_WAIT_S)
+        except Exception:  # TimeoutError (its class moved between Dask releases)
+            raise InputError("command line", "--scheduler", f"{scheduler!r} (no worker joined within "
+                             f"{self.WORKERS_WAIT_S:g} s)", expected) from None  # fmt: skip
+        mine = code_fingerprint()
+        try:
+            theirs = self.client.run(code_fingerprint)
+        except Exception as exc:  # e.g. ModuleNotFoundError: No module named 'pter_lab' (Dask wraps it)
+            reason = " ".join((str(exc) if type(exc) is Exception else f"{type(exc).__name__}: {exc}").split())[:200]
+            raise InputError("command line", "--scheduler", f"{scheduler!r} (a worker cannot run pter-lab: "
+                             f"{reason})", expected) from None  # fmt: skip
+        for addr, got in sorted(theirs.items()):
+            if tuple(got) != mine:
+                raise InputError("command line", "--scheduler", f"{scheduler!r} (worker {addr} runs pter-lab "
+                                 f"{got[0]} with code {got[1]}; this command {mine[0]} with code {mine[1]})",
+                                 expected) from None  # fmt: skip
     """Longest wait for a scheduler (s): TCP connect, the Dask handshake and its first reply."""
 
     def _connect(self, scheduler: object) -> Any:
@@ -533,17 +599,65 @@ class Executor:
         submit = self.client.submit
         futures = {submit(_timed_chunk, trials, self.engine, pure=False): i for i, trials in enumerate(work)}
         try:
-            for fut in as_completed(list(futures)):
-                rows, wall = fut.result()
-                i = futures[fut]
-                progress(len(work[i]))
-                yield i, rows, wall
+            pending = as_completed(list(futures))
+            self._checked = self._no_workers_since = time.monotonic()
+            while not pending.is_empty():
+                batch = pending.next_batch(block=False)
+                if not batch:  # nothing finished: say so now and then, and watch the cluster
+                    time.sleep(0.2)
+                    self._watch(progress)
+                    continue
+                for fut in batch:
+                    rows, wall = self._result(fut, progress)
+                    i = futures[fut]
+                    progress(len(work[i]))
+                    self._no_workers_since = time.monotonic()
+                    yield i, rows, wall
         except BaseException:  # Ctrl-C, SIGTERM or the caller stopping: the tasks are given up
             self._hush()
             raise
         finally:  # cancel what still runs and release what finished (nothing is left on the workers)
             for fut in futures:
                 fut.cancel()
+
+    def _watch(self, progress: Callable[[int], None]) -> None:
+        """While nothing finishes: a progress line now and then, and :class:`ClusterLost` once
+        the cluster has had no worker for :data:`WORKERS_WAIT_S` (or its scheduler is gone)."""
+        progress(0)
+        now = time.monotonic()
+        if now - self._checked < 2.0:
+            return
+        self._checked = now
+        try:
+            workers = len(self.client.scheduler_info().get("workers", {}))
+        except Exception as exc:  # the scheduler went away
+            raise ClusterLost(f"lost the Dask scheduler ({type(exc).__name__})") from None
+        if workers:
+            self._no_workers_since = now
+        elif now - self._no_workers_since > self.WORKERS_WAIT_S:
+            raise ClusterLost(f"the Dask cluster has had no worker for {self.WORKERS_WAIT_S:g} s (they left or died)")
+
+    def _result(self, fut: Any, progress: Callable[[int], None]) -> Any:
+        """A finished chunk's result, watched (a result held by a worker that died is computed
+        again, which waits for a worker); its task's own error as it is (an InputError, a bug),
+        but a cancelled future or a closed connection (the scheduler gone) as :class:`ClusterLost`."""
+        from distributed.comm.core import CommClosedError
+
+        while True:
+            try:
+                return fut.result(timeout=1.0)
+            except (CommClosedError, ConnectionError) as exc:
+                raise ClusterLost(f"lost the Dask scheduler ({type(exc).__name__})") from None
+            except Exception as exc:
+                name = type(exc).__name__
+                if "Timeout" in name:  # not yet: the result is being computed again
+                    self._watch(progress)
+                    continue
+                if "Cancelled" in name:  # FutureCancelledError: "... cancelled for reason: X. ..."
+                    text = str(exc)
+                    why = text.split("reason: ", 1)[1].split(".")[0].split()[0] if "reason: " in text else name
+                    raise ClusterLost(f"lost the Dask scheduler ({why})") from None
+                raise
 
     # what Dask logs of work given up or of closing (a Ctrl-C's cancelled tasks: "Couldn't gather
     # keys ... forgotten" at ERROR; on a busy machine a worker that took > 4 s to exit; a closing
