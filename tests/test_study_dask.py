@@ -451,25 +451,12 @@ def test_a_worker_without_pter_lab_or_with_other_code_is_bad_input(tmp_path, cap
 
 
 @pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
-def test_a_scheduler_lost_mid_study_is_one_line_and_keeps_the_chunks(tmp_path):
-    f = _tiny_study(tmp_path, users=6, duration=0.3)
-    out = tmp_path / "o"
-    with _cluster(tmp_path, [{}]) as (addr, procs):
-        cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--scheduler", addr]
-        run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not ((out / "chunks").is_dir() and os.listdir(out / "chunks")):
-            time.sleep(0.1)  # the first chunk is in
-        os.killpg(procs[0].pid, 9)  # the scheduler
-        _, err = run.communicate(timeout=120)
-    assert run.returncode == 1 and "Traceback" not in err, err
-    assert "pter-lab study: lost the Dask scheduler (" in err and "finished chunks are kept in" in err, err
-    assert os.listdir(out / "chunks")
-
-
-@pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
-def test_a_study_whose_workers_all_die_says_so_and_keeps_the_chunks(tmp_path):
-    # (before: a chunk's result held by the dead worker was waited for, for ever, saying nothing)
+@pytest.mark.parametrize(("killed", "said"), [
+    (0, "pter-lab study: lost the Dask scheduler ("),  # (before: a 25-line traceback, exit 1)
+    # a chunk's result held by the dead worker was waited for, for ever, saying nothing
+    (1, "pter-lab study: the Dask cluster has had no worker for 3 s (they left or died)"),
+], ids=["scheduler", "every worker"])  # fmt: skip
+def test_a_cluster_lost_mid_study_is_one_line_and_keeps_the_chunks(tmp_path, killed, said):
     f = _tiny_study(tmp_path, users=6, duration=0.3)
     out = tmp_path / "o"
     with _cluster(tmp_path, [{}]) as (addr, procs):
@@ -478,10 +465,9 @@ def test_a_study_whose_workers_all_die_says_so_and_keeps_the_chunks(tmp_path):
                                env={**os.environ, "PTER_LAB_WORKERS_WAIT_S": "3"})  # fmt: skip
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not ((out / "chunks").is_dir() and os.listdir(out / "chunks")):
-            time.sleep(0.05)
-        os.killpg(procs[1].pid, 9)  # the worker and its nanny
+            time.sleep(0.05)  # the first chunk is in
+        os.killpg(procs[killed].pid, 9)  # the scheduler, or the worker and its nanny
         _, err = run.communicate(timeout=120)
     assert run.returncode == 1 and "Traceback" not in err, err
-    assert "pter-lab study: the Dask cluster has had no worker for 3 s (they left or died); finished chunks are kept" \
-           in err, err
+    assert said in err and "finished chunks are kept in" in err, err
     assert os.listdir(out / "chunks")
