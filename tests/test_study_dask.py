@@ -425,6 +425,17 @@ def test_a_scheduler_with_no_worker_is_bad_input(tmp_path, capsys, monkeypatch):
            "pter-lab this command runs" in capsys.readouterr().err
 
 
+def _other_pter_lab(tmp_path: Path) -> Path:
+    """A folder holding a copy of pter_lab whose bundled device differs (m11 0.061, not 0.060)."""
+    import shutil
+
+    other = tmp_path / "other"
+    shutil.copytree(REPO / "pter_lab", other / "pter_lab", ignore=shutil.ignore_patterns("__pycache__", "*.nb[ic]"))
+    dev = other / "pter_lab" / "data" / "pter.yaml"
+    dev.write_text(dev.read_text().replace("m11: 0.060", "m11: 0.061"), encoding="utf-8")
+    return other
+
+
 @pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
 def test_a_worker_without_pter_lab_or_with_other_code_is_bad_input(tmp_path, capsys):
     # without pter-lab a worker failed its first task and left: the study waited for ever
@@ -436,12 +447,7 @@ def test_a_worker_without_pter_lab_or_with_other_code_is_bad_input(tmp_path, cap
     assert "(a worker cannot run pter-lab: ModuleNotFoundError(\"No module named 'pter_lab'\"))" in (
         capsys.readouterr().err)  # fmt: skip
     # another pter-lab (here a copy whose device file differs: rows of another model, kept as chunks)
-    other = tmp_path / "other"
-    import shutil
-
-    shutil.copytree(REPO / "pter_lab", other / "pter_lab", ignore=shutil.ignore_patterns("__pycache__", "*.nb[ic]"))
-    dev = other / "pter_lab" / "data" / "pter.yaml"
-    dev.write_text(dev.read_text().replace("m11: 0.060", "m11: 0.061"), encoding="utf-8")
+    other = _other_pter_lab(tmp_path)
     with _cluster(tmp_path, [{"env": {"PYTHONPATH": str(other)}}]) as (addr, _):
         assert main(["study", str(_tiny_study(tmp_path)), "--out", str(tmp_path / "o"), "--scheduler", addr,
                      "--quiet"]) == 2  # fmt: skip
@@ -471,3 +477,26 @@ def test_a_cluster_lost_mid_study_is_one_line_and_keeps_the_chunks(tmp_path, kil
     assert run.returncode == 1 and "Traceback" not in err, err
     assert said in err and "finished chunks are kept in" in err, err
     assert os.listdir(out / "chunks")
+
+
+@pytest.mark.skipif(not _DASK.exists(), reason="no `dask` command next to this Python")
+def test_a_worker_with_other_code_that_joins_mid_study_is_caught_by_its_first_chunk(tmp_path):
+    f = _tiny_study(tmp_path, users=10, duration=8.0)  # ~12 s of chunks: the late worker gets some
+    out = tmp_path / "o"
+    other = _other_pter_lab(tmp_path)
+    with _cluster(tmp_path, [{}]) as (addr, procs):
+        cmd = [sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--scheduler", addr]
+        run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not ((out / "chunks").is_dir() and os.listdir(out / "chunks")):
+            time.sleep(0.05)  # past the check: the study runs
+        late = subprocess.Popen([str(_DASK), "worker", addr, "--nthreads", "1"], env={**os.environ, "PYTHONPATH":
+                                str(other)}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True)  # fmt: skip
+        procs.append(late)
+        with distributed.Client(addr, timeout="20s") as c:
+            c.wait_for_workers(2, timeout=60)
+        os.killpg(procs[1].pid, 9)  # the good worker: what is left runs on the late one
+        _, err = run.communicate(timeout=120)
+    assert run.returncode == 2 and "Traceback" not in err, err
+    assert "--scheduler: found a worker running pter-lab 0.1.0 with code" in err and "(its chunk is not kept)" in err

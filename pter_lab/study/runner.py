@@ -27,6 +27,7 @@ Dask is imported only then (``pip install 'pter-lab[dist]'``).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
@@ -323,6 +324,7 @@ class ClusterLost(RuntimeError):
     finished are kept, and a rerun resumes."""
 
 
+@functools.lru_cache(maxsize=1)
 def code_fingerprint() -> tuple[str, str]:
     """``(version, digest)`` of the pter-lab this process runs: a SHA-256 over every module and
     bundled data file of the package (names and contents). A worker with another pter-lab (a
@@ -337,10 +339,12 @@ def code_fingerprint() -> tuple[str, str]:
     return pter_lab.__version__, h.hexdigest()[:16]
 
 
-def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float]:
+def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float, tuple[str, str]]:
+    """A chunk's rows, its wall time, and the :func:`code_fingerprint` of the worker that ran it
+    (a worker that joined after the study's check is checked by its first result)."""
     t0 = time.perf_counter()
     rows = run_chunk(trials, engine)
-    return rows, time.perf_counter() - t0
+    return rows, time.perf_counter() - t0, code_fingerprint()
 
 
 class _SyncCancelFilter(logging.Filter):
@@ -608,7 +612,13 @@ class Executor:
                     self._watch(progress)
                     continue
                 for fut in batch:
-                    rows, wall = self._result(fut, progress)
+                    rows, wall, code = self._result(fut, progress)
+                    mine = code_fingerprint()
+                    if tuple(code) != mine:  # a worker that joined after _check_workers
+                        found = (f"a worker running pter-lab {code[0]} with code {code[1]}, this command {mine[0]} "
+                                 f"with code {mine[1]} (its chunk is not kept)")  # fmt: skip
+                        raise InputError("command line", self._flag, found, "workers that run the pter-lab this "
+                                         "command runs")  # fmt: skip
                     i = futures[fut]
                     progress(len(work[i]))
                     self._no_workers_since = time.monotonic()
@@ -619,6 +629,10 @@ class Executor:
         finally:  # cancel what still runs and release what finished (nothing is left on the workers)
             for fut in futures:
                 fut.cancel()
+
+    @property
+    def _flag(self) -> str:
+        return "--scheduler" if self.scheduler else "--workers"
 
     def _watch(self, progress: Callable[[int], None]) -> None:
         """While nothing finishes: a progress line now and then, and :class:`ClusterLost` once
@@ -653,6 +667,9 @@ class Executor:
                 if "Timeout" in name:  # not yet: the result is being computed again
                     self._watch(progress)
                     continue
+                if isinstance(exc, ImportError):  # a worker that joined late, without pter-lab
+                    raise InputError("command line", self._flag, f"a worker that cannot run pter-lab ({name}: {exc})",
+                                     "workers that run the pter-lab this command runs") from None  # fmt: skip
                 if "Cancelled" in name:  # FutureCancelledError: "... cancelled for reason: X. ..."
                     text = str(exc)
                     why = text.split("reason: ", 1)[1].split(".")[0].split()[0] if "reason: " in text else name
