@@ -215,6 +215,7 @@ def test_draw_mode_click_and_save_writes_a_valid_path_file(make_lab, page_on, pa
     # saving the same name again never overwrites
     before = file.read_text()
     page.get_by_label("Draw mode").check()
+    wait_until(lambda: lab.panel.draw_mode.value, 5.0, what="draw mode on again")  # (clicks before it: ignored)
     for p in points[:2]:
         page.mouse.click(*to_page(page, client.camera, (p[0], p[1] - 0.05, 0.0)))
     wait_until(lambda: len(lab.panel.draft) == 2, 5.0, what="two more clicks")
