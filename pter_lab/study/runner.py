@@ -437,6 +437,7 @@ class Executor:
                 raise
 
     CONNECT_TIMEOUT_S = 10.0
+    """Longest wait for a scheduler (s): TCP connect, the Dask handshake and its first reply."""
     WORKERS_WAIT_S = float(os.environ.get("PTER_LAB_WORKERS_WAIT_S", "30"))
     """How long a cluster with no worker is waited on (s), before any work and mid-study:
     ``PTER_LAB_WORKERS_WAIT_S`` in the environment, default 30 (longer where workers start
@@ -467,7 +468,6 @@ class Executor:
                 raise InputError("command line", "--scheduler", f"{scheduler!r} (worker {addr} runs pter-lab "
                                  f"{got[0]} with code {got[1]}; this command {mine[0]} with code {mine[1]})",
                                  expected) from None  # fmt: skip
-    """Longest wait for a scheduler (s): TCP connect, the Dask handshake and its first reply."""
 
     def _connect(self, scheduler: object) -> Any:
         """A Client of the Dask scheduler at ``scheduler``, or :class:`InputError` (the address

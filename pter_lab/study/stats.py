@@ -56,8 +56,6 @@ def holm(pvalues: Sequence[float | None]) -> list[float | None]:
     order = sorted(idx, key=lambda i: pvalues[i])  # type: ignore[arg-type, return-value]
     out: list[float | None] = [None] * len(pvalues)
     running = 0.0
-    if m == 0:
-        return out
     for rank, i in enumerate(order):
         p = pvalues[i]
         assert p is not None
