@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pter_lab.config import flag_int
+from pter_lab.config import plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs
 from pter_lab.plotting import pyplot
@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
     c = sub.add_parser("capability", help="a figure: the achievable-force set across the workspace")
     c.add_argument("--out", required=True, metavar="OUT.png", help="the figure: .png, .pdf or .svg (needs matplotlib)")
     c.add_argument("--device", default="default", help="device file (default: the bundled P-TER)")
-    c.add_argument("--grid", type=flag_int, default=60, help="joint-angle grid per axis (2–400, default 60)")
+    c.add_argument("--grid", type=plain_int, default=60, help="joint-angle grid per axis (2–400, default 60)")
     c.set_defaults(func=cmd_capability)
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from pter_lab import __version__
 from pter_lab.bundled import bundled
-from pter_lab.config import flag_int
+from pter_lab.config import plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs
 from pter_lab.signals import Terminated, sigterm_raises
@@ -293,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--paths-dir", default=str(DEFAULT_PATHS_DIR), help="the folder the browser may list, load and save paths in"
     )
     s.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1: this machine only)")
-    s.add_argument("--port", type=flag_int, default=8080,
+    s.add_argument("--port", type=plain_int, default=8080,
                    help="TCP port (default: 8080; 0: any free port; a busy port: the next free one)")  # fmt: skip
     s.add_argument("--replay", metavar="FILE",
                    help="open on a replay: a trace (.csv, from run --trace) or a scenario/recording/trial (.yaml)")

@@ -494,22 +494,31 @@ NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp")
 U+200B is not seen), line and paragraph separators."""
 
 
-def flag_int(text: str) -> int:
-    """An integer flag's value (argparse ``type=``): Python's ``int`` without its underscores
-    (``--users 1_0`` was 10; the files' YAML 1.2 numbers have none)."""
+def plain_int(text: str) -> int:
+    """An integer written as text (a flag's value, argparse ``type=``; a CSV cell): Python's
+    ``int`` without its underscores (``--users 1_0`` was 10; YAML 1.2 numbers have none).
+
+    Raises:
+        ValueError: not an integer, or one with an underscore.
+    """
     if "_" in text:
         raise ValueError(text)
     return int(text)
 
 
-def flag_float(text: str) -> float:
-    """A number flag's value (argparse ``type=``): Python's ``float`` without underscores."""
+def plain_float(text: str) -> float:
+    """A number written as text (a flag's value, a trace's or results.csv's cell): Python's
+    ``float`` without underscores.
+
+    Raises:
+        ValueError: not a number, or one with an underscore.
+    """
     if "_" in text:
         raise ValueError(text)
     return float(text)
 
 
-flag_int.__name__, flag_float.__name__ = "int", "float"  # argparse's message: "invalid int value: '1_0'"
+plain_int.__name__, plain_float.__name__ = "int", "float"  # argparse's message: "invalid int value: '1_0'"
 
 
 def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_STRING_CHARS, name: bool = False) -> str:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pter_lab.config import MAX_RECORDED_STEPS, open_regular, text_lines
+from pter_lab.config import MAX_RECORDED_STEPS, open_regular, plain_float, text_lines
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
 from pter_lab.physics.dynamics import StepError
@@ -166,9 +166,7 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
                 for name, j in zip(names, idx, strict=True):
                     cell = rec[j]
                     try:
-                        if "_" in cell:  # Python reads 1_0 as 10; a trace never holds one
-                            raise ValueError(cell)
-                        v = float(cell)
+                        v = plain_float(cell)  # (Python's float reads 1_0 as 10; a trace never holds one)
                     except ValueError:
                         raise InputError(source, f"line {line}, column {name}", repr(cell[:40]), "a number") from None
                     if not math.isfinite(v) and not (math.isnan(v) and name in _MAY_BE_NAN):

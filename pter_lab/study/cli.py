@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pter_lab.config import flag_float, flag_int
+from pter_lab.config import plain_float, plain_int
 from pter_lab.errors import InputError
 from pter_lab.signals import Terminated
 
@@ -28,11 +28,11 @@ def add_parser(sub) -> None:
     s.add_argument("study", metavar="STUDY.yaml", help="the study file, or `export`")
     s.add_argument("rest", nargs="*", metavar="ARG", help="for export: RESULTS_CSV ROW")
     s.add_argument("--out", help="output folder (default: out/<study file name>); for export: the scenario file")
-    s.add_argument("--workers", type=flag_int,
+    s.add_argument("--workers", type=plain_int,
                    help=f"run on a local Dask cluster of N worker processes (at most {MAX_WORKERS})")  # fmt: skip
     s.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster (tcp://host:8786)")
-    s.add_argument("--users", type=flag_int, help="override the number of users (e.g. a quick look)")
-    s.add_argument("--duration", type=flag_float, help="override the trial duration (s)")
+    s.add_argument("--users", type=plain_int, help="override the number of users (e.g. a quick look)")
+    s.add_argument("--duration", type=plain_float, help="override the trial duration (s)")
     s.add_argument("--engine", choices=("scalar", "batch"), default="scalar",
                    help="run each chunk trial by trial on the scalar session (default, the reference) or as one "
                         "batch session (the same rows: to the bit with numba, the fast extra; to 1e-9 "

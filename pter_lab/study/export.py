@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from pter_lab.config import MAX_NAME_CHARS, check_string
+from pter_lab.config import MAX_NAME_CHARS, check_string, plain_float, plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs, check_target, same_file
 from pter_lab.physics.device import BUILT_IN_DEVICES
@@ -53,15 +53,13 @@ def _where(row: Any, column: str) -> str:
     return f"row {row}, column {column}"
 
 
-def _num(row: dict[str, str], key: str, source: str, cast: Any = float) -> Any:
+def _num(row: dict[str, str], key: str, source: str, cast: Any = plain_float) -> Any:
     if key not in row:
         raise InputError(source, key, "no such column", "a results.csv written by pter-lab study")
     try:
-        if "_" in row[key]:  # Python reads 1_0 as 10; a results.csv never holds one (nor does YAML 1.2)
-            raise ValueError(row[key])
         return cast(row[key])
     except (ValueError, OverflowError):
-        kind = "an integer" if cast is int else "a number"
+        kind = "an integer" if cast is plain_int else "a number"
         raise InputError(source, _where(row.get("row", "?"), key), _cell(row[key]), kind) from None
 
 
@@ -106,7 +104,7 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
     user = FollowerParams(**{p: _num(row, f"user.{p}", source) for p in PARAM_NAMES})
     if row.get("user.model", "follower") != "follower":
         raise InputError(source, _where(n, "user.model"), _cell(row["user.model"]), "follower")
-    user_seed = _num(row, "user_seed", source, int)
+    user_seed = _num(row, "user_seed", source, plain_int)
     if not 0 <= user_seed <= MAX_SEED:
         raise InputError(source, _where(n, "user_seed"), _cell(row["user_seed"]), f"an integer from 0 to {MAX_SEED}")
     sensors = row["sensors"]
@@ -123,7 +121,7 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
         path = load_path(pfile)
     except InputError as exc:
         raise _file_error(exc, source, n, "path_file", pfile, "a path file") from None
-    return Trial(_text(row, "phase", source), _num(row, "user", source, int), user_seed, user, 0, pfile,
+    return Trial(_text(row, "phase", source), _num(row, "user", source, plain_int), user_seed, user, 0, pfile,
                  freeze(path.to_dict()), _text(row, "condition", source), check_string(row["law"], source,
                  _where(n, "law")), check_string(row["translator"], source, _where(n, "translator")) or None,
                  tuple(params), device, _num(row, "duration", source), _num(row, "dt", source),
@@ -212,7 +210,7 @@ def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]
         inputs[named] = f"the {what} {named} (named by {results})"
     base = out.absolute().parent.resolve()
     data = trial.scenario_dict(path_spec=os.path.relpath(trial.path_file, base))
-    data["seed"] = _num(r, "sensor_seed", source, int)  # the row's own (the path index is not in the file)
+    data["seed"] = _num(r, "sensor_seed", source, plain_int)  # the row's own (the path index is not in the file)
     name = f"study trial {row}: user {trial.user}, {trial.condition}, {_text(r, 'path', source)}"
     data["name"] = name if len(name) <= MAX_NAME_CHARS else name[: MAX_NAME_CHARS - 1] + "…"
     if device not in BUILT_IN_DEVICES:
