@@ -19,18 +19,19 @@ def _bounded(found: object) -> str:
     return text if len(text) <= MAX_SHOWN else text[: MAX_SHOWN - 3] + "..."
 
 
-_HIDDEN = ("Cc", "Cf", "Zl", "Zp", "Cs")
-"""Unicode categories a message shows escaped: controls (a terminal obeys ESC sequences and
+HIDDEN_CATEGORIES = ("Cc", "Cf", "Zl", "Zp", "Cs")
+"""Unicode categories of characters that are not shown as themselves (a message escapes them,
+``report.md`` replaces them): controls (a terminal obeys ESC sequences and
 carriage returns), format characters (U+202E reverses the text shown, U+200B is not seen), line
 separators, and lone surrogates."""
 
 
 def printable(text: str) -> str:
-    """``text`` with every character of :data:`_HIDDEN` written as its escape (``\\x1b``,
+    """``text`` with every character of :data:`HIDDEN_CATEGORIES` written as its escape (``\\x1b``,
     ``\\n``, ``\\u202e``): a message is one line that reads as what the file holds."""
     if text.isprintable():
         return text
-    return "".join(repr(c)[1:-1] if unicodedata.category(c) in _HIDDEN else c for c in text)
+    return "".join(repr(c)[1:-1] if unicodedata.category(c) in HIDDEN_CATEGORIES else c for c in text)
 
 
 class InputError(ValueError):

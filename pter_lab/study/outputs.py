@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from pter_lab.config import open_regular, text_lines
-from pter_lab.errors import InputError
+from pter_lab.errors import HIDDEN_CATEGORIES, InputError
 from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.plotting import pyplot
 from pter_lab.study.spec import METRICS
@@ -135,9 +135,6 @@ _MD_SPECIAL = re.compile(r"([\\`|*\[\]])")
 _BLANKS = dict.fromkeys(map(ord, "\t\n\r\x0b\x0c\x1c\x1d\x1e\x1f\x85\u2028\u2029"), " ")
 
 
-_NOT_SHOWN = ("Cc", "Cs", "Cf")  # controls, lone surrogates, format characters (U+202E reversed a table row)
-
-
 def md_text(text: object) -> str:
     """A user-supplied text for ``report.md``, to read literally wherever it is put (a heading,
     a paragraph, a table cell): line breaks and tabs become spaces, other control characters,
@@ -150,8 +147,8 @@ def md_text(text: object) -> str:
     ``+``, which would change every report of the bundled study, and cuts at 200 characters.)
     """
     s = (text if isinstance(text, str) else str(text)).translate(_BLANKS)
-    if any(unicodedata.category(c) in _NOT_SHOWN for c in s):
-        s = "".join("\ufffd" if unicodedata.category(c) in _NOT_SHOWN else c for c in s)
+    if any(unicodedata.category(c) in HIDDEN_CATEGORIES for c in s):  # (U+202E reversed a table row)
+        s = "".join("\ufffd" if unicodedata.category(c) in HIDDEN_CATEGORIES else c for c in s)
     return _MD_SPECIAL.sub(r"\\\1", html.escape(s, quote=False))
 
 
