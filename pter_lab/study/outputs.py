@@ -248,11 +248,16 @@ def _fewer_users_lines(s: dict, conds: list[str]) -> list[str]:
             f"of that condition's figures and pairs; the smallest n of any metric: {', '.join(short)}."]  # fmt: skip
 
 
-def _families(s: dict, base: str, others: int) -> str:
-    """How many conditions each metric's Holm correction counted, in words."""
+def _families(s: dict, base: str) -> dict[str, int]:
+    """metric → how many conditions its Holm correction counted (those with a test; the same for
+    every condition of a metric), for the metrics with any test (one with none shows — throughout)."""
     fams = {m: next((e["overall"][c]["holm_family"] for c in e["overall"] if c != base), 0)
             for m, e in s["metrics"].items()}  # fmt: skip
-    fams = {m: f for m, f in fams.items() if f}  # a metric with no test at all shows — throughout
+    return {m: f for m, f in fams.items() if f}
+
+
+def _families_text(fams: dict[str, int], others: int) -> str:
+    """:func:`_families` in words."""
     if all(f == others for f in fams.values()):
         return f"all {others} other conditions"
     parts = [f"{METRICS[m][2]}: {f}" for m, f in fams.items() if f != others]
@@ -260,17 +265,11 @@ def _families(s: dict, base: str, others: int) -> str:
             + "; ".join(parts))
 
 
-def _holm_family(s: dict, base: str) -> int:
-    """The fewest conditions any metric's Holm correction counted (those with a test)."""
-    fams = [e["overall"][c]["holm_family"] for e in s["metrics"].values() for c in e["overall"] if c != base]
-    fams = [f for f in fams if f > 0]
-    return min(fams) if fams else 0
-
-
 def report_markdown(summary: dict) -> str:
     s = summary
     conds = [c["name"] for c in s["conditions"]]
     base = s["baseline"]
+    fams = _families(s, base)
     lines = [f"# Study: {md_text(s['name'])}", ""]
     lines.append(f"{s['users_reported']} held-out simulated users ({s['n_train']} other, training users picked the "
                  f"sweep's parameters)" if s["n_train"] else f"{s['users_reported']} simulated users")  # fmt: skip
@@ -280,8 +279,8 @@ def report_markdown(summary: dict) -> str:
                   f"differences with 95 % bootstrap CIs (BCa, "
                   f"{s['n_resamples']} resamples, over users); p: two-sided Wilcoxon signed-rank against "
                   f"{_code(base)}, Holm-corrected per metric across the other conditions that have a test "
-                  f"({_families(s, base, len(conds) - 1)}).")  # fmt: skip
-    lines += _few_users_lines(s["users_reported"], _holm_family(s, base))
+                  f"({_families_text(fams, len(conds) - 1)}).")  # fmt: skip
+    lines += _few_users_lines(s["users_reported"], min(fams.values(), default=0))  # the fewest any metric counted
     lines += _fewer_users_lines(s, conds)
     lines += ["", "## Per condition: mean [95 % CI]", ""]
     head = "| condition | " + " | ".join(METRICS[m][2] for m in METRICS) + " |"
