@@ -41,13 +41,13 @@ MAX_TRACE_LINE = 65_536
 1.45 GB before it was refused."""
 # what a trace's numbers can be (the rest: |v| ≤ _ANY): times of a run, handle coordinates
 # of the path files, joint angles of many turns; the slider and the scene are built from them
-_RANGES = {"t": (0.0, 3600.0), "x": (-10.0, 10.0), "y": (-10.0, 10.0), "theta1": (-100.0, 100.0),
-           "theta2": (-100.0, 100.0), "hand_x": (-100.0, 100.0), "hand_y": (-100.0, 100.0)}  # fmt: skip
-_MAY_BE_NAN = {"path_error", *HAND_COLUMNS}  # nan without a path; nan while the hand holds no target
 _ANY = 1e9
-# a capacity and a distance are never negative
-_RANGES.update({c: (0.0, _ANY) for c in ("path_error", "cap_brake1", "cap_brake2", "cap_clutch_direct",
-                                         "cap_clutch_inverting")})  # fmt: skip
+_RANGES = {"t": (0.0, 3600.0), "x": (-10.0, 10.0), "y": (-10.0, 10.0), "theta1": (-100.0, 100.0),
+           "theta2": (-100.0, 100.0), "hand_x": (-100.0, 100.0), "hand_y": (-100.0, 100.0),
+           # a capacity and a distance are never negative
+           **{c: (0.0, _ANY) for c in ("path_error", "cap_brake1", "cap_brake2", "cap_clutch_direct",
+                                       "cap_clutch_inverting")}}  # fmt: skip
+_MAY_BE_NAN = {"path_error", *HAND_COLUMNS}  # nan without a path; nan while the hand holds no target
 _DT = (1e-6, 1.0)
 """Step of a replayed trace (s): its first two times."""
 _EXPECTED_TRACE = "a trace written by `pter-lab run --trace`"
