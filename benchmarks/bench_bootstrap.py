@@ -14,7 +14,6 @@ paths) under ``--condition``.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -25,14 +24,14 @@ from scipy import stats
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pter_lab.study import stats as study_stats  # noqa: E402
+from pter_lab.study.outputs import read_csv  # noqa: E402
 
 
 def values(results: Path | None, condition: str) -> np.ndarray:
     if results is None:
         return np.random.default_rng(1).gamma(3.0, 4.0, 200)
-    with open(results, newline="", encoding="utf-8") as fh:
-        rows = [dict(r, **{"path_error_m.rms": float(r["path_error_m.rms"])}) for r in csv.DictReader(fh)
-                if r["phase"] == "main"]  # fmt: skip
+    rows = [dict(r, **{"path_error_m.rms": float(r["path_error_m.rms"])}) for r in read_csv(results)
+            if r["phase"] == "main"]  # fmt: skip
     per = study_stats.per_user(rows, "path_error_m.rms", 1e3).get(condition)
     if not per:
         raise SystemExit(f"{results}: no condition {condition!r}")

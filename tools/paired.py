@@ -14,19 +14,19 @@ where overlapping per-condition intervals cannot (they ignore the pairing).
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
 
 from pter_lab.study import stats
+from pter_lab.study.outputs import read_csv
 from pter_lab.study.spec import METRICS
 
 
 def load(file: Path) -> list[dict]:
-    """The ``main`` rows, numbers as floats (an empty cell: None)."""
-    with open(file, newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.DictReader(fh) if r["phase"] == "main"]
+    """The ``main`` rows (read as ``study export`` reads the file), numbers as floats (an empty
+    cell: None)."""
+    rows = [r for r in read_csv(file) if r["phase"] == "main"]
     cols = {col for col, _, _ in METRICS.values()}
     for r in rows:
         for c in cols:
