@@ -61,11 +61,11 @@ def test_no_gap_table_without_an_active_twin():
     assert passivity_gap(summary, "p") is None
 
 
-def _compare_tool():
+def _tool(name: str):
     import importlib.util
 
-    file = Path(__file__).parents[1] / "tools" / "compare_results.py"
-    spec = importlib.util.spec_from_file_location("compare_results", file)
+    file = Path(__file__).parents[1] / "tools" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, file)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -73,7 +73,7 @@ def _compare_tool():
 
 def test_compare_results_finds_the_one_changed_cell_and_the_missing_row(ran, tmp_path, capsys):
     summary, rows, _ = ran
-    tool = _compare_tool()
+    tool = _tool("compare_results")
     a = tmp_path / "a.csv"
     b = tmp_path / "b.csv"
     cols = list(rows[0])
@@ -137,16 +137,6 @@ def test_the_report_names_the_holm_family_and_the_conditions_short_of_users(tmp_
 
     e["damping"]["n_users"] = 2
     assert "the smallest n of any metric: damping (n = 2)" in report_markdown(summary)
-
-
-def _tool(name: str):
-    import importlib.util
-
-    file = Path(__file__).parents[1] / "tools" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, file)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_paired_tool_gives_the_reports_difference_against_the_baseline(ran, tmp_path, capsys):
