@@ -611,6 +611,12 @@ class Fields:
         return check_number(value, self.source, self.where(key), minimum=minimum, maximum=maximum,
                             positive=positive, integer=integer, within=within)  # fmt: skip
 
+    def integer(self, key: str, default: Any = _MISSING, *, minimum: int | None = None, maximum: int | None = None,
+                within: Bound | str | None = None) -> int:  # fmt: skip
+        """An integer written as one (a count, a seed, a version): see :func:`check_integer`."""
+        value = self.raw(key, default)
+        return check_integer(value, self.source, self.where(key), minimum=minimum, maximum=maximum, within=within)
+
     def vector(self, key: str, n: int = 2, default: Any = _MISSING, *, within: Bound | str | None = None
                ) -> tuple[float, ...]:  # fmt: skip
         value = self.raw(key, default)
@@ -656,7 +662,7 @@ class Fields:
         return [Fields(item, self.source, f"{self.where(key)}[{i}]") for i, item in enumerate(value)]
 
     def version(self, supported: int = 1) -> None:
-        self.number("version", minimum=supported, maximum=supported, integer=True)
+        self.integer("version", minimum=supported, maximum=supported)
 
 
 def check_number(
@@ -697,6 +703,25 @@ def check_number(
     if maximum is not None and x > maximum:
         raise InputError(source, field, show(value), f"{kind} <= {maximum:g}")
     return x
+
+
+def check_integer(value: Any, source: str, field: str, *, minimum: int | None = None, maximum: int | None = None,
+                  within: Bound | str | None = None) -> int:  # fmt: skip
+    """Validate an integer field (a count, a seed, a version): an int as written, compared and
+    returned exactly. ``7.0`` and ``1e3`` are refused, not converted (``1e-400`` would read as 0),
+    and a seed beyond 2**53 stays itself (through a float, 2**53 + 1 was 2**53: another seed).
+    Law parameters that take whole numbers are numbers (:func:`check_number` with ``integer``)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(source, field, show(value), "an integer (digits, no point or exponent)")
+    if isinstance(within, str):
+        within = bound(within)
+    if within is not None and not within.contains(value):
+        raise InputError(source, field, show(value), f"an integer {within.broken(value)}")
+    if minimum is not None and value < minimum:
+        raise InputError(source, field, show(value), f"an integer >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise InputError(source, field, show(value), f"an integer <= {maximum}")
+    return value
 
 
 def check_vector(value: Any, source: str, field: str, n: int = 2, *, within: Bound | str | None = None

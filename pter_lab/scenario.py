@@ -152,7 +152,7 @@ class Scenario:
             raise InputError(f.source, "dt", f"{dt:g} s for a duration of {duration:g} s ({steps} steps)",
                              f"at most {MAX_STEPS} steps per run (round(duration / dt))")  # fmt: skip
         sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
-        seed = int(f.number("seed", 0, integer=True, within="seed"))
+        seed = f.integer("seed", 0, within="seed")
         noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
         start = _start(f, device)
         hand, script = _hand(f, duration)

@@ -96,7 +96,9 @@ def test_conditions_expand_translators_times_parameter_values():
         ({"sweep": {"law": "impedance", "grid": {"stiffness": 5}}}, r"sweep.grid.stiffness: found 5"),
         ({"sweep": {"law": "impedance", "grid": {"mass": [1]}, "train_fraction": 1.0}}, r"sweep.train_fraction"),
         ({"sweep": {"law": "impedance", "random": {"samples": 3, "ranges": {"stiffness": [5, 1]}}}}, r"\[5, 1\]"),
-        ({"users": float("nan")}, r"users: found nan, expected a finite integer$"),
+        ({"users": float("nan")}, r"users: found nan, expected an integer \(digits, no point or exponent\)$"),
+        ({"users": 7.0}, r"users: found 7.0, expected an integer \(digits, no point or exponent\)$"),
+        ({"seed": 2**63}, r"seed: found 9223372036854775808, expected an integer <= 9223372036854775807$"),
         ({"dt": 0.004, "population": {"params": {"correction_tau": [0.002, 0.1]}}},
          r"population.params.correction_tau: found 0.002 s with dt = 0.004 s"),
         # names are how the report and the statistics tell conditions apart: never two alike
@@ -123,6 +125,17 @@ def test_bad_study_files_are_reported_with_field_and_value(change, message):
     with pytest.raises(InputError, match=message) as err:
         spec_of(study_dict(**change))
     assert err.value.source == "/tmp/study.yaml"
+
+
+def test_integer_fields_keep_the_integer_as_written():
+    """A seed is read as the int it is: 2**53 + 1 was read through a float as 2**53 (two seeds, one
+    population); 1e3 or 7.0 in an integer field is refused, not converted."""
+    assert spec_of(study_dict(seed=2**53 + 1)).seed == 2**53 + 1
+    assert spec_of(study_dict(seed=2**63 - 1)).seed == 2**63 - 1
+    assert spec_of(study_dict(seed=2**53 + 1)).population.seed != spec_of(study_dict(seed=2**53)).population.seed
+    for bad in (1e3, 7.0, 1e-400):
+        with pytest.raises(InputError, match=r"seed: found .*, expected an integer \(digits, no point or exponent\)"):
+            spec_of(study_dict(seed=bad))
 
 
 def test_bad_study_file_exits_2_with_one_line(tmp_path, capsys):

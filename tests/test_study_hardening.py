@@ -139,7 +139,7 @@ def test_chunk_ids_are_those_of_the_code_before_the_noise_field():
 @pytest.mark.parametrize(
     "over, needles",
     [
-        ({"users": 1e9}, ["users: found 1000000000.0, expected an integer <= 100000"]),
+        ({"users": 1e9}, ["users: found 1000000000.0, expected an integer (digits, no point or exponent)"]),
         ({"users": 10**9}, ["users: found 1000000000,"]),
         ({"dt": 1e-12}, ["dt: found 1e-12", ">= 1e-05"]),
         ({"duration": 1e6}, ["duration: found 1000000.0", "<= 3600"]),

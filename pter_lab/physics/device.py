@@ -202,7 +202,7 @@ class Device:
             s = f.sub("sensors")
             s.only("angle_bits", "angle_range_deg", "angle_noise_deg", "velocity_cutoff_hz", "force_noise_N")
             sensors = SensorSpec(
-                angle_bits=int(s.number("angle_bits", 12, integer=True, within="angle_bits")),
+                angle_bits=s.integer("angle_bits", 12, within="angle_bits"),
                 angle_range_deg=s.number("angle_range_deg", 340.0, within="angle_range"),
                 angle_noise_deg=s.number("angle_noise_deg", 0.02, within="angle_noise"),
                 velocity_cutoff_hz=s.number("velocity_cutoff_hz", 40.0, within="cutoff"),

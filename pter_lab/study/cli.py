@@ -18,13 +18,41 @@ USAGE = """pter-lab study STUDY.yaml [--out DIR] [--workers N | --scheduler ADDR
        pter-lab study export RESULTS_CSV ROW --out SCENARIO.yaml"""
 
 
+EXPORT_DESCRIPTION = """Write row ROW of a study's results.csv as a scenario file: the trial's device, path, law,
+translator, parameters, sensors, seeds and simulated user, so that `pter-lab run SCENARIO.yaml` and
+`pter-lab serve --scenario SCENARIO.yaml` replay that trial exactly (its metrics are the row's)."""
+
+
+def _export_parser() -> argparse.ArgumentParser:
+    """The help of ``study export`` (the arguments are read by :func:`_export`)."""
+    e = argparse.ArgumentParser(prog="pter-lab study export", usage=USAGE.splitlines()[-1].strip(),
+                                description=EXPORT_DESCRIPTION)  # fmt: skip
+    e.add_argument("results", metavar="RESULTS_CSV", help="a study's results.csv (OUT/results.csv)")
+    e.add_argument("row", metavar="ROW", help="the trial's number in the `row` column (0, 1, 2, ...)")
+    e.add_argument("--out", metavar="SCENARIO.yaml", required=True, help="the scenario file to write")
+    return e
+
+
+class _Help(argparse.Action):
+    """``-h``: the help of ``study export`` after ``export``, otherwise the study's."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        (_export_parser() if getattr(namespace, "study", None) == "export" else parser).print_help()
+        parser.exit()
+
+
 def add_parser(sub) -> None:
     s = sub.add_parser(
         "study",
         help="a simulated user study: conditions × users × paths, with statistics",
         usage=USAGE,
-        description="Run a study file (or `export` one of its trials as a scenario).",
+        description="Run a study file (or `export` one of its trials as a scenario: `study export --help`).",
+        add_help=False,
     )
+    s.add_argument("-h", "--help", action=_Help, help="show this help message and exit")
     s.add_argument("study", metavar="STUDY.yaml", help="the study file, or `export`")
     s.add_argument("rest", nargs="*", metavar="ARG", help="for export: RESULTS_CSV ROW")
     s.add_argument("--out", help="output folder (default: out/<study file name>); for export: the scenario file")

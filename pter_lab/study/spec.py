@@ -86,6 +86,8 @@ MAX_CANDIDATES = 10_000
 MAX_TRIALS = 1_000_000
 """Most trials in a study: reported (users × (conditions + a sweep's pick) × paths) and training
 (training users × candidates × paths). Each is a results row held in memory (a few KB)."""
+MAX_SEED = 2**63 - 1
+"""Largest population and sweep seed (a simulated user's own seed is a 32-bit integer)."""
 
 
 @dataclass(frozen=True)
@@ -224,8 +226,8 @@ class StudySpec:
                 raise InputError(f.source, f"paths[{i}]", repr(p), "a path file inside the device workspace: "
                                  + "; ".join(lines))  # fmt: skip
             paths.append(pfile)
-        users = int(f.number("users", minimum=1, maximum=MAX_USERS, integer=True))
-        seed = int(f.number("seed", 0, minimum=0, integer=True))
+        users = f.integer("users", minimum=1, maximum=MAX_USERS)
+        seed = f.integer("seed", 0, minimum=0, maximum=MAX_SEED)
         population = Population.from_fields(f.sub("population", {}), seed)
         duration = f.number("duration", within="duration")
         dt = f.number("dt", 0.001, within="dt")
@@ -236,7 +238,7 @@ class StudySpec:
                               "population.params.correction_tau")  # fmt: skip
         sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
         noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
-        chunk = int(f.number("chunk", 8, minimum=1, integer=True))
+        chunk = f.integer("chunk", 8, minimum=1)
         conditions: list[Condition] = []
         for item in f.items("conditions"):
             conditions += _expand(item, MAX_CONDITIONS - len(conditions))
@@ -403,8 +405,8 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
     else:
         r = f.sub("random")
         r.only("samples", "seed", "ranges")
-        n = int(r.number("samples", minimum=1, maximum=MAX_CANDIDATES, integer=True))
-        seed = int(r.number("seed", 0, minimum=0, integer=True))
+        n = r.integer("samples", minimum=1, maximum=MAX_CANDIDATES)
+        seed = r.integer("seed", 0, minimum=0, maximum=MAX_SEED)
         rg = r.raw("ranges")
         if not isinstance(rg, dict) or not rg:
             raise r.error("ranges", rg, "a mapping of parameter names to [low, high]")

@@ -97,7 +97,7 @@ class UserSpec:
             raise f.error("model", "script", "follower (a scripted drag is a scenario without `user:`, its hand "
                           "script under `hand:`)")  # fmt: skip
         model = f.string("model", choices=("follower",))
-        seed = int(f.number("seed", 0, minimum=0, maximum=2**63 - 1, integer=True))
+        seed = f.integer("seed", 0, minimum=0, maximum=2**63 - 1)
         params = check_follower_params(f.raw("params", {}), f.source, f.where("params"))
         f.done()
         return cls(model, seed, params)
