@@ -312,3 +312,21 @@ def test_names_in_figures_are_shown_literally_not_as_math_text(tmp_path):
     out = tmp_path / "p.png"
     assert main(["run", str(sc), "--plot", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("argv", [["study", "export", "--help"], ["study", "export", "out/results.csv", "-h"]])
+def test_study_export_help_is_exports_own(argv, capsys):
+    """`study export --help` describes export's arguments, not the study's flags it refuses."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: pter-lab study export RESULTS_CSV ROW --out SCENARIO.yaml")
+    assert "RESULTS_CSV" in out and "--workers" not in out and "--engine" not in out
+
+
+def test_study_help_is_the_studys(capsys):
+    with pytest.raises(SystemExit):
+        main(["study", "--help"])
+    out = capsys.readouterr().out
+    assert "--workers" in out and "study export --help" in out
