@@ -317,16 +317,13 @@ def test_names_in_figures_are_shown_literally_not_as_math_text(tmp_path):
 @pytest.mark.parametrize("argv", [["study", "export", "--help"], ["study", "export", "out/results.csv", "-h"]])
 def test_study_export_help_is_exports_own(argv, capsys):
     """`study export --help` describes export's arguments, not the study's flags it refuses."""
-    with pytest.raises(SystemExit) as stop:
-        main(argv)
-    assert stop.value.code == 0
+    assert main(argv) == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: pter-lab study export RESULTS_CSV ROW --out SCENARIO.yaml")
     assert "RESULTS_CSV" in out and "--workers" not in out and "--engine" not in out
 
 
 def test_study_help_is_the_studys(capsys):
-    with pytest.raises(SystemExit):
-        main(["study", "--help"])
+    assert main(["study", "--help"]) == 0
     out = capsys.readouterr().out
     assert "--workers" in out and "study export --help" in out
