@@ -326,4 +326,4 @@ def test_study_export_help_is_exports_own(argv, capsys):
 def test_study_help_is_the_studys(capsys):
     assert main(["study", "--help"]) == 0
     out = capsys.readouterr().out
-    assert "--workers" in out and "study export --help" in out
+    assert "--workers" in out and "`study export --help`" in " ".join(out.split())
