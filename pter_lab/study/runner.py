@@ -339,6 +339,11 @@ def code_fingerprint() -> tuple[str, str]:
     return pter_lab.__version__, h.hexdigest()[:16]
 
 
+def _other_code(theirs: Sequence[str], mine: tuple[str, str]) -> str:
+    """A worker's :func:`code_fingerprint` against this process's, as messages say it."""
+    return f"pter-lab {theirs[0]} with code {theirs[1]}; this command {mine[0]} with code {mine[1]}"
+
+
 def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float, tuple[str, str]]:
     """A chunk's rows, its wall time, and the :func:`code_fingerprint` of the worker that ran it
     (a worker that joined after the study's check is checked by its first result)."""
@@ -465,9 +470,8 @@ class Executor:
                              f"{reason})", expected) from None  # fmt: skip
         for addr, got in sorted(theirs.items()):
             if tuple(got) != mine:
-                raise InputError("command line", "--scheduler", f"{scheduler!r} (worker {addr} runs pter-lab "
-                                 f"{got[0]} with code {got[1]}; this command {mine[0]} with code {mine[1]})",
-                                 expected) from None  # fmt: skip
+                raise InputError("command line", "--scheduler", f"{scheduler!r} (worker {addr} runs "
+                                 f"{_other_code(got, mine)})", expected) from None  # fmt: skip
 
     def _connect(self, scheduler: object) -> Any:
         """A Client of the Dask scheduler at ``scheduler``, or :class:`InputError` (the address
@@ -615,8 +619,7 @@ class Executor:
                     rows, wall, code = self._result(fut, progress)
                     mine = code_fingerprint()
                     if tuple(code) != mine:  # a worker that joined after _check_workers
-                        found = (f"a worker running pter-lab {code[0]} with code {code[1]}, this command {mine[0]} "
-                                 f"with code {mine[1]} (its chunk is not kept)")  # fmt: skip
+                        found = f"a worker running {_other_code(code, mine)} (its chunk is not kept)"
                         raise InputError("command line", self._flag, found, "workers that run the pter-lab this "
                                          "command runs")  # fmt: skip
                     i = futures[fut]
