@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -112,13 +113,29 @@ def _energy_series(dev, h, seconds, w0=(2.0, -1.5), every=100):
 
 
 @pytest.mark.slow
-def test_free_coast_keeps_energy_for_60_s_without_drift():
+@pytest.mark.parametrize("w0", [(2.0, -1.5), (24.0, -24.0)])
+def test_free_coast_keeps_energy_for_60_s_without_drift(w0):
+    """From (24, −24) rad/s the elbow rate swings about the sub-step threshold (50 rad/s at
+    1 ms): split on the start velocity alone, the step map switched unsymmetrically between 1
+    and 2 sub-steps and the energy drifted (4.8e-4 after 60 s, growing); split on the start and
+    the end velocity, the error stays ~1.7e-5."""
     dev = ideal_device(0.012)
-    rel = _energy_series(dev, 1e-3, 60.0)
+    rel = _energy_series(dev, 1e-3, 60.0, w0=w0)
     assert np.max(np.abs(rel)) < 1e-4
     # no growth trend: the error of the last 10 s is no larger than that of the first 10 s (x1.5)
     n = len(rel) // 6
     assert np.max(np.abs(rel[-n:])) <= 1.5 * np.max(np.abs(rel[:n])) + 1e-12
+
+
+@pytest.mark.slow
+def test_a_strongly_coupled_free_coast_does_not_drift():
+    """ρ = 0.99 at 1 ms: steps split where the links pass the aligned pose; before the end
+    velocity was checked the energy fell from 1.3 % off in the first 5 s to 4.2 % in the last."""
+    dev = dataclasses.replace(ideal_device(0.0495), m11=0.05, m22=0.05)
+    rel = _energy_series(dev, 1e-3, 30.0, w0=(5.0, -3.0), every=10)
+    n = len(rel) // 6
+    assert np.max(np.abs(rel)) < 0.02
+    assert np.max(np.abs(rel[-n:])) <= 1.2 * np.max(np.abs(rel[:n]))
 
 
 def test_free_coast_error_is_second_order():

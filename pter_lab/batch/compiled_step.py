@@ -15,9 +15,9 @@ member and pick the same faces in the same order:
 Why compiled: on arrays every one of these is ~150 numpy calls a pass on (N,) arrays; a loop
 over members does the same arithmetic with no temporary arrays (docs/benchmarks.md has the
 figures). A member the kernel does not settle — a joint stop the free optimum breaks, a split
-step, a fixed point that does not contract, a face test that holds nowhere (a near tie), a
-least-norm split no pattern settles, a non-finite number — is flagged, and the caller steps it
-with the scalar ``dynamics.step`` itself, as the numpy code does.
+step (on the start or the end velocity), a fixed point that does not contract, a face test that
+holds nowhere (a near tie), a least-norm split no pattern settles, a non-finite number — is
+flagged, and the caller steps it with the scalar ``dynamics.step`` itself, as the numpy code does.
 
 ``PTER_LAB_COMPILED=0`` in the environment (or :func:`set_enabled`) turns the kernel off, e.g.
 to compare both engines; compiled functions are cached next to this file.
@@ -414,6 +414,9 @@ def step_members(
         nw2 = (-cn * np1 + m11 * np2) / detn
         ke1 = 0.5 * (nw1 * np1 + nw2 * np2)
         if not (_finite(nth1) and _finite(nth2) and _finite(nw1) and _finite(nw2) and _finite(ke1)):
+            to_scalar[i] = True
+            continue
+        if coupled and h * abs(nw1 - nw2) > MAX_ELBOW_TURN:  # the scalar splits on the end velocity too
             to_scalar[i] = True
             continue
         o_th1[i], o_th2[i], o_w1[i], o_w2[i] = nth1, nth2, nw1, nw2

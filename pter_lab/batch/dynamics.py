@@ -147,7 +147,7 @@ def step(
     coupled = m12 != 0.0
     hand = (fx != 0.0) | (fy != 0.0)
     implicit = hand | coupled
-    # to the scalar: an elbow turning so fast the scalar splits the step from the start
+    # to the scalar: an elbow turning so fast the scalar splits the step (start here, end below)
     scalar_members = coupled & (h * np.abs(w1 - w2) > MAX_ELBOW_TURN)
     scalar_members |= ~(np.isfinite(th1) & np.isfinite(th2) & np.isfinite(w1) & np.isfinite(w2))
     scalar_members |= ~(np.isfinite(fx) & np.isfinite(fy) & np.isfinite(tm1) & np.isfinite(tm2))
@@ -282,6 +282,7 @@ def step(
     )
     scalar_members |= ~(np.isfinite(nth1) & np.isfinite(nth2) & np.isfinite(nw1) & np.isfinite(nw2))
     scalar_members |= ~np.isfinite(ke1)
+    scalar_members |= coupled & (h * np.abs(nw1 - nw2) > MAX_ELBOW_TURN)  # the scalar splits on the end too
     out = [nth1, nth2, nw1, nw2, coil]
     if scalar_members.any():
         _scalar_rows(dev, np.flatnonzero(scalar_members), th1, th2, w1, w2, coil_in, command, fx, fy, h,

@@ -13,8 +13,9 @@ m12 = 0 it is the semi-implicit Euler step v⁺ = friction(v + h·M⁻¹τ), θ�
 The dependence of q̄ and g on v (only when m12 ≠ 0) is resolved by a fixed-point iteration
 run to convergence (at most MAX_PASSES passes, each an exact friction solve). A step whose
 iteration does not converge, or in which the elbow angle would turn by more than
-MAX_ELBOW_TURN, is split into 2, 4, … MAX_SPLIT equal sub-steps under the same hand force,
-motor torque and capacities (never at 1 kHz below 50 rad/s of elbow rate); a step that
+MAX_ELBOW_TURN at its start or at its end velocity, is split into 2, 4, … MAX_SPLIT equal
+sub-steps under the same hand force, motor torque and capacities (never at 1 kHz below 50 rad/s
+of elbow rate; the end is checked too so that the step run backwards splits alike); a step that
 cannot be computed even so, or whose input or result is not finite, raises
 :class:`StepError`. The position update θ += h·v uses
 the very velocity the friction step constrained: that is what makes a locked clutch hold its
@@ -72,8 +73,8 @@ MAX_PASSES = 16
 PASS_TOL = 1e-10
 # A step that does not converge is split into 2, 4, … up to this many sub-steps.
 MAX_SPLIT = 64
-# A coupled device's step is split, before it starts, so that the elbow angle θ2 − θ1 (on
-# which M depends) turns by at most this much per sub-step at the start velocity (rad).
+# A coupled device's step is split so that the elbow angle θ2 − θ1 (on which M depends)
+# turns by at most this much per sub-step at the start velocity and at the end one (rad).
 MAX_ELBOW_TURN = 0.05
 
 
@@ -232,15 +233,10 @@ def step(
     p2 = c0 * w1 + m22 * w2
     ke0 = 0.5 * (w1 * p1 + w2 * p2)
     rows = device.stop_rows if stops else ()
-    n = 1
-    if m12 != 0.0:
-        turn = h * abs(w1 - w2)
-        while turn > MAX_ELBOW_TURN * n and n < MAX_SPLIT:
-            n *= 2
+    n = _split(h, m12, w1, w2, 1)
     while True:
         try:
             out = _advance(device, th1, th2, p1, p2, w1, w2, cap, fx, fy, tm1, tm2, h, n, rows)
-            break
         except _NotConverged:
             n *= 2
             if n > MAX_SPLIT:
@@ -249,11 +245,20 @@ def step(
                     f"{MAX_SPLIT} sub-steps (dt={h} s, omega=({w1:.6g}, {w2:.6g}) rad/s, "
                     f"m12={m12} kg·m²): use a smaller dt"
                 ) from None
-    nth1, nth2, np1, np2, info = out
-    cn = m12 * math.cos(nth1 - nth2)
-    detn = m11 * m22 - cn * cn
-    nw1 = (m22 * np1 - cn * np2) / detn
-    nw2 = (-cn * np1 + m11 * np2) / detn
+            continue
+        nth1, nth2, np1, np2, info = out
+        cn = m12 * math.cos(nth1 - nth2)
+        detn = m11 * m22 - cn * cn
+        nw1 = (m22 * np1 - cn * np2) / detn
+        nw2 = (-cn * np1 + m11 * np2) / detn
+        # the split holds at the end velocity too: the rule is then the same for the step
+        # run backwards, so a free coast's energy error stays bounded where the elbow rate
+        # crosses the threshold (split on the start alone, the step map switched between
+        # 1 and 2 sub-steps unsymmetrically and the energy drifted: −4.6e-4 in 60 s at 1 ms)
+        more = _split(h, m12, nw1, nw2, n)
+        if more == n or not math.isfinite(nw1 - nw2):
+            break
+        n = more
     ke1 = 0.5 * (nw1 * np1 + nw2 * np2)
     if not _finite(nth1, nth2, nw1, nw2, ke1, *info[1]):
         raise StepError(
@@ -284,6 +289,16 @@ def step(
             fix = excess
     info = StepInfo(capacity=cap, kinetic_before=ke0, kinetic_after=ke1, impact_fix=fix, **fields)
     return State((nth1, nth2), (nw1, nw2), coil, state.t + h), info
+
+
+def _split(h: float, m12: float, w1: float, w2: float, n: int) -> int:
+    """Sub-steps (n or more, a power of 2 up to MAX_SPLIT) that keep the elbow's turn per
+    sub-step within MAX_ELBOW_TURN at the joint velocity (w1, w2) (rad/s); 1 when m12 = 0."""
+    if m12 != 0.0:
+        turn = h * abs(w1 - w2)
+        while turn > MAX_ELBOW_TURN * n and n < MAX_SPLIT:
+            n *= 2
+    return n
 
 
 def _advance(device, th1, th2, p1, p2, w1, w2, cap, fx, fy, tm1, tm2, h, n, rows):

@@ -97,6 +97,34 @@ def test_one_step_every_field_equals_the_scalar(stops, engine):
         assert hit_stop >= 10, "the kicked states should include stop impacts"
 
 
+def test_a_step_split_on_its_end_velocity_equals_the_scalar(engine):
+    """Elbow rates about the sub-step threshold (h·|ω1 − ω2| = MAX_ELBOW_TURN, 50 rad/s at
+    1 ms) under hand forces: the scalar splits a step whose end velocity crosses it even when
+    its start does not, and the batch step gives the same numbers for each member."""
+    d = replace(Device.default(), limits=None)
+    n = 300
+    rng = np.random.default_rng(9)
+    rate = dynamics.MAX_ELBOW_TURN / DT * rng.uniform(0.995, 1.0, n)  # just under it at the start
+    theta = np.tile(d.inverse_kinematics(0.0, 0.40), (n, 1)) + rng.normal(0.0, 0.2, (n, 2))
+    omega = np.stack((-0.5 * rate, 0.5 * rate), axis=1)
+    force = rng.normal(0.0, 40.0, (n, 2))
+    command = np.zeros((n, 4))
+    dev = BatchDevice.from_devices([d] * n, DT)
+    (t1, t2, w1, w2, _), info = bdyn.step(dev, theta[:, 0].copy(), theta[:, 1].copy(), omega[:, 0].copy(),
+                                          omega[:, 1].copy(), np.zeros((n, 4)), command, force[:, 0].copy(),
+                                          force[:, 1].copy(), DT)  # fmt: skip
+    ends = 0
+    for i in range(n):
+        st, si = dynamics.step(d, State(tuple(theta[i]), tuple(omega[i])), (0.0,) * 4, tuple(force[i]), DT)
+        assert DT * abs(omega[i, 0] - omega[i, 1]) <= dynamics.MAX_ELBOW_TURN
+        ends += si.substeps > 1
+        _compare("theta", (t1[i], t2[i]), st.theta, i)
+        _compare("omega", (w1[i], w2[i]), st.omega, i)
+        for name in StepInfo._fields:
+            _compare(name, getattr(info, name)[i], getattr(si, name), i)
+    assert 10 <= ends <= n - 10, "some steps split on their end velocity, some not"
+
+
 def test_decoupled_books_close_to_round_off(engine):
     """With m12 = 0 every booked work adds up to ΔKE (the scalar's own claim), member by member."""
     rng = np.random.default_rng(5)
