@@ -692,17 +692,26 @@ def check_number(
         raise InputError(source, field, show(value, 40), f"a finite {kind.split(' ', 1)[1]}")
     if integer and x != int(x):
         raise InputError(source, field, show(value), kind)
+    _check_range(x, value, source, field, kind, within, minimum, maximum, positive)
+    return x
+
+
+def _check_range(x: float, value: Any, source: str, field: str, kind: str, within: Bound | str | None,
+                 minimum: float | None, maximum: float | None, positive: bool = False) -> None:  # fmt: skip
+    """``x`` (the number ``value`` as read) within ``within``, then > 0 if ``positive``, then
+    ``minimum`` and ``maximum`` (ints compared and shown exactly), or :class:`InputError`
+    naming the side it breaks."""
     if isinstance(within, str):
         within = bound(within)
     if within is not None and not within.contains(x):
         raise InputError(source, field, show(value), f"{kind} {within.broken(x)}")
     if positive and x <= 0.0:
         raise InputError(source, field, show(value), f"{kind} > 0")
-    if minimum is not None and x < minimum:
-        raise InputError(source, field, show(value), f"{kind} >= {minimum:g}")
-    if maximum is not None and x > maximum:
-        raise InputError(source, field, show(value), f"{kind} <= {maximum:g}")
-    return x
+    for limit, broken, side in ((minimum, minimum is not None and x < minimum, ">="),
+                                (maximum, maximum is not None and x > maximum, "<=")):  # fmt: skip
+        if broken:
+            shown = str(limit) if isinstance(limit, int) else f"{limit:g}"
+            raise InputError(source, field, show(value), f"{kind} {side} {shown}")
 
 
 def check_integer(value: Any, source: str, field: str, *, minimum: int | None = None, maximum: int | None = None,
@@ -713,14 +722,7 @@ def check_integer(value: Any, source: str, field: str, *, minimum: int | None = 
     Law parameters that take whole numbers are numbers (:func:`check_number` with ``integer``)."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise InputError(source, field, show(value), "an integer (digits, no point or exponent)")
-    if isinstance(within, str):
-        within = bound(within)
-    if within is not None and not within.contains(value):
-        raise InputError(source, field, show(value), f"an integer {within.broken(value)}")
-    if minimum is not None and value < minimum:
-        raise InputError(source, field, show(value), f"an integer >= {minimum}")
-    if maximum is not None and value > maximum:
-        raise InputError(source, field, show(value), f"an integer <= {maximum}")
+    _check_range(value, value, source, field, "an integer", within, minimum, maximum)
     return value
 
 
