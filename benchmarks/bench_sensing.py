@@ -16,10 +16,12 @@ noise, backward difference at 1 kHz, 40 Hz first-order low-pass):
 4. what ``impedance`` with ``mass = 0`` leaves out of Eq. 10 (the device's velocity-product
    force at 1 rad/s), the figure its documentation quotes.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/bench_sensing.py [--quick] [--seeds N] [--only-mass]
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_sensing.py [--quick] [--seeds N] [--only-mass] [--estimator E]
 
 ``--quick`` runs 2 s of each drag instead of the whole drag (for a look, not for the README);
-``--seeds N`` averages the path errors of part 3 over N sensor-noise seeds (default 1).
+``--seeds N`` averages the path errors of part 3 over N sensor-noise seeds (default 1);
+``--estimator kalman`` runs parts 2 and 3 with the laws' default state estimate instead of
+the sensors' own (``filter``, what docs/physics.md's figures are).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pter_lab.control.base import Observation
+from pter_lab.control import law_class
+from pter_lab.control.base import ESTIMATOR_NAMES, Observation
 from pter_lab.control.common import SLIP_DEADBAND, kinematics, slip_directions
 from pter_lab.physics.device import Device
 from pter_lab.physics.friction import A_COLS
@@ -71,6 +74,17 @@ def section_rest(dev: Device, n: int) -> None:
               f"             " + "  ".join(f"{x:.4f}" for x in slips.std(axis=0)))  # fmt: skip
 
 
+def load(file: Path, estimator: str) -> Scenario:
+    """A bundled drag whose law (and ``impedance``, part 3's) reads the state through
+    ``estimator`` (``filter``: the sensors' own estimate, the figures of docs/physics.md; the
+    laws' default is ``kalman``)."""
+    sc = Scenario.from_yaml(file)
+    c = sc.controller
+    if "estimator" in {p.name for p in law_class(c.law).params}:
+        c = dataclasses.replace(c, params={**c.params, "estimator": float(ESTIMATOR_NAMES.index(estimator))})
+    return dataclasses.replace(sc, controller=c)
+
+
 def trace(sc: Scenario, steps: int, law: str | None = None, deadband: float | None = None):
     """(true ω, sensed ω, impending slip signs) per step ((steps, 2), (steps, 2), (steps, 4))
     and the session after the run. The impending signs are those the translators fall back on
@@ -95,12 +109,12 @@ BINS = (1e-6, 0.02, 0.05, 0.1, 0.2, 0.5, math.inf)
 """Bins of |true slip| (rad/s); below 1e-6 the actuator is stuck (its own column)."""
 
 
-def section_moving(files: list[Path], quick: bool) -> None:
+def section_moving(files: list[Path], quick: bool, estimator: str) -> None:
     print("\n2. Guided drags, scenario law, realistic sensors: sensed − true velocity (RMS, rad/s)")
     print(f"   {'scenario':22s} {'joint1':>7s} {'joint2':>7s} " + " ".join(f"{n:>16s}" for n in NAMES))
     all_true, all_sensed, all_imp, all_t = [], [], [], []
     for f in files:
-        sc = Scenario.from_yaml(f)
+        sc = load(f, estimator)
         steps = min(sc.steps, 2000) if quick else sc.steps
         wt, ws, wi, sess = trace(sc, steps)
         all_t.append(sess.torques)
@@ -172,7 +186,7 @@ def section_rule(st: np.ndarray, ss: np.ndarray, si: np.ndarray, tq: np.ndarray)
         print(f"   {d:10.3f} " + " ".join(f"{c:>22s}" for c in cells))
 
 
-def section_deadband(dev: Device, files: list[Path], quick: bool, n: int, seeds: int) -> None:
+def section_deadband(dev: Device, files: list[Path], quick: bool, n: int, seeds: int, estimator: str) -> None:
     print("\n3. Candidate deadbands d (rad/s)")
     w = np.concatenate([at_rest(dev, th, n, seed=10 + k) for k, th in
                         enumerate([dev.inverse_kinematics(0.0, 0.40), (0.5, 2.0), (0.3, 1.2)])])  # fmt: skip
@@ -187,7 +201,7 @@ def section_deadband(dev: Device, files: list[Path], quick: bool, n: int, seeds:
     for d in cands:
         row = []
         for f in files:
-            sc = Scenario.from_yaml(f)
+            sc = load(f, estimator)
             steps = min(sc.steps, 2000) if quick else sc.steps
             errs = []
             for k in range(seeds):
@@ -225,7 +239,7 @@ def section_mass_zero(dev: Device) -> None:
     print(f"   5 % {p5:.3f} N, median {p50:.3f} N, 95 % {p95:.3f} N, max {v.max():.3f} N (scales with |θ̇|²)")
 
 
-def main(quick: bool = False, seeds: int = 1, only_mass: bool = False) -> None:
+def main(quick: bool = False, seeds: int = 1, only_mass: bool = False, estimator: str = "filter") -> None:
     dev = Device.default()
     n = 5000 if quick else 40000
     files = sorted((REPO / "scenarios").glob("guided_*.yaml"))
@@ -233,8 +247,8 @@ def main(quick: bool = False, seeds: int = 1, only_mass: bool = False) -> None:
         section_mass_zero(dev)
         return
     section_rest(dev, n)
-    section_moving(files, quick)
-    section_deadband(dev, files, quick, n, seeds)
+    section_moving(files, quick, estimator)
+    section_deadband(dev, files, quick, n, seeds, estimator)
     section_mass_zero(dev)
 
 
@@ -245,5 +259,7 @@ if __name__ == "__main__":
     ap.add_argument("--quick", action="store_true", help="fewer poses and shorter drags")
     ap.add_argument("--seeds", type=int, default=1, help="sensor seeds per guided drag (docs/physics.md used 2)")
     ap.add_argument("--only-mass", action="store_true", help="only the zero-mass section")
+    ap.add_argument("--estimator", choices=ESTIMATOR_NAMES, default="filter",
+                    help="the laws' state estimate in parts 2 and 3 (docs/physics.md: filter, the sensors' own)")
     a = ap.parse_args()
-    main(a.quick, a.seeds, a.only_mass)
+    main(a.quick, a.seeds, a.only_mass, a.estimator)
