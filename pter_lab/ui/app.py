@@ -328,7 +328,7 @@ class Lab:
         if kind == "grab" and self.runner.snapshot.session.script.targets:
             client = self.server.get_clients().get(client_id)
             notify_error(client, "A scenario drives the hand",
-                         "its script moves the hand target; press *Back to live hand* to drag it yourself")  # fmt: skip
+                         "its script moves the hand target; press Back to live hand to drag it yourself")  # fmt: skip
 
     def _on_hand_refused(self, client_id: int, message: str) -> None:
         now = time.monotonic()  # gizmo updates come at 20 Hz: one notice per browser every few seconds
@@ -566,8 +566,8 @@ def recording_full_notice(dt: float) -> tuple[str, str]:
     limit = recording_limit_s(dt)
     return ("Recording stopped at its limit",
             f"A recording holds at most {MAX_RECORDING_SAMPLES} samples ({limit / 60:.1f} min at this rate), so "
-            f"that its file stays loadable. Everything up to t = {limit:.1f} s is kept: press *Stop and save "
-            "recording* to save it, then *Start recording* to go on in a new one.")  # fmt: skip
+            f"that its file stays loadable. Everything up to t = {limit:.1f} s is kept: press Stop and save "
+            "recording to save it, then Start recording to go on in a new one.")  # fmt: skip
 
 
 def serve(

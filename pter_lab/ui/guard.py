@@ -28,6 +28,7 @@ This module holds the checks every callback of the lab goes through:
 from __future__ import annotations
 
 import html
+import logging
 import math
 import re
 import threading
@@ -334,17 +335,21 @@ class MessageGuard:
         self.refused = 0
         """Messages refused (tests read it)."""
         self._wrap(server.gui._websock_interface, _messages.GuiUpdateMessage, server.gui._handle_gui_updates,
-                   self._gui_problem)  # fmt: skip
+                   self._gui_problem, _clean_typed_text)  # fmt: skip
         self._wrap(server.scene._websock_interface, _messages.ScenePointerMessage,
                    server.scene._handle_scene_pointer_updates, self._pointer_problem)  # fmt: skip
+        logging.getLogger("websockets.server").addFilter(_UNDECODABLE)
 
-    def _wrap(self, ws, message_cls, original, problem: Callable[[object], str | None]) -> None:
+    def _wrap(self, ws, message_cls, original, problem: Callable[[object], str | None],
+              mend: Callable[[object], None] | None = None) -> None:  # fmt: skip
         async def guarded(client_id, message) -> None:
             why = problem(message)
             if why is not None:
                 self.refused += 1
                 _tell(self._on_reject, client_id, why)
                 return
+            if mend is not None:
+                mend(message)
             await original(client_id, message)
 
         ws.unregister_handler(message_cls, original)
@@ -375,6 +380,35 @@ class MessageGuard:
               and all(_vector(p, 2) for p in message.screen_pos)
               and (message.modifier is None or isinstance(message.modifier, str)))  # fmt: skip
         return None if ok else "browser: scene click: found a malformed pointer message, expected a click ray"
+
+
+def _clean_typed_text(message) -> None:
+    """A text box's new value cleaned (:func:`clean_text`) before viser stores it and relays it
+    to every other browser: it relays an update before any callback runs, so a callback that
+    cleaned it would come after a bidi override, a NUL or 2 MB of text reached the other pages."""
+    value = message.updates.get("value")
+    if isinstance(value, str):
+        message.updates["value"] = clean_text(value)
+
+
+class _UndecodableFilter(logging.Filter):
+    """One line instead of a traceback when a browser's message cannot be decoded at all (a lone
+    surrogate in a string is not UTF-8: msgspec refuses the whole message, in viser's reader,
+    before :class:`MessageGuard` sees it). viser then closes that browser's websocket; its page
+    reconnects and the simulation goes on."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if exc is not None and type(exc).__name__ == "DecodeError" and "msgspec" in type(exc).__module__:
+            record.msg = ("pter-lab serve: a browser sent a message that cannot be decoded (%s); its connection "
+                          "was closed and its page reconnects")  # fmt: skip
+            record.args = (clean_text(str(exc), 120),)
+            record.exc_info = None
+            record.exc_text = None
+        return True
+
+
+_UNDECODABLE = _UndecodableFilter()
 
 
 __all__ = ["MAX_TARGET_M", "MessageGuard", "UploadGuard", "clean_text", "hand_target", "is_clean", "md"]

@@ -126,6 +126,11 @@ class Panel:
         self._quiet_sets: dict[int, int] = {}
         """id of each handle with an ``_in_order`` callback → its quiet sets whose callback is to come."""
         self.draft: list[tuple[float, float]] = []
+        self._draw_lock = threading.Lock()
+        """One redraw of the draft at a time: viser runs click callbacks in a thread pool, and two
+        redraws at once replaced each other's scene nodes mid-update (tracebacks, a stale count)."""
+        self._drawn: tuple | None = None
+        """(points, closed) the scene shows (a queued redraw of what is shown is skipped)."""
         self.param_handles: dict[str, Any] = {}
         self.pending_recording = None
         self.tuned: dict[str, dict[str, float]] = {}
@@ -338,8 +343,17 @@ class Panel:
         self.tuned[name] = dict(law.p)
         if before is not None:
             before(law)
+        self._recording_cut(f"the law changed (now {name})")
         self.lab.runner.set_law(law, translator)  # the physics process builds the same law from plain data
         return True
+
+    def _recording_cut(self, why: str) -> None:
+        """Tell every browser that the recording running ends here (the physics ends it: a
+        recording replays under one law, with one translator and its parameters, on one path)."""
+        if self.lab.runner.snapshot.recording:
+            self.lab.notify_all("Recording interrupted", f"{why}: a recording replays under one law and path, so "
+                                "the drag recorded so far is kept as it ran. Press Stop and save recording to save "
+                                "it, then Start recording to record under the new settings.", "yellow")  # fmt: skip
 
     def _on_law(self, event) -> None:
         if self._is_quiet(event):
@@ -455,6 +469,7 @@ class Panel:
     def set_path(self, path, file: Path | None) -> None:
         """Make ``path`` the session's path (and remember its file)."""
         self.lab.register_path(path, file)
+        self._recording_cut("the path changed")
         self.lab.runner.set_path(path)  # the view loop redraws it when it is in
         self.show_path_info(path)
         name = self.lab.file_name_of(path)
@@ -584,9 +599,11 @@ class Panel:
             return
         self._redraw_draft()
 
-    def _draft_path(self, name: str | None = None):
-        with self._lock:
-            pts = list(self.draft)
+    def _draft_path(self, name: str | None = None, pts: list[tuple[float, float]] | None = None):
+        """The spline through the draft's points (or ``pts``)."""
+        if pts is None:
+            with self._lock:
+                pts = list(self.draft)
         return spline_through(pts, bool(self.draw_closed.value), name or self._typed_name(self.draw_name, "drawn path"),
                               source="drawn path")  # fmt: skip
 
@@ -597,17 +614,23 @@ class Panel:
         return clean_text(v if isinstance(v, str) else "", MAX_NAME_CHARS).strip() or default
 
     def _redraw_draft(self) -> None:
-        with self._lock:
-            pts = list(self.draft)
-        curve = None
-        if len(pts) >= 2:
-            try:
-                curve = self._draft_path().sample(200)
-            except InputError:
-                curve = np.asarray(pts)
-        self.lab.scene.set_draft(pts, curve)
-        n = len(pts)
-        self.draw_info.content = f"{n} point{'s' if n != 1 else ''}" + ("" if n >= 2 else " (at least 2 needed)")
+        """Show the draft as it is now (the last of several redraws shows every point)."""
+        with self._draw_lock:
+            with self._lock:
+                pts = list(self.draft)
+            closed = bool(self.draw_closed.value)
+            if self._drawn == (pts, closed):
+                return
+            curve = None
+            if len(pts) >= 2:
+                try:
+                    curve = self._draft_path(pts=pts).sample(200)
+                except InputError:
+                    curve = np.asarray(pts)
+            self.lab.scene.set_draft(pts, curve)
+            self._drawn = (pts, closed)
+            n = len(pts)
+            self.draw_info.content = f"{n} point{'s' if n != 1 else ''}" + ("" if n >= 2 else " (at least 2 needed)")
 
     def _on_undo(self, event) -> None:
         with self._lock:
@@ -696,14 +719,14 @@ class Panel:
         snap = self.lab.runner.snapshot
         if snap.recording_full:
             notify_error(event.client, "Recording at its limit", "the last recording stopped at its limit: press "
-                         "*Stop and save recording* to save it, then start a new one")  # fmt: skip
+                         "Stop and save recording to save it, then start a new one")  # fmt: skip
             return
         if snap.recording or snap.recording_interrupted:
             notify_error(event.client, "Already recording", "stop and save the current recording first")
             return
         if self.pending_recording is not None:  # a second recording would take its place: one is kept at a time
             notify_error(event.client, "Last recording not saved yet", "the last recording could not be saved and "
-                         "is kept: fix the problem and press *Retry saving recording* first")  # fmt: skip
+                         "is kept: fix the problem and press Retry saving recording first")  # fmt: skip
             return
         self.lab.runner.start_recording()
         limit = recording_limit_s(snap.session.dt) / 60
@@ -716,7 +739,7 @@ class Panel:
             notify_error(event.client, "Recording not stopped", f"{type(err).__name__}: {err}")
             return
         if rec is None:
-            notify_error(event.client, "Not recording", "press *Start recording* first")
+            notify_error(event.client, "Not recording", "press Start recording first")
             return
         self.pending_recording = rec
         self._save_recording(event.client)
@@ -729,14 +752,23 @@ class Panel:
 
     def _save_recording(self, client) -> None:
         rec = self.pending_recording
+        if len(rec.samples) < 2 or rec.end_t <= 0.0:  # it can never be saved: kept, it would block recording
+            self.pending_recording = None
+            self.btn_rec_retry.visible = False
+            n = len(rec.samples)
+            self.rec_info.content = f"nothing saved: the recording held {n} sample{'s' if n != 1 else ''}"
+            notify_error(client, "Recording too short to save", f"it held {n} sample{'s' if n != 1 else ''} of the "
+                         f"hand target (a replay needs at least 2, 20 ms at 50 Hz: was the simulation paused?); "
+                         "it is discarded, and a new recording can start")  # fmt: skip
+            return
         name = self._typed_name(self.rec_name, "live drag")
         try:
             file = self.lab.save_recording(rec, name)
         except (InputError, OSError) as err:
             self.btn_rec_retry.visible = True
             self.rec_info.content = "**recording kept, not saved** — fix the problem and retry"
-            notify_error(client, "Recording not saved", f"{err}. The recording is kept: press *Retry saving "
-                         "recording*.")  # fmt: skip
+            notify_error(client, "Recording not saved", f"{err}. The recording is kept: press Retry saving "
+                         "recording.")  # fmt: skip
             return
         self.pending_recording = None
         self.btn_rec_retry.visible = False
@@ -965,7 +997,8 @@ def status_lines(snap, *, holder: int | None, mode: str, errors=(), view: str = 
     if snap.recording_full:
         rec = "**recording stopped at its limit**: press *Stop and save recording*, then start a new one"
     elif snap.recording_interrupted:
-        rec = "**recording interrupted** (reset or new session): press *Stop and save recording*"
+        rec = ("**recording interrupted** (reset, new session, or the law or path changed): press *Stop and save "
+               "recording*")
     else:
         rec = "**● recording** the live drag" if snap.recording else "not recording"
     lines.append(" · ".join(x for x in (diag, rec) if x))

@@ -347,6 +347,8 @@ class _Child:
             def set_law(s) -> None:
                 s.set_law(make_law(name, s.device, s.path, params, translator, s.dt, source="browser"))
 
+            # a recording replays under one law and path: the drag so far is kept, to be saved
+            r.control(lambda r: r._interrupt_recording())
             r.post(set_law)
         elif op == "path":
             _, path_key, data = msg
@@ -356,6 +358,7 @@ class _Child:
             if path is not None:
                 self.path_keys[id(path)] = path_key
                 self._keep.append(path)
+            r.control(lambda r: r._interrupt_recording())
             r.post(lambda s, p=path: s.set_path(p))
         elif op == "swap":
             _, key, spec, path_key, stop_at, paused = msg

@@ -396,7 +396,8 @@ class RealtimeRunner:
         del self.errors[:-100]
 
     def _interrupt_recording(self) -> None:
-        """A reset or a swap ends the recorded drag: keep it for :meth:`stop_recording`."""
+        """A reset, a swap, or a new law or path ends the recorded drag (a recording replays
+        under one law on one path): keep it for :meth:`stop_recording`."""
         rec = self._recording
         if rec is not None:
             if (self.session.k - rec.start_k) % rec.every:

@@ -149,6 +149,8 @@ class ReplayPlayer:
             self._set_slider()
             return
         self.seek(float(v))
+        if self.t != float(v):  # clamped to the run: the box shows the time shown
+            self._set_slider()
 
     def _on_speed(self, event) -> None:
         v = self.speed_dd.value

@@ -1,0 +1,158 @@
+"""The browser lab under what an independent tester did to it (no browser: a real Lab, a real
+viser server and its own message dispatch, a real physics runner):
+
+- a recording too short to save is discarded with a notice, not kept for ever (it blocked every
+  new recording until a restart);
+- a new law or path ends the recording running (a recording replays under one law on one path;
+  before, the drag under the second law was saved as under the first);
+- clicks in draw mode from viser's thread pool redraw the draft one at a time (two at once
+  replaced each other's scene nodes: tracebacks and a stale point count);
+- a text box's value is cleaned before viser stores and relays it to the other browsers;
+- a message that cannot be decoded at all is one log line, not a traceback;
+- a replay time outside the run is put back in the box as the time shown.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import threading
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from pter_lab.scenario import Scenario
+from pter_lab.ui import guard
+from pter_lab.ui.realtime import Recording
+from tests.ui_helpers import dispatch, wait_until
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _recording(lab, samples) -> Recording:
+    s = lab.runner.session
+    law = s.law
+    return Recording(session=s, start_k=0, start_theta=s.state.theta, start_omega=s.state.omega, every=20,
+                     law=law.name, translator=getattr(law.translator, "name", None), params=dict(law.p),
+                     path=s.path, samples=samples, end_t=samples[-1][0])  # fmt: skip
+
+
+def test_a_recording_too_short_to_save_is_discarded_with_a_notice_and_recording_goes_on(make_lab, paths_dir):
+    """Paused, Start recording, Stop and save: one sample. Kept, every retry failed and Start
+    recording was refused until the lab restarted."""
+    lab = make_lab(law="manual")
+    panel = lab.panel
+    panel.pending_recording = _recording(lab, [(0.0, (0.0, 0.4))])
+    panel._save_recording(None)
+    assert panel.pending_recording is None and not panel.btn_rec_retry.visible
+    assert "nothing saved" in panel.rec_info.content and "1 sample" in panel.rec_info.content
+    assert not (paths_dir.parent / "recordings").exists() or not list((paths_dir.parent / "recordings").iterdir())
+    panel._on_record(SimpleNamespace(client=None))  # a new recording starts
+    wait_until(lambda: lab.runner.snapshot.recording, 10.0, what="a new recording")
+
+
+@pytest.mark.parametrize("change", ["law", "path"])
+def test_a_new_law_or_path_ends_the_recording_and_the_drag_so_far_is_saved_as_it_ran(make_lab, paths_dir, change):
+    lab = make_lab(law="free")
+    panel = lab.panel
+    start_path = lab.runner.snapshot.session.path.name
+    lab.runner.set_target((0.05, 0.40))
+    panel._on_record(SimpleNamespace(client=None))
+    wait_until(lambda: lab.runner.snapshot.recording and lab.runner.snapshot.t > 0.3, 20.0, what="a recording")
+    if change == "law":
+        assert panel._apply_law(None, "lock", None)
+    else:
+        from pter_lab.paths import load_path
+
+        panel.set_path(load_path(paths_dir / "square.yaml"), paths_dir / "square.yaml")
+    wait_until(lambda: lab.runner.snapshot.recording_interrupted, 10.0, what="the recording to be cut")
+    assert any(title == "Recording interrupted" and f"the {change} changed" in body for title, body in lab.notices)
+    assert "the law or path changed" in " ".join(panel_status(lab))
+    wait_until(lambda: (lab.runner.snapshot.session.law.name == "lock") if change == "law"
+               else (lab.runner.snapshot.session.path is not None
+                     and lab.runner.snapshot.session.path.name != start_path), 10.0,
+               what="the new setting to run")  # fmt: skip
+    t_after = lab.runner.snapshot.t
+    rec = lab.runner.stop_recording()
+    assert rec is not None and rec.law == "free" and rec.end_t < t_after
+    file = lab.save_recording(rec, "cut drag")
+    sc = Scenario.from_yaml(file)
+    assert sc.controller.law == "free" and sc.path is not None and sc.path.name == start_path
+    panel._on_record(SimpleNamespace(client=None))  # and the next recording runs under the new setting
+    wait_until(lambda: lab.runner.snapshot.recording, 10.0, what="a new recording")
+
+
+def panel_status(lab) -> list[str]:
+    from pter_lab.ui.panels import status_lines
+
+    return status_lines(lab.runner.snapshot, holder=None, mode="live hand")
+
+
+def test_clicks_in_draw_mode_from_many_threads_redraw_the_draft_one_at_a_time(make_lab):
+    """Viser runs click callbacks in a thread pool: 8 threads click 40 points each; every
+    redraw runs whole, and the scene and the count show all 320 points at the end."""
+    lab = make_lab(law="free")
+    panel = lab.panel
+    panel.draw_mode.value = True
+    errors: list[BaseException] = []
+
+    def clicks(k: int) -> None:
+        for i in range(40):
+            x = -0.15 + 0.3 * ((k * 40 + i) % 320) / 320
+            try:
+                panel.on_scene_click(SimpleNamespace(client=None, ray_origin=(x, 0.40, 1.0),
+                                                     ray_direction=(0.0, 0.0, -1.0)))  # fmt: skip
+            except BaseException as exc:  # a redraw that lost the race raised here
+                errors.append(exc)
+
+    threads = [threading.Thread(target=clicks, args=(k,)) for k in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors[:3]
+    assert len(panel.draft) == 320
+    assert len(lab.scene.draft_points.points) == 320 and lab.scene.draft_points.visible
+    assert panel.draw_info.content == "320 points"
+
+
+def test_a_typed_text_is_cleaned_before_viser_stores_and_relays_it(make_lab):
+    from viser import _messages
+
+    lab = make_lab(law="free")
+    box = lab.panel.draw_name
+    for typed, shown in [("evil\u202egnp.exe\u200b\u2066x", "evil\ufffdgnp.exe\ufffd\ufffdx"),
+                         ("a\x00b\x07cd", "a\ufffdb\ufffdcd"), ("x" * 2_000_000, "x" * 199 + "…")]:  # fmt: skip
+        dispatch(lab, _messages.GuiUpdateMessage(box._impl.uuid, {"value": typed}), client_id=7)
+        wait_until(lambda shown=shown: box.value == shown, 5.0, what="the cleaned value")
+    assert lab.runner.alive
+
+
+def test_an_undecodable_message_is_one_log_line_not_a_traceback():
+    import msgspec
+
+    try:
+        msgspec.msgpack.decode(b"\xa3a\xed\xa0\x80")  # a lone surrogate's bytes: not UTF-8
+    except msgspec.DecodeError:
+        exc_info = sys.exc_info()
+    record = logging.LogRecord("websockets.server", logging.ERROR, __file__, 1, "connection handler failed", (),
+                               exc_info)  # fmt: skip
+    assert guard._UNDECODABLE.filter(record)
+    line = record.getMessage()
+    assert record.exc_info is None and "cannot be decoded" in line and "reconnects" in line
+    other = logging.LogRecord("websockets.server", logging.ERROR, __file__, 1, "connection handler failed", (),
+                              (ValueError, ValueError("x"), None))  # fmt: skip
+    assert guard._UNDECODABLE.filter(other) and other.exc_info is not None  # anything else: as it was
+
+
+def test_a_replay_time_outside_the_run_is_put_back_as_the_time_shown(make_lab):
+    lab = make_lab(law="free", replay=str(REPO / "scenarios" / "lock_holds.yaml"))
+    rp = lab.replay
+    wait_until(lambda: rp.active, 30.0, what="the replay")
+    for typed, shown in ((1e9, rp.replay.duration), (-5.0, rp.replay.start)):
+        rp._quiet = True
+        rp.slider.value = typed
+        rp._quiet = False
+        rp._on_slider(None)
+        assert rp.t == shown and rp.slider.value == shown
