@@ -24,18 +24,10 @@ import pytest
 
 from pter_lab.scenario import Scenario
 from pter_lab.ui import guard
-from pter_lab.ui.realtime import Recording
+from tests.test_ui_recording_limits import _recording
 from tests.ui_helpers import dispatch, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-def _recording(lab, samples) -> Recording:
-    s = lab.runner.session
-    law = s.law
-    return Recording(session=s, start_k=0, start_theta=s.state.theta, start_omega=s.state.omega, every=20,
-                     law=law.name, translator=getattr(law.translator, "name", None), params=dict(law.p),
-                     path=s.path, samples=samples, end_t=samples[-1][0])  # fmt: skip
 
 
 def test_a_recording_too_short_to_save_is_discarded_with_a_notice_and_recording_goes_on(make_lab, paths_dir):
