@@ -254,7 +254,8 @@ def step(
         # the split holds at the end velocity too: the rule is then the same for the step
         # run backwards, so a free coast's energy error stays bounded where the elbow rate
         # crosses the threshold (split on the start alone, the step map switched between
-        # 1 and 2 sub-steps unsymmetrically and the energy drifted: −4.6e-4 in 60 s at 1 ms)
+        # 1 and 2 sub-steps unsymmetrically and the energy drifted: 4.8e-4 in 60 s at 1 ms from
+        # (24, −24) rad/s, growing; tools/coast.py)
         more = _split(h, m12, nw1, nw2, n)
         if more == n or not math.isfinite(nw1 - nw2):
             break
