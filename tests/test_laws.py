@@ -85,6 +85,19 @@ def test_every_param_is_documented_with_a_unit(dev):
             assert p.doc and p.unit and p.minimum <= p.default <= p.maximum, (cls.name, p)
 
 
+def test_manual_sends_what_the_device_runs_with_or_without_lag_compensation(dev):
+    """brake1 = 50 N·m on a 6 N·m brake: the command is 6 (the device's saturation), as lag
+    compensation (which saturates) already sent; values within c_max are sent as given."""
+    obs = Observation(0.0, dev.inverse_kinematics(0.0, 0.4), (0.0, 0.0), (0.0, 0.0))
+    params = {"brake1": 50.0, "brake2": 2.5, "clutch_direct": 6.0, "clutch_inverting": 0.0}
+    for lag in (0.0, 1.0):
+        law = make_law("manual", dev, None, {**params, "lag_compensation": lag})
+        caps = law.step(obs).capacities
+        assert caps[0] == dev.actuators[0].max_torque == 6.0 and caps[2] == 6.0 and caps[3] == 0.0
+        if not lag:
+            assert caps[1] == 2.5
+
+
 def test_unknown_or_bad_params_are_rejected(dev, path):
     with pytest.raises(InputError, match="stifness"):
         make_law("impedance", dev, path, {"stifness": 1.0})

@@ -130,6 +130,13 @@ def test_realistic_sensors_first_half_second_agree(law, translator, params):
     _run_both(_scenarios(ideal=False), law, translator, params, steps_cap=500)
 
 
+def test_manual_capacities_above_c_max_are_sent_as_c_max_in_both_engines():
+    """The manual law's range is the same for every device (0–100 N·m): a value above the
+    actuator's c_max is the command c_max in the scalar law and the batch law alike."""
+    _run_both(_scenarios(ideal=True)[:3], "manual", None, {**MANUAL, "brake1": 50.0, "clutch_direct": 6.5},
+              steps_cap=200)  # fmt: skip
+
+
 def test_realistic_sensors_whole_guided_drags():
     """The 7 guided drags whole (8 s each), realistic sensors, impedance + cone, one batch beside
     the scalar sessions. With the kernels every step's angles and each drag's metrics

@@ -29,4 +29,4 @@ class BatchManual(BatchLaw):
     scalar = Manual
 
     def control(self, t, theta, omega, force) -> BatchControlOutput:
-        return BatchControlOutput(np.stack([self.p[a] for a in ACTUATORS], axis=1))
+        return BatchControlOutput(np.minimum(np.stack([self.p[a] for a in ACTUATORS], axis=1), self.c_max))
