@@ -64,6 +64,9 @@ MAX_NODES = 400_000
 """Most values (scalars, lists, mappings) in one file."""
 MAX_NAME_CHARS = 200
 """Longest ``name:`` (characters)."""
+MAX_SEED = 2**63 - 1
+"""Largest seed of a population, a sweep or a simulated user (`seed:`; a user's own seed,
+drawn from a population's, is a 32-bit integer)."""
 MAX_STRING_CHARS = 4096
 """Longest other string value (file names, law names, ...)."""
 

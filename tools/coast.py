@@ -46,19 +46,17 @@ def coast(dev: Device, w0: tuple[float, float], h: float, seconds: float) -> dic
     s = State(dev.inverse_kinematics(0.0, 0.40), w0)
     e0 = dev.kinetic_energy(*s.theta, *s.omega)
     n = int(round(seconds / h))
-    rel, split, rise, residual, slip = [], 0, 0.0, 0.0, 0.0
+    rel, split, residual, slip = [], 0, 0.0, 0.0
     for _ in range(n):
         s, info = step(dev, s, OFF, (0.0, 0.0), h, stops=False)
-        e = dev.kinetic_energy(*s.theta, *s.omega)
-        rel.append(e / e0 - 1.0)
-        rise = max(rise, e / e0 - 1.0)
+        rel.append(dev.kinetic_energy(*s.theta, *s.omega) / e0 - 1.0)
         split += info.substeps > 1
         residual += info.residual
         slip += sum(info.slip_work)
     sixth = max(1, n // 6)
     return {
         "e0": e0, "split": split, "steps": n, "max": max(map(abs, rel)), "first": max(map(abs, rel[:sixth])),
-        "last": max(map(abs, rel[-sixth:])), "rise": rise, "residual": residual, "slip": slip,
+        "last": max(map(abs, rel[-sixth:])), "rise": max(0.0, *rel), "residual": residual, "slip": slip,
     }  # fmt: skip
 
 

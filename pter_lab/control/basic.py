@@ -36,6 +36,4 @@ class Manual(Law):
     def control(self, obs: Observation) -> ControlOutput:
         # the command the device runs: a value above its c_max saturates there (the range is the
         # same for every device), so the law reports what acts, as with lag compensation
-        p, c = self.p, self.c_max
-        return ControlOutput((min(p["brake1"], c[0]), min(p["brake2"], c[1]), min(p["clutch_direct"], c[2]),
-                              min(p["clutch_inverting"], c[3])))  # fmt: skip
+        return ControlOutput(tuple(min(self.p[n], c) for n, c in zip(ACTUATORS, self.c_max)))

@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from pter_lab.config import MAX_NAME_CHARS, check_string, plain_float, plain_int
+from pter_lab.config import MAX_NAME_CHARS, MAX_SEED, check_string, plain_float, plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs, check_target, same_file
 from pter_lab.physics.device import BUILT_IN_DEVICES
@@ -39,8 +39,6 @@ REQUIRED_COLUMNS: tuple[str, ...] = tuple(c for c in ID_COLUMNS if c != "noise")
 )
 """The columns an export needs (a results.csv of pter-lab study has them all; ``noise``, the
 sensor-noise generator, is read where it is there: results written before it are the default's)."""
-MAX_SEED = 2**63 - 1
-"""Largest user seed (what a scenario's ``user.seed`` accepts)."""
 HEADER = "# Exported by pter-lab study export: replays one trial of a study exactly.\n"
 
 

@@ -51,6 +51,7 @@ import numpy as np
 
 from pter_lab.config import (
     MAX_NAME_CHARS,
+    MAX_SEED,
     MAX_STEPS,
     NOT_IN_NAMES,
     Fields,
@@ -86,8 +87,6 @@ MAX_CANDIDATES = 10_000
 MAX_TRIALS = 1_000_000
 """Most trials in a study: reported (users × (conditions + a sweep's pick) × paths) and training
 (training users × candidates × paths). Each is a results row held in memory (a few KB)."""
-MAX_SEED = 2**63 - 1
-"""Largest population and sweep seed (a simulated user's own seed is a 32-bit integer)."""
 
 
 @dataclass(frozen=True)

@@ -394,7 +394,7 @@ class Lab:
                 read back.
             OSError: the folder cannot be written.
         """
-        if len(rec.samples) < 2 or rec.end_t <= 0.0:
+        if rec.too_short:
             raise InputError("recording", "", f"{len(rec.samples)} samples", "a recording of at least 2 samples")
         if len(rec.samples) > MAX_RECORDING_SAMPLES:  # (the runner stops there: not from the lab)
             raise InputError("recording", "", f"{len(rec.samples)} samples",

@@ -752,12 +752,13 @@ class Panel:
 
     def _save_recording(self, client) -> None:
         rec = self.pending_recording
-        if len(rec.samples) < 2 or rec.end_t <= 0.0:  # it can never be saved: kept, it would block recording
+        if rec.too_short:  # it can never be saved: kept, it would block recording
             self.pending_recording = None
             self.btn_rec_retry.visible = False
             n = len(rec.samples)
-            self.rec_info.content = f"nothing saved: the recording held {n} sample{'s' if n != 1 else ''}"
-            notify_error(client, "Recording too short to save", f"it held {n} sample{'s' if n != 1 else ''} of the "
+            held = f"{n} sample{'s' if n != 1 else ''}"
+            self.rec_info.content = f"nothing saved: the recording held {held}"
+            notify_error(client, "Recording too short to save", f"it held {held} of the "
                          f"hand target (a replay needs at least 2, 20 ms at 50 Hz: was the simulation paused?); "
                          "it is discarded, and a new recording can start")  # fmt: skip
             return

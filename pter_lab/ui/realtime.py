@@ -142,6 +142,12 @@ class Recording:
     full: bool = False
     """Recording stopped on its own at :data:`MAX_RECORDING_SAMPLES` samples."""
 
+    @property
+    def too_short(self) -> bool:
+        """Fewer than 2 samples (or none after t = 0): nothing a replay could follow, so it can
+        never be saved."""
+        return len(self.samples) < 2 or self.end_t <= 0.0
+
     def sample(self, s: Session) -> None:
         f = s.frame
         at = f.target if f.target is not None else s.device.handle(*f.state.theta)

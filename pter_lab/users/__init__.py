@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from pter_lab.config import Fields
+from pter_lab.config import MAX_SEED, Fields
 from pter_lab.physics.hand import HandParams, HandScript
 from pter_lab.users.follower import PARAM_BOUNDS, PARAM_NAMES, Follower, FollowerParams, min_jerk_ramp
 from pter_lab.users.population import (
@@ -97,7 +97,7 @@ class UserSpec:
             raise f.error("model", "script", "follower (a scripted drag is a scenario without `user:`, its hand "
                           "script under `hand:`)")  # fmt: skip
         model = f.string("model", choices=("follower",))
-        seed = f.integer("seed", 0, minimum=0, maximum=2**63 - 1)
+        seed = f.integer("seed", 0, minimum=0, maximum=MAX_SEED)
         params = check_follower_params(f.raw("params", {}), f.source, f.where("params"))
         f.done()
         return cls(model, seed, params)
