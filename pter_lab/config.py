@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import codecs
 import math
+import numbers
 import os
 import re
 import reprlib
@@ -679,13 +680,14 @@ def check_number(
     integer: bool = False,
     within: Bound | str | None = None,
 ) -> float:
-    """Validate one number (bools are not numbers here); returns it as float.
+    """Validate one number (bools are not numbers here); returns it as float. Any real number
+    is one: numpy's scalars (``float32``, ``int64``) too, as the Python API is handed them.
 
     Args:
         within: a :class:`Bound` (or the name of one in :data:`BOUNDS`) the number must lie in.
     """
     kind = "an integer" if integer else "a number"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InputError(source, field, show(value), kind)
     try:
         x = float(value)
@@ -722,9 +724,11 @@ def check_integer(value: Any, source: str, field: str, *, minimum: int | None = 
     """Validate an integer field (a count, a seed, a version): an int as written, compared and
     returned exactly. ``7.0`` and ``1e3`` are refused, not converted (``1e-400`` would read as 0),
     and a seed beyond 2**53 stays itself (through a float, 2**53 + 1 was 2**53: another seed).
-    Law parameters that take whole numbers are numbers (:func:`check_number` with ``integer``)."""
-    if isinstance(value, bool) or not isinstance(value, int):
+    Law parameters that take whole numbers are numbers (:func:`check_number` with ``integer``).
+    numpy's integer scalars (``int64``) are integers; the result is a Python ``int``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise InputError(source, field, show(value), "an integer (digits, no point or exponent)")
+    value = int(value)
     _check_range(value, value, source, field, "an integer", within, minimum, maximum)
     return value
 

@@ -817,3 +817,23 @@ def test_messages_show_control_and_format_characters_escaped(tmp_path, capsys):
     err = run_err(capsys, "paths", "check", str(p))
     assert "\\x1b[2J\\x1b[31mRED\\r\\u202eX\\nY: found an unknown key" in err
     assert "\n" not in err.strip() and not any(c in err for c in "\x1b\r\u202e")
+
+
+def test_numpy_scalars_are_numbers_and_integers_for_the_python_api():
+    """The API is handed numpy's scalars (a sweep's array element): float32/int64 are numbers,
+    int64 an integer (returned as a Python int); numpy's bool is no number, as bool is not."""
+    import numpy as np
+
+    from pter_lab.control import make_law
+
+    assert config.check_number(np.float32(0.5), "api", "x") == 0.5
+    assert type(config.check_number(np.int64(3), "api", "x")) is float
+    got = config.check_integer(np.int64(2**62), "api", "seed", minimum=0)
+    assert got == 2**62 and type(got) is int
+    with pytest.raises(InputError, match="an integer"):
+        config.check_integer(np.float64(3.0), "api", "seed")
+    for flag in (True, np.bool_(True)):
+        with pytest.raises(InputError, match="a number"):
+            config.check_number(flag, "api", "x")
+    law = make_law("damping", Device(), None, {"normal_damping": np.float32(2.0), "lag_compensation": np.int64(1)})
+    assert law.p["normal_damping"] == 2.0 and law.lag_compensation

@@ -148,28 +148,6 @@ def test_small_blocks_of_one_law_share_a_batch():
     assert [len({(t.condition, t.user) for t in c}) for c in imp] == [200, 207, 207, 7]
 
 
-@pytest.mark.parametrize("layout", [0, 1])
-def test_batch_engine_resumes_from_its_earlier_chunkings(tmp_path, layout):
-    """A study the batch engine began when a chunk held one translator (layout 0) or one
-    condition (layout 1) resumes from those chunk files where they cover one of today's chunks:
-    the three translators of ``impedance`` on one path, 200 users each, are one chunk today."""
-    from pter_lab.study.runner import ChunkStore, Executor, _earlier_batch_chunks, run_trials
-
-    spec = StudySpec.from_yaml("benchmarks/studies/throughput.yaml").with_overrides(duration=0.01)
-    conds = [c for c in spec.conditions if c.law == "impedance"]
-    trials = make_trials(spec, "main", conds, range(spec.users))
-    assert len(chunks(trials, 10, "batch")) == 1
-    old = [(c, cid) for c, cid in _earlier_batch_chunks(trials, 10)]
-    old = old[:3] if layout == 0 else old[3:6]
-    assert [len(c) for c, _ in old] == [200, 200, 200] and [len({t.translator for t in c}) for c, _ in old] == [1] * 3
-    store = ChunkStore(tmp_path)
-    for c, cid in old:
-        store.save(cid, [{"mark": f"{t.condition}/{t.user}"} for t in c], 0.0, "batch")
-    rows, timing = run_trials(trials, store, Executor(engine="batch"), 10, "test", show_progress=False)
-    assert timing["chunks_run"] == 0 and timing["chunks_reused"] == 1
-    assert [r["mark"] for r in rows] == [f"{t.condition}/{t.user}" for t in trials]
-
-
 def test_translators_of_one_law_share_a_batch():
     """On one path a condition's 200 users are 200 trials: the blocks of one law merge until a
     chunk holds BATCH_MIN_MEMBERS, whatever their translators; other laws stay apart."""
@@ -223,34 +201,7 @@ def test_chunk_files_are_not_shared_between_engines(tmp_path):
     assert store.load("c", "scalar") is None
     store.save("c", rows, 0.1, "scalar")
     assert store.load("c", "scalar") == rows and store.load("c", "batch") is None
-    store.file("d").write_text(json.dumps({"rows": rows}), encoding="utf-8")  # no engine recorded
-    assert store.load("d") == rows and store.load("d", "batch") is None
+    store.file("d").write_text(json.dumps({"rows": rows}), encoding="utf-8")  # no engine, no code recorded
+    assert store.load("d") is None and store.load("d", "batch") is None and len(store.stale) == 1
     store.file("e").write_text("[1, 2]", encoding="utf-8")  # not a chunk file
     assert store.load("e") is None
-
-
-def test_batch_engine_reuses_its_one_path_chunks_of_before(tmp_path):
-    """A study the batch engine began when its chunks were one path each (ids without the
-    engine) resumes from those chunk files where they cover one of today's chunks; a chunk
-    they do not cover is run whole."""
-    from pter_lab.study.runner import ChunkStore, Executor, chunk_id, run_trials
-
-    spec = StudySpec.from_yaml("studies/passive_laws.yaml").with_overrides(users=4, duration=0.01)
-    conds = [c for c in spec.conditions if c.law in ("free", "damping")]
-    trials = make_trials(spec, "main", conds, range(4))
-    store = ChunkStore(tmp_path)
-    old = chunks(trials, 2)  # the old batch chunking: one path, at most 2 users
-    for c in old:
-        store.save(chunk_id(c), [{"mark": f"{t.condition}/{t.path_index}/{t.user}"} for t in c], 0.0, "batch")
-    rows, timing = run_trials(trials, store, Executor(engine="batch"), 2, "test", show_progress=False)
-    assert timing["chunks_run"] == 0 and timing["chunks_reused"] == 2
-    assert [r["mark"] for r in rows] == [f"{t.condition}/{t.path_index}/{t.user}" for t in trials]
-    # lose one old chunk of the second condition: that condition's chunk runs again, whole
-    for f in tmp_path.joinpath("chunks").iterdir():
-        f.unlink()
-    for c in old[:-1]:
-        store.save(chunk_id(c), [{"mark": "old"} for _ in c], 0.0, "batch")
-    rows, timing = run_trials(trials, store, Executor(engine="batch"), 2, "test", show_progress=False)
-    assert timing["chunks_run"] == 1 and timing["trials_run"] == len(trials) // 2
-    assert all(r.get("mark") == "old" for r in rows[: len(trials) // 2])
-    assert all("mark" not in r and r["condition"] == conds[1].name for r in rows[len(trials) // 2 :])

@@ -18,6 +18,7 @@ import pytest
 import yaml
 
 from pter_lab.cli import main
+from pter_lab.study.runner import rows_digest
 from tests.procs import interrupt_study
 
 REPO = Path(__file__).resolve().parent.parent
@@ -278,7 +279,8 @@ def _damage(rows: list, how: str) -> list:
     "how",
     ["empty row", "condition", "html metric", "nan metric", "inf metric", "bool metric", "float user", "extra key",
      "missing key", "not a mapping", "user param", "null where never null", "one row less", "not JSON",
-     "rows not a list", "deep nesting", "absurd metric", "negative count", "huge energy", "other steps"],
+     "rows not a list", "deep nesting", "absurd metric", "negative count", "huge energy", "other steps",
+     "in range, checksum stale"],
 )  # fmt: skip
 def test_a_damaged_chunk_is_run_again_and_said_so(clean, tmp_path, capsys, how):
     f, src, want = clean
@@ -292,8 +294,12 @@ def test_a_damaged_chunk_is_run_again_and_said_so(clean, tmp_path, capsys, how):
         victim.write_text(json.dumps({"engine": "scalar", "rows": {"a": 1}}), encoding="utf-8")
     elif how == "deep nesting":  # json.loads recurses: RecursionError, not ValueError
         victim.write_text("[" * 100_000 + "]" * 100_000, encoding="utf-8")
-    else:
+    elif how == "in range, checksum stale":  # a plausible value: only the checksum tells
+        data["rows"][0]["path_error_m.rms"] *= 10.0
+        victim.write_text(json.dumps(data), encoding="utf-8")
+    else:  # the checksum made to match: the rows' own check must find it
         data["rows"] = _damage(data["rows"], how)
+        data["rows_sha256"] = rows_digest(data["rows"])
         victim.write_text(json.dumps(data), encoding="utf-8")  # NaN and Infinity as JSON allows them
     code, err = run([str(f), "--out", str(out), "--quiet"], capsys)
     assert code == 0, err
@@ -478,3 +484,120 @@ def test_an_out_whose_chunks_is_a_file_names_that_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"({tmp_path / 'o' / 'chunks'}: File exists), expected a writable folder whose `chunks` is a folder" in err
     assert (tmp_path / "o" / "chunks").read_text() == "mine"
+
+
+# -- chunk files of other code; exports on changed files; an earlier run's figures ---------------
+def test_chunks_of_other_code_are_run_again_never_mixed(clean, tmp_path, capsys, monkeypatch):
+    """A chunk file names the code that computed it: after a code change (another version, an
+    edited checkout) its rows are another model's, so a rerun computes them again and says so;
+    a folder whose files lost half their chunks does not mix the two models' rows."""
+    from pter_lab.study import runner
+
+    f, src, want = clean
+    out = tmp_path / "o"
+    shutil.copytree(src, out)
+    mine = runner.code_fingerprint()
+    chunk_files = sorted((out / "chunks").glob("*.json"))
+    assert {tuple(json.loads(c.read_text())["code"]) for c in chunk_files} == {mine}
+    assert json.loads((out / "summary.json").read_text())["software"]["code"] == mine[1]
+    monkeypatch.setattr(runner, "code_fingerprint", lambda: ("9.9", "0123456789abcdef"))
+    chunk_files[0].unlink()  # an interrupted run of the other code: some chunks of each
+    code, err = run([str(f), "--out", str(out), "--quiet"], capsys)
+    assert code == 0
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "3 chunk files" in lines[0] and "computed by other code" in lines[0], err
+    assert f"pter-lab {mine[0]} with code {mine[1]}" in lines[0] and "pter-lab 9.9 with code 0123456789abcdef" in lines[0]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["timing"]["trials_run"] == 4 and s["timing"]["chunks_reused"] == 0
+    assert s["software"]["code"] == "0123456789abcdef"
+    for c in (out / "chunks").glob("*.json"):
+        assert json.loads(c.read_text())["code"] == ["9.9", "0123456789abcdef"]
+    # a chunk file that names no code (written before files named theirs): run again too
+    victim = sorted((out / "chunks").glob("*.json"))[0]
+    data = json.loads(victim.read_text())
+    del data["code"]
+    victim.write_text(json.dumps(data), encoding="utf-8")
+    code, err = run([str(f), "--out", str(out), "--quiet"], capsys)
+    assert code == 0 and "1 chunk file in" in err and "no code recorded" in err, err
+    assert json.loads((out / "summary.json").read_text())["timing"]["trials_run"] == 1
+
+
+def test_a_chunk_file_s_code_record_is_shown_not_trusted(clean, tmp_path, capsys):
+    f, src, _ = clean
+    out = tmp_path / "o"
+    shutil.copytree(src, out)
+    victim = sorted((out / "chunks").glob("*.json"))[0]
+    data = json.loads(victim.read_text())
+    data["code"] = ["\x1b[2J<script>", "zz"]
+    victim.write_text(json.dumps(data), encoding="utf-8")
+    code, err = run([str(f), "--out", str(out), "--quiet"], capsys)
+    assert code == 0 and "an unreadable code record" in err and "<script>" not in err and "\x1b" not in err
+
+
+def _export_study(tmp_path: Path, capsys) -> tuple[Path, Path, Path]:
+    """A finished tiny study on a copied device file and path file: (results, device, path)."""
+    dev, path = tmp_path / "dev.yaml", tmp_path / "line.yaml"
+    shutil.copy(DEVICE, dev)
+    shutil.copy(PATHS / "offset_circle.yaml", path)
+    f = write(tmp_path, tiny(device="dev.yaml", paths=["line.yaml"], conditions=[{"law": "free"}, {"law": "damping"}]))
+    out = tmp_path / "o"
+    assert run([str(f), "--out", str(out), "--quiet"], capsys)[0] == 0
+    return out / "results.csv", dev, path
+
+
+def test_results_name_the_digests_of_the_files_their_trials_ran_on(tmp_path, capsys):
+    import csv
+
+    from pter_lab.config import load_yaml
+    from pter_lab.paths import load_path
+    from pter_lab.study.trials import digest, freeze
+
+    results, dev, path = _export_study(tmp_path, capsys)
+    rows = list(csv.DictReader(results.open(encoding="utf-8")))
+    assert {r["path_digest"] for r in rows} == {digest(freeze(load_path(path).to_dict()))}
+    assert {r["device_digest"] for r in rows} == {digest(freeze(load_yaml(dev)[0]))}
+    assert all(len(r["path_digest"]) == 16 for r in rows)
+
+
+@pytest.mark.parametrize("changed", ["device", "path"])
+def test_export_refuses_a_file_changed_since_the_study(tmp_path, capsys, changed):
+    """A row replays exactly only on the files it ran on: a device or path file edited since
+    the study is refused (naming the row, the column and the file), and accepted again once
+    restored; an edit that leaves the contents as read (a comment) is not a change."""
+    results, dev, path = _export_study(tmp_path, capsys)
+    victim = dev if changed == "device" else path
+    text = victim.read_text(encoding="utf-8")
+    victim.write_text("# a comment, the same contents\n" + text, encoding="utf-8")
+    scenario = tmp_path / "trial.yaml"
+    assert main(["study", "export", str(results), "3", "--out", str(scenario)]) == 0
+    if changed == "device":
+        edited = text.replace("m11: 0.060", "m11: 0.061")
+    else:
+        edited = text.replace("radius: 0.08", "radius: 0.081")
+    assert edited != text
+    victim.write_text(edited, encoding="utf-8")
+    capsys.readouterr()
+    line = bad(["export", str(results), "3", "--out", str(tmp_path / "t2.yaml")], capsys,
+               str(results), "row 3, column " + changed + "_digest", "has changed since the study ran", str(victim))
+    assert "Traceback" not in line
+    assert not (tmp_path / "t2.yaml").exists()
+    victim.write_text(text, encoding="utf-8")
+    assert main(["study", "export", str(results), "3", "--out", str(tmp_path / "t2.yaml")]) == 0
+
+
+def test_an_earlier_run_s_figures_do_not_stay_beside_a_report_without_them(tmp_path, capsys, monkeypatch):
+    """Without matplotlib a study writes no figures: an earlier run's, which show other
+    results, are removed and the run says so."""
+    from pter_lab.study import outputs
+
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "ci.png").write_bytes(b"an earlier run's figure")
+    monkeypatch.setattr(outputs, "write_figures", lambda summary, tmp: [])  # as without matplotlib
+    code = main(["study", str(f), "--out", str(out), "--quiet"])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert not (out / "ci.png").exists() and (out / "report.md").exists()
+    assert "figures: none (matplotlib not installed); removed the earlier run's ci.png" in text
+

@@ -22,6 +22,7 @@ the law's own :meth:`Law.control`:
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -109,7 +110,7 @@ def _choice(value: Any, source: str, field: str, names: dict[str, float]) -> flo
     if isinstance(value, str):
         if value.lower() in names:
             return names[value.lower()]
-    elif isinstance(value, (int, float)) and value in (0, 1):
+    elif isinstance(value, numbers.Real) and value in (0, 1):
         return float(value)
     expected = " or ".join(f"{k!r}" for k in names) + ", or 0 or 1"
     raise InputError(source, field, show(value), expected)

@@ -98,6 +98,8 @@ def cmd_study(args: argparse.Namespace) -> int:
         return 143 if isinstance(exc, Terminated) else 130
     print((out / "report.md").read_text(encoding="utf-8"))
     figs = ", ".join(summary.get("figures") or []) or "none (matplotlib not installed)"
+    if summary.get("figures_removed"):  # an earlier run's, which would show other results
+        figs += f"; removed the earlier run's {', '.join(summary['figures_removed'])}"
     print(f"wrote {out}/results.csv, summary.json, report.md; figures: {figs}")
     return 0
 

@@ -25,20 +25,23 @@ from typing import Any
 
 import yaml
 
-from pter_lab.config import MAX_NAME_CHARS, MAX_SEED, check_string, plain_float, plain_int
+from pter_lab.config import MAX_NAME_CHARS, MAX_SEED, check_string, load_yaml, plain_float, plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs, check_target, same_file
 from pter_lab.physics.device import BUILT_IN_DEVICES
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.study.outputs import iter_csv
-from pter_lab.study.trials import ID_COLUMNS, Trial, freeze
+from pter_lab.study.trials import ID_COLUMNS, Trial, digest, freeze
 from pter_lab.users import PARAM_NAMES, FollowerParams
 
-REQUIRED_COLUMNS: tuple[str, ...] = tuple(c for c in ID_COLUMNS if c != "noise") + tuple(
+OPTIONAL_COLUMNS: tuple[str, ...] = ("noise", "path_digest", "device_digest")
+"""Columns read where they are there: results written before them have none (``noise``: the
+default generator's; the digests: the files cannot be checked, and the replay is exact only if
+they are unchanged)."""
+REQUIRED_COLUMNS: tuple[str, ...] = tuple(c for c in ID_COLUMNS if c not in OPTIONAL_COLUMNS) + tuple(
     f"user.{n}" for n in PARAM_NAMES
 )
-"""The columns an export needs (a results.csv of pter-lab study has them all; ``noise``, the
-sensor-noise generator, is read where it is there: results written before it are the default's)."""
+"""The columns an export needs (a results.csv of pter-lab study has them all)."""
 HEADER = "# Exported by pter-lab study export: replays one trial of a study exactly.\n"
 
 
@@ -86,6 +89,15 @@ def _check_file_name(row: dict[str, str], key: str, source: str, what: str) -> s
     return value
 
 
+def _check_digest(row: dict[str, str], column: str, now: str, source: str, what: str, file: str) -> None:
+    """The file a row ran on is unchanged (its contents' digest is the row's), else an
+    :class:`InputError`: a replay on a changed file would not be the trial."""
+    if row[column] != now:
+        raise InputError(source, _where(row.get("row", "?"), column), _cell(row[column]),
+                         f"the digest of the {what} file {file} as it is now ({now}): it has changed since the "
+                         f"study ran; restore the {what} the study ran on, or run the study again")  # fmt: skip
+
+
 def trial_from_row(row: dict[str, str], source: str) -> Trial:
     """Rebuild the trial of one results row (every value it takes checked; its path file read)."""
     from pter_lab.paths import load_path
@@ -114,11 +126,19 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
     device = row["device"]
     if device not in BUILT_IN_DEVICES:
         device = _check_file_name(row, "device", source, "device file")
+        if row.get("device_digest"):
+            try:
+                data, _ = load_yaml(device)
+            except InputError as exc:
+                raise _file_error(exc, source, n, "device", device, "a device file") from None
+            _check_digest(row, "device_digest", digest(freeze(data)), source, "device", device)
     pfile = _check_file_name(row, "path_file", source, "path file")
     try:
         path = load_path(pfile)
     except InputError as exc:
         raise _file_error(exc, source, n, "path_file", pfile, "a path file") from None
+    if row.get("path_digest"):
+        _check_digest(row, "path_digest", digest(freeze(path.to_dict())), source, "path", pfile)
     return Trial(_text(row, "phase", source), _num(row, "user", source, plain_int), user_seed, user, 0, pfile,
                  freeze(path.to_dict()), _text(row, "condition", source), check_string(row["law"], source,
                  _where(n, "law")), check_string(row["translator"], source, _where(n, "translator")) or None,

@@ -113,6 +113,7 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
         "baseline": spec.baseline, "sweep": sweep_info, "n_resamples": stats.N_RESAMPLES,
         "metrics": metrics, "timing": timing,
         "population": {k: list(v) for k, v in spec.population.ranges.items()},
+        "software": software(),
     }  # fmt: skip
     # every output at once, renamed into place only when all are written (an interrupted or
     # failed write leaves the previous run's outputs whole)
@@ -124,8 +125,41 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
         written.write("report.md", lambda f: f.write_text(outputs.report_markdown(summary), encoding="utf-8"))
         # both figures under one key (an OSError is named by --out as any output's)
         written.write("ci.png", lambda _: figures.extend(outputs.write_figures(summary, tmp)))
-        for name in set(outputs.FIGURES) - set(figures):  # no matplotlib: the figures there stay as they were
+        for name in set(outputs.FIGURES) - set(figures):  # no matplotlib: nothing to rename into place
             written.release(name)
         written.commit()
     summary["figures"] = figures
+    # an earlier run's figures would sit beside this report showing other results: removed, and said
+    summary["figures_removed"] = [name for name in outputs.FIGURES if name not in figures and _remove_file(out / name)]
     return summary
+
+
+def _remove_file(f: Path) -> bool:
+    """Remove ``f`` if it is a regular file (not a link, a folder); whether it was removed."""
+    if entry_kind(f) != "file":
+        return False
+    try:
+        f.unlink()
+    except OSError:
+        return False
+    return True
+
+
+def software() -> dict[str, str | None]:
+    """What computed the rows: pter-lab's version and :func:`~pter_lab.study.runner.code_fingerprint`
+    (the chunk files record it too), and the versions of the libraries whose arithmetic they
+    depend on (numpy's vector loops differ between builds at round-off; numba compiles the
+    batch kernels)."""
+    import importlib.metadata
+    import platform
+
+    from pter_lab.study.runner import code_fingerprint
+
+    version, code = code_fingerprint()
+    out: dict[str, str | None] = {"pter_lab": version, "code": code, "python": platform.python_version()}
+    for lib in ("numpy", "scipy", "numba"):
+        try:
+            out[lib] = importlib.metadata.version(lib)
+        except importlib.metadata.PackageNotFoundError:
+            out[lib] = None
+    return out

@@ -32,6 +32,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 import stat
 import sys
 import time
@@ -145,17 +146,6 @@ def _batch_chunks(trials: Sequence[Trial], users: int, key: Callable[[Trial], tu
     return [sorted(c, key=lambda t: (cond_order[t.condition], t.path_index, t.user)) for c in out]
 
 
-def _earlier_batch_chunks(trials: Sequence[Trial], chunk: int) -> list[tuple[list[Trial], str]]:
-    """(chunk, id) of every chunking the batch engine used before, newest first: a chunk a
-    study finished then is reused where it covers one of today's."""
-    users = max(chunk, BATCH_MIN_USERS)
-    out = [(c, chunk_id(c, "batch")) for c in _batch_chunks(  # one translator a batch
-        trials, users, lambda t: (t.phase, t.law, t.translator), lambda pairs, members: pairs >= users)]
-    out += [(c, chunk_id(c, "batch")) for c in _batch_chunks(  # one condition a batch
-        trials, users, lambda t: (t.phase, t.condition), lambda pairs, members: True)]
-    return out + [(c, chunk_id(c)) for c in chunks(trials, chunk)]  # the scalar engine's chunks, one path each
-
-
 def chunk_id(trials: Sequence[Trial], engine: str = "scalar") -> str:
     """The chunk's file name: a hash of its trials (and of the engine, but for the scalar
     engine, whose ids are those of studies run before the engines were told apart; and of the
@@ -227,6 +217,12 @@ def _hms(s: float) -> str:
 class ChunkStore:
     """Finished chunks in ``OUT/chunks``: one JSON file each, written atomically.
 
+    A chunk file records the :func:`code_fingerprint` of the pter-lab that computed its rows and
+    a checksum of them (:func:`rows_digest`). :meth:`load` takes rows of this code only: a file
+    of other code (another version, an edited checkout, one written before files recorded it) is
+    noted in :attr:`stale` and run again, so a folder never mixes two models' rows; a file
+    whose rows do not match their checksum is damaged.
+
     With ``verify`` (what :func:`pter_lab.study.run.run_study` uses), :meth:`load` given the
     chunk's trials returns its rows only if each is what its trial gives
     (:func:`~pter_lab.study.trials.row_problem`); a chunk that is not is noted in
@@ -242,6 +238,8 @@ class ChunkStore:
         self.verify = verify
         self.damaged: list[tuple[str, str]] = []
         """``(file name, problem)`` of each chunk file found damaged (and run again)."""
+        self.stale: list[tuple[str, str]] = []
+        """``(file name, the code it names)`` of each chunk file computed by other code (run again)."""
         self._created = [d for d in (*reversed(self.dir.parents), self.dir) if not d.exists()]
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
@@ -291,13 +289,16 @@ class ChunkStore:
             return self._damaged(f, "not a chunk file (no list of rows)")
         if data.get("engine", "scalar") != engine:
             return None  # another engine's rows (the same bits only with the compiled kernels)
+        code = data.get("code")
+        if code != list(code_fingerprint()):  # rows of another model (or of code before chunks said theirs)
+            self.stale.append((f.name, _code_text(code)))
+            return None
         rows = data["rows"]
+        if data.get("rows_sha256") != rows_digest(rows):
+            return self._damaged(f, "its rows are not the ones it was written with (their checksum differs)")
         if trials is not None:
             if len(rows) != len(trials):
                 return self._damaged(f, f"{len(rows)} rows for {len(trials)} trials")
-            for t, r in zip(trials, rows):  # rows written before the noise column: the default's
-                if isinstance(r, dict) and "noise" not in r and t.noise == DEFAULT_NOISE:
-                    r["noise"] = DEFAULT_NOISE
             if self.verify:
                 for k, (t, r) in enumerate(zip(trials, rows)):
                     problem = row_problem(t, r)
@@ -313,7 +314,9 @@ class ChunkStore:
         f = self.file(cid)
         tmp = f.with_suffix(f".tmp{os.getpid()}")
         try:
-            tmp.write_text(json.dumps({"engine": engine, "wall_s": wall, "rows": rows}), encoding="utf-8")
+            data = {"engine": engine, "code": list(code_fingerprint()), "wall_s": wall,
+                    "rows_sha256": rows_digest(rows), "rows": rows}  # fmt: skip
+            tmp.write_text(json.dumps(data), encoding="utf-8")
             os.replace(tmp, f)
         except OSError as exc:
             raise InputError("command line", "--out", str(f), f"a writable chunk file ({exc.strerror})") from None
@@ -337,6 +340,23 @@ def code_fingerprint() -> tuple[str, str]:
     for f in sorted([*root.rglob("*.py"), *root.glob("data/*.yaml")]):
         h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     return pter_lab.__version__, h.hexdigest()[:16]
+
+
+def _code_text(code: Any) -> str:
+    """A :func:`code_fingerprint` as messages say it (what a chunk file holds: shown, not trusted)."""
+    if code is None:
+        return "no code recorded: written by a pter-lab before chunk files named theirs"
+    if (isinstance(code, (list, tuple)) and len(code) == 2 and all(isinstance(c, str) for c in code)
+            and re.fullmatch(r"[\w.+-]{1,40}", code[0], re.ASCII)
+            and re.fullmatch(r"[0-9a-f]{1,64}", code[1])):  # fmt: skip
+        return f"pter-lab {code[0]} with code {code[1]}"
+    return "an unreadable code record"
+
+
+def rows_digest(rows: Any) -> str:
+    """SHA-256 of a chunk's rows as canonical JSON: a chunk file records it, and a file whose
+    rows were changed since (an edit, a disk error that still parses) is run again."""
+    return hashlib.sha256(json.dumps(rows, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def _other_code(theirs: Sequence[str], mine: tuple[str, str]) -> str:
@@ -724,16 +744,6 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
         rows = store.load(cid, engine, work[i])
         if rows is not None:
             done[i] = rows
-    if engine == "batch" and len(done) < len(work):
-        legacy: dict[int, dict] = {}
-        for c, cid in _earlier_batch_chunks(trials, chunk):
-            rows = store.load(cid, "batch", c)
-            if rows is not None:
-                legacy.update(zip(map(id, c), rows))
-        for i, c in enumerate(work):
-            if i not in done and all(id(t) in legacy for t in c):
-                done[i] = [legacy[id(t)] for t in c]
-                store.save(ids[i], done[i], 0.0, engine)
     # the costliest chunks first (steps × the law's relative step cost), so that two workers do
     # not end on one slow chunk; the rows do not depend on the order
     todo = sorted((i for i in range(len(work)) if i not in done), key=lambda i: -_cost(work[i]))
@@ -743,6 +753,12 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
         print(f"pter-lab study: {label}: damaged chunk file {store.dir / name}{more}: {problem}; running "
               f"{'it' if not more else 'them'} again", file=sys.stderr)  # fmt: skip
         store.damaged.clear()
+    if store.stale:
+        n = len(store.stale)
+        print(f"pter-lab study: {label}: {n} chunk file{'s' * (n != 1)} in {store.dir} computed by other code "
+              f"({store.stale[0][1]}; this is {_code_text(code_fingerprint())}): running "
+              f"{'it' if n == 1 else 'them'} again", file=sys.stderr)  # fmt: skip
+        store.stale.clear()
     prog = Progress(len(trials), label, enabled=show_progress)
     prog.skip(sum(len(work[i]) for i in done))
     wall_chunks = 0.0

@@ -13,6 +13,8 @@ Rows never depend on the chunk, the process or the machine: every seed belongs t
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -26,8 +28,8 @@ from pter_lab.users import FollowerParams, UserSpec
 
 # Columns of the results CSV that say which trial a row is (then law params, user params, metrics).
 ID_COLUMNS: tuple[str, ...] = (
-    "row", "phase", "user", "user_seed", "path", "path_file", "condition", "law", "translator",
-    "device", "duration", "dt", "sensors", "sensor_seed", "noise",
+    "row", "phase", "user", "user_seed", "path", "path_file", "path_digest", "condition", "law", "translator",
+    "device", "device_digest", "duration", "dt", "sensors", "sensor_seed", "noise",
 )  # fmt: skip
 
 
@@ -159,6 +161,14 @@ def freeze(obj: Any) -> Any:
     return obj
 
 
+@lru_cache(maxsize=64)
+def digest(data: tuple[tuple[str, Any], ...]) -> str:
+    """A short SHA-256 (16 hex digits) of a frozen mapping (:func:`freeze`): of the path geometry
+    and the device file a trial ran on, so that an export can tell that a file has changed since."""
+    text = json.dumps(_thaw(data), sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def _thaw(obj: Any) -> Any:
     if isinstance(obj, tuple) and len(obj) == 2 and obj[0] == "__list__":
         return [_thaw(v) for v in obj[1]]
@@ -216,8 +226,10 @@ def identity_row(t: Trial) -> dict[str, Any]:
     """The columns of a results row that come from the trial itself (all but the metrics)."""
     row: dict[str, Any] = {
         "phase": t.phase, "user": t.user, "user_seed": t.user_seed, "path": _path(t.path_data).name,
-        "path_file": t.path_file, "condition": t.condition, "law": t.law, "translator": t.translator or "",
-        "device": t.device_spec, "duration": t.duration, "dt": t.dt,
+        "path_file": t.path_file, "path_digest": digest(t.path_data), "condition": t.condition, "law": t.law,
+        "translator": t.translator or "", "device": t.device_spec,
+        "device_digest": digest(t.device_data) if isinstance(t, DeviceFileTrial) else "", "duration": t.duration,
+        "dt": t.dt,
         "sensors": "ideal" if t.sensors_ideal else "realistic", "sensor_seed": t.sensor_seed,
         "noise": t.noise,
     }  # fmt: skip
