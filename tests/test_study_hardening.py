@@ -506,7 +506,8 @@ def test_chunks_of_other_code_are_run_again_never_mixed(clean, tmp_path, capsys,
     assert code == 0
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and "3 chunk files" in lines[0] and "computed by other code" in lines[0], err
-    assert f"pter-lab {mine[0]} with code {mine[1]}" in lines[0] and "pter-lab 9.9 with code 0123456789abcdef" in lines[0]
+    assert f"pter-lab {mine[0]} with code {mine[1]}" in lines[0]
+    assert "pter-lab 9.9 with code 0123456789abcdef" in lines[0]
     s = json.loads((out / "summary.json").read_text())
     assert s["timing"]["trials_run"] == 4 and s["timing"]["chunks_reused"] == 0
     assert s["software"]["code"] == "0123456789abcdef"
