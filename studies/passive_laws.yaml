@@ -24,7 +24,7 @@ conditions:
   - {law: velocity_field, translator: [cone, geometric, naive]}
   - {law: impedance, translator: [cone, geometric, naive]}
   - {law: direct}                                              # commands brake capacities itself
-  - {law: predictive, translator: cone}   # its translator only adds one candidate; ~6x the cost
+  - {law: predictive, translator: cone}   # its translator only adds one candidate; ~7x the cost (scalar engine; ~3x on the batch one)
   - {law: active}                                              # ideal motors: the active twin
 baseline: free
 sweep:

@@ -54,3 +54,15 @@ def test_the_wheel_holds_every_bundled_file_in_the_checkouts_layout(tmp_path):
         assert f"{share}scenarios/{ref}".replace("scenarios/../", "") in names, (f.name, ref)
     for ref in yaml.safe_load((REPO / "studies" / "passive_laws.yaml").read_text())["paths"]:
         assert f"{share}studies/{ref}".replace("studies/../", "") in names, ref
+
+
+def test_the_bundled_guided_drags_are_what_their_generator_writes():
+    """scenarios/guided_*.yaml are generated (tools/make_scenarios.py): ``--check`` writes
+    nothing and finds every file as the generator would write it."""
+    repo = Path(__file__).resolve().parent.parent
+    before = {f: f.stat().st_mtime_ns for f in (repo / "scenarios").glob("guided_*.yaml")}
+    done = subprocess.run([sys.executable, str(repo / "tools" / "make_scenarios.py"), "--check"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.count("same") == len(before) == 7
+    assert {f: f.stat().st_mtime_ns for f in before} == before

@@ -311,3 +311,25 @@ def test_exported_style_scenario_runs_from_a_file(tmp_path):
     s = Session.from_scenario(sc)
     s.run(sc.steps)
     assert math.isfinite(s.metrics(scenario="t", wall_time=0)["path_error_m"]["rms"])
+
+
+def test_the_files_page_gives_every_follower_default_and_limit_as_the_code_has_them():
+    """docs/files.md's table of a scenario user's parameters: the default, the accepted range
+    and the population's range of each, as the code has them (a user reads the file, not the code)."""
+    from pter_lab.users.follower import PARAM_BOUNDS, PARAM_NAMES
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "files.md").read_text(encoding="utf-8")
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 5 and cells[0].startswith("`") and cells[0].strip("`") in PARAM_NAMES:
+            rows[cells[0].strip("`")] = cells
+    assert list(rows) == list(PARAM_NAMES)
+    d = FollowerParams()
+    for name, (_, _, default, accepted, population) in rows.items():
+        assert float(default) == getattr(d, name), name
+        lo, hi = (float(v) for v in accepted.strip("[]").split(","))
+        assert (lo, hi) == PARAM_BOUNDS[name], name
+        a, b = DEFAULT_RANGES[name]
+        got = population.split(" ")[0].split("–")
+        assert (float(got[0]), float(got[-1])) == (a, b), name

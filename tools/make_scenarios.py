@@ -9,6 +9,7 @@ that disagrees with the path). Deterministic: the seed fixes everything.
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from pathlib import Path
@@ -113,16 +114,28 @@ HEADER = (
 )
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="Write the bundled guided drags, scenarios/guided_*.yaml (deterministic).")
+    ap.add_argument("--check", action="store_true",
+                    help="write nothing: exit 1 if a bundled file differs from what the generator writes")
+    a = ap.parse_args(argv)
     out = REPO / "scenarios"
     out.mkdir(exist_ok=True)
+    differ = 0
     for name, (duration, wander, seed) in GUIDED.items():
         text = HEADER + yaml.safe_dump(
             guided(name, duration, wander, seed), sort_keys=False, default_flow_style=None, width=100
         )
-        (out / f"guided_{name}.yaml").write_text(text, encoding="utf-8")
-        print("wrote", out / f"guided_{name}.yaml")
+        f = out / f"guided_{name}.yaml"
+        if a.check:
+            same = f.is_file() and f.read_text(encoding="utf-8") == text
+            differ += not same
+            print(("same   " if same else "DIFFERS"), f)
+            continue
+        f.write_text(text, encoding="utf-8")
+        print("wrote", f)
+    return 1 if differ else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
