@@ -19,11 +19,14 @@ from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs
 from pter_lab.plotting import pyplot
 
+DEVICE_HELP = "device file, or `default` or `decoupled` (the bundled P-TER and its m12 = 0 twin; default: default)"
+"""``--device``'s help, of ``capability`` and ``paths check``."""
+
 
 def add_parser(sub) -> None:
     c = sub.add_parser("capability", help="a figure: the achievable-force set across the workspace")
     c.add_argument("--out", required=True, metavar="OUT.png", help="the figure: .png, .pdf or .svg (needs matplotlib)")
-    c.add_argument("--device", default="default", help="device file, or default or decoupled (the bundled P-TER and its m12 = 0 twin; default: default)")
+    c.add_argument("--device", default="default", help=DEVICE_HELP)
     c.add_argument("--grid", type=plain_int, default=60, help="joint-angle grid per axis (2–400, default 60)")
     c.set_defaults(func=cmd_capability)
 

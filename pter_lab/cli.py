@@ -325,7 +325,9 @@ def build_parser() -> argparse.ArgumentParser:
     psub = pa.add_subparsers(dest="paths_command", required=True, parser_class=_Parser)
     chk = psub.add_parser("check", help="validate path files against the device workspace")
     chk.add_argument("files", nargs="+")
-    chk.add_argument("--device", default="default", help="device file, or default or decoupled (the bundled P-TER and its m12 = 0 twin; default: default)")
+    from pter_lab.capability_cli import DEVICE_HELP
+
+    chk.add_argument("--device", default="default", help=DEVICE_HELP)
     chk.set_defaults(func=cmd_paths_check)
 
     from pter_lab.study.cli import add_parser as add_study_parser
