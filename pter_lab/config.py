@@ -500,24 +500,25 @@ U+200B is not seen), line and paragraph separators."""
 
 def plain_int(text: str) -> int:
     """An integer written as text (a flag's value, argparse ``type=``; a CSV cell): Python's
-    ``int`` without its underscores (``--users 1_0`` was 10; YAML 1.2 numbers have none).
+    ``int`` without its underscores (``--users 1_0`` was 10; YAML 1.2 numbers have none) and
+    with ASCII digits only (``int`` reads ``١٢``, Arabic-Indic digits, as 12).
 
     Raises:
-        ValueError: not an integer, or one with an underscore.
+        ValueError: not an integer, or one with an underscore or a non-ASCII character.
     """
-    if "_" in text:
+    if "_" in text or not text.isascii():
         raise ValueError(text)
     return int(text)
 
 
 def plain_float(text: str) -> float:
     """A number written as text (a flag's value, a trace's or results.csv's cell): Python's
-    ``float`` without underscores.
+    ``float`` without underscores, in ASCII (as :func:`plain_int`).
 
     Raises:
-        ValueError: not a number, or one with an underscore.
+        ValueError: not a number, or one with an underscore or a non-ASCII character.
     """
-    if "_" in text:
+    if "_" in text or not text.isascii():
         raise ValueError(text)
     return float(text)
 

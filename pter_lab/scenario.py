@@ -44,7 +44,7 @@ import yaml
 from pter_lab.config import MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml, show
 from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
-from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
+from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey, check_coupling_step
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.users import UserSpec, check_correction_step
 
@@ -157,6 +157,8 @@ class Scenario:
         start = _start(f, device)
         hand, script = _hand(f, duration)
         user = _user(f, path, script, dt)
+        arm, where = (hand, "hand") if user is None else (user.params, "user.params")
+        check_coupling_step((arm.stiffness,) * 2, (arm.damping,) * 2, device.least_handle_mass(), dt, f.source, where)
         f.done()
         return cls(name, device, path, Controller(law, translator, params), duration, dt, sensors == "ideal",
                    seed, start, hand, script, f.source, device_spec, path_spec, user, noise)  # fmt: skip

@@ -548,7 +548,8 @@ def test_a_step_the_physics_cannot_compute_exits_1_with_one_line(tmp_path, capsy
                          "elbow: [25, 155]}": "joint_limits_deg: none"})  # fmt: skip
     write(tmp_path, dev, "dev.yaml")
     sc = write(tmp_path, "version: 1\ndevice: dev.yaml\ncontroller: {law: free}\nduration: 1.0\ndt: 0.05\n"
-                         "sensors: ideal\nstart: {joints_deg: [0, 90], joint_velocity_deg_s: [36000, -36000]}\n")
+                         "sensors: ideal\nstart: {joints_deg: [0, 90], joint_velocity_deg_s: [36000, -36000]}\n"
+                         "hand: {stiffness: 0, damping: 0}\n")  # no hand (a spring sampled at 20 Hz is refused)
     err = run_err(capsys, "run", str(sc), "--json", str(tmp_path / "m.json"), code=1)
     assert "simulation failed at t = " in err and "step 1 of 20" in err and "no output written" in err
     err = run_err(capsys, "compare", str(sc), "--json", str(tmp_path / "m.json"), code=1)
@@ -695,6 +696,11 @@ def test_any_file_inside_the_ranges_runs_or_fails_with_one_line(tmp_path_factory
     if rng.random() < 0.5:
         scenario["path"] = str(REPO / "paths" / "straight_line.yaml")
     (tmp / "dev.yaml").write_text(json.dumps(device))  # JSON is YAML
+    if rng.random() < 0.7:  # most runs: a hand the coupling check lets through (else it is refused)
+        mass = Device.from_yaml(tmp / "dev.yaml").least_handle_mass()
+        k = rng.random() * min(mass / dt**2, config.bound("stiffness").high)
+        b_lo, b_hi = 0.5 * k * dt, min(mass / dt, config.bound("damping").high)
+        scenario["hand"].update(stiffness=k, damping=rng.uniform(b_lo, max(b_lo, b_hi)))
     (tmp / "s.yaml").write_text(json.dumps(scenario))
     out = tmp / "m.json"
     stderr = StringIO()
@@ -712,7 +718,7 @@ def test_any_file_inside_the_ranges_runs_or_fails_with_one_line(tmp_path_factory
         assert m["passivity"]["violations"] == 0 or m["law"] == "active"
     else:
         assert err.count("\n") == 0 and "Traceback" not in err and not out.exists(), err
-        assert ("simulation failed" in err) if code == 1 else ("workspace" in err), err
+        assert ("simulation failed" in err) if code == 1 else ("workspace" in err or ": hand." in err), err
 
 
 def test_text_lines_bound_each_line_and_the_whole_and_drop_one_bom():
@@ -762,7 +768,8 @@ def test_a_replay_of_a_scenario_the_physics_cannot_compute_is_one_line(tmp_path,
                          "elbow: [25, 155]}": "joint_limits_deg: none"})  # fmt: skip
     write(tmp_path, dev, "dev.yaml")
     sc = write(tmp_path, "version: 1\ndevice: dev.yaml\ncontroller: {law: free}\nduration: 1.0\ndt: 0.05\n"
-                         "sensors: ideal\nstart: {joints_deg: [0, 90], joint_velocity_deg_s: [36000, -36000]}\n")
+                         "sensors: ideal\nstart: {joints_deg: [0, 90], joint_velocity_deg_s: [36000, -36000]}\n"
+                         "hand: {stiffness: 0, damping: 0}\n")  # no hand (a spring sampled at 20 Hz is refused)
     with pytest.raises(InputError) as info:
         load_replay(sc)
     assert "a run that fails at t = 0 s (step 1 of 20" in info.value.found

@@ -138,9 +138,10 @@ def test_a_released_output_leaves_no_file_and_the_old_one_alone(tmp_path):
     assert _listing(tmp_path) == ["ci.png", "r.csv"]
 
 
-def test_a_study_that_draws_no_figures_commits_none_and_keeps_old_ones(tmp_path, monkeypatch):
+def test_a_study_that_draws_no_figures_commits_none_and_removes_old_ones(tmp_path, monkeypatch, capsys):
     """Without matplotlib write_figures draws nothing: its reserved files are released, so no
-    empty ci.png is committed and an earlier run's figures stay as they were."""
+    empty ci.png is committed, and an earlier run's figures, which show other results, are
+    removed (not left beside the new report), and the run says so."""
     from pter_lab.study import outputs
 
     f = write(tmp_path, tiny())
@@ -149,5 +150,5 @@ def test_a_study_that_draws_no_figures_commits_none_and_keeps_old_ones(tmp_path,
     (out / "ci.png").write_bytes(b"earlier figure")
     monkeypatch.setattr(outputs, "write_figures", lambda summary, files: [])
     assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
-    assert (out / "ci.png").read_bytes() == b"earlier figure" and not (out / "differences.png").exists()
-    assert _listing(out) == ["chunks", "ci.png", "report.md", "results.csv", "summary.json"]
+    assert "figures: none (matplotlib not installed); removed the earlier run's ci.png" in capsys.readouterr().out
+    assert _listing(out) == ["chunks", "report.md", "results.csv", "summary.json"]

@@ -586,19 +586,28 @@ def test_export_refuses_a_file_changed_since_the_study(tmp_path, capsys, changed
     assert main(["study", "export", str(results), "3", "--out", str(tmp_path / "t2.yaml")]) == 0
 
 
-def test_an_earlier_run_s_figures_do_not_stay_beside_a_report_without_them(tmp_path, capsys, monkeypatch):
-    """Without matplotlib a study writes no figures: an earlier run's, which show other
-    results, are removed and the run says so."""
-    from pter_lab.study import outputs
+@pytest.mark.parametrize("engine", ["scalar", "batch"])
+def test_a_step_the_physics_cannot_compute_is_one_line_naming_the_trial(tmp_path, capsys, monkeypatch, engine):
+    """As `run` says it: exit 1, one line naming the trial(s) and the time, no traceback. (The
+    failure is raised by the `impedance` law after 20 steps: a device whose step really fails is
+    refused by the files' checks now.)"""
+    from pter_lab.batch.control.impedance import BatchImpedance
+    from pter_lab.control.impedance import Impedance
+    from pter_lab.physics.dynamics import StepError
 
+    cls = Impedance if engine == "scalar" else BatchImpedance
+    real, calls = cls.control, {"n": 0}
+
+    def control(self, *a, **kw):
+        calls["n"] += 1
+        if calls["n"] > 20:
+            raise StepError("the implicit midpoint step did not converge (injected)")
+        return real(self, *a, **kw)
+
+    monkeypatch.setattr(cls, "control", control)
     f = write(tmp_path, tiny())
-    out = tmp_path / "o"
-    out.mkdir()
-    (out / "ci.png").write_bytes(b"an earlier run's figure")
-    monkeypatch.setattr(outputs, "write_figures", lambda summary, tmp: [])  # as without matplotlib
-    code = main(["study", str(f), "--out", str(out), "--quiet"])
-    text = capsys.readouterr().out
-    assert code == 0
-    assert not (out / "ci.png").exists() and (out / "report.md").exists()
-    assert "figures: none (matplotlib not installed); removed the earlier run's ci.png" in text
-
+    code, err = run([str(f), "--out", str(tmp_path / "o"), "--quiet", "--engine", engine], capsys)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 1 and len(lines) == 1, err
+    assert lines[0].startswith("pter-lab study: simulation failed in ") and "under impedance+cone" in lines[0]
+    assert "at t = 0.02 s" in lines[0] and "(injected)" in lines[0] and "finished chunks are kept" in lines[0]

@@ -48,6 +48,9 @@ class Param:
     whole: bool = False
     """A whole number (a count, a switch or a choice): a fraction is an error, not rounded, and a
     study's random sweep draws it from the integers of its range."""
+    least_nonzero: float = 0.0
+    """Least value other than 0 (0 is "none"): below it a value divides into overflow (an
+    apparent mass of 1e-300 kg asks for an infinite torque)."""
 
 
 class Observation(NamedTuple):
@@ -114,6 +117,15 @@ def _choice(value: Any, source: str, field: str, names: dict[str, float]) -> flo
         return float(value)
     expected = " or ".join(f"{k!r}" for k in names) + ", or 0 or 1"
     raise InputError(source, field, show(value), expected)
+
+
+def _check_param(q: Param, value: Any, source: str, field: str) -> float:
+    """One value of ``q``: a number in its range (whole where it is), and 0 or at least its
+    :attr:`Param.least_nonzero`."""
+    v = check_number(value, source, field, minimum=q.minimum, maximum=q.maximum, integer=q.whole)
+    if 0.0 < abs(v) < q.least_nonzero:
+        raise InputError(source, field, show(value), f"0 (none) or at least {q.least_nonzero:g} {q.unit}")
+    return v
 
 
 class Law:
@@ -220,11 +232,7 @@ class Law:
         :attr:`Param.whole` parameter must be a whole number. ``estimator`` also takes its name
         (``filter``, ``kalman``), ``lag_compensation`` on/off or a YAML boolean."""
         est = {n: float(i) for i, n in enumerate(ESTIMATOR_NAMES)}
-        spec = {
-            q.name: (lambda v, f, q=q: check_number(v, source, f, minimum=q.minimum, maximum=q.maximum,
-                                                    integer=q.whole))  # fmt: skip
-            for q in cls.params
-        }
+        spec = {q.name: (lambda v, f, q=q: _check_param(q, v, source, f)) for q in cls.params}
         if any(q is ESTIMATOR for q in cls.params):
             spec["estimator"] = lambda v, f: _choice(v, source, f, est)
         if any(q is LAG_COMPENSATION for q in cls.params):

@@ -34,8 +34,8 @@ class Impedance(PathLaw):
         Param("stiffness", 3000.0, "N/m", "spring along the path normal", 0.0, 20000.0, 50.0),
         Param("damping", 60.0, "N·s/m", "damper along the path normal", 0.0, 500.0, 1.0),
         Param("tangent_damping", 0.0, "N·s/m", "damper along the path tangent", 0.0, 500.0, 1.0),
-        Param("mass", 0.0, "kg", "apparent mass M_x of Eq. 10 (0: τ = Jᵀ f on the device's own dynamics)",
-              0.0, 10.0, 0.05),  # fmt: skip
+        Param("mass", 0.0, "kg", "apparent mass M_x of Eq. 10 (0: τ = Jᵀ f on the device's own dynamics; "
+              "else at least 1e-4)", 0.0, 10.0, 0.05, least_nonzero=1e-4),  # fmt: skip
         SLIP_DEADBAND,
     )
 

@@ -287,6 +287,17 @@ class Device:
         """M(θ) as its entries (m11, m12·cos(θ1−θ2), m22) (kg·m²)."""
         return (self.m11, self.m12 * math.cos(theta1 - theta2), self.m22)
 
+    def least_handle_mass(self) -> float:
+        """A lower bound (kg) on the handle's effective mass, in any direction at any pose:
+        vᵀΛv = dᵀMd / |Jd|² (d = J⁻¹v) is at least λmin(M) / σmax(J)², with λmin(M) at its least
+        where |cos(θ1 − θ2)| = 1 (λmin of [[m11, |m12|], [|m12|, m22]]) and σmax(J)² at its largest
+        at full stretch, (l1² + l2²)/2 + √(((l1² − l2²)/2)² + l1²l2²). 0.213 kg for the bundled
+        device (the least over its poses is 0.351 kg)."""
+        a, b, c = self.m11, abs(self.m12), self.m22
+        lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
+        s1, s2 = self.l1 * self.l1, self.l2 * self.l2
+        return lam / (0.5 * (s1 + s2) + math.hypot(0.5 * (s1 - s2), self.l1 * self.l2))
+
     def centrifugal(self, theta1: float, theta2: float, omega1: float, omega2: float) -> tuple[float, float]:
         """V(θ, θ̇) = (m12·sin(θ1−θ2)·θ̇2², −m12·sin(θ1−θ2)·θ̇1²) (N·m)."""
         s = self.m12 * math.sin(theta1 - theta2)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from math import hypot
 
+from pter_lab.errors import InputError
+
 
 @dataclass(frozen=True)
 class HandParams:
@@ -37,6 +39,38 @@ class HandParams:
         fx = self.stiffness * (target[0] - x[0]) + self.damping * (target_velocity[0] - xdot[0])
         fy = self.stiffness * (target[1] - x[1]) + self.damping * (target_velocity[1] - xdot[1])
         return saturate(fx, fy, self.max_force)
+
+
+def check_coupling_step(stiffness: tuple[float, float], damping: tuple[float, float], mass: float, dt: float,
+                        source: str, field: str) -> None:  # fmt: skip
+    """A spring-damper coupling (the virtual hand, a simulated person's arm) whose force is the
+    step's start's, held over the step, on a handle of effective mass at least ``mass`` (kg,
+    :meth:`Device.least_handle_mass`), stepped every ``dt`` (s); ``stiffness`` (N/m) and
+    ``damping`` (N·s/m) as (least, largest) over the users it is for. Else an
+    :class:`InputError` naming ``field``.stiffness or ``field``.damping:
+
+    - damping ≥ stiffness·dt/2: a spring sampled once a step hands the mass ½·k·Δx² a step
+      more than the spring's energy gives back (Colgate & Schenkel's condition for a sampled
+      spring, b > kT/2); below it the oscillation grows, booked as human work;
+    - damping·dt ≤ mass and stiffness·dt² ≤ mass: within one step the damper and the spring
+      change the handle's velocity by at most its own size (the linear analysis allows twice
+      that on a free mass; the device's implicit step has been seen to diverge nearer the edge).
+    """
+    (_, k_hi), (b_lo, b_hi) = stiffness, damping
+    if b_lo < 0.5 * k_hi * dt:
+        found = f"{b_lo:g} N·s/m with stiffness {k_hi:g} N/m at dt = {dt:g} s"
+        raise InputError(source, f"{field}.damping", found, f"damping >= stiffness·dt/2 = {0.5 * k_hi * dt:.4g} "
+                         "N·s/m (a spring sampled once a step gives the handle energy that grows an oscillation, "
+                         "booked as human work: raise the damping or shorten dt)")  # fmt: skip
+    if b_hi * dt > mass:
+        raise InputError(source, f"{field}.damping", f"{b_hi:g} N·s/m at dt = {dt:g} s",
+                         f"damping <= {mass / dt:.4g} N·s/m (damping·dt at most {mass:.3g} kg, the least effective "
+                         "mass of this device's handle: else the damper overshoots within a step)")  # fmt: skip
+    if k_hi * dt * dt > mass:
+        raise InputError(source, f"{field}.stiffness", f"{k_hi:g} N/m at dt = {dt:g} s",
+                         f"stiffness <= {mass / (dt * dt):.4g} N/m (stiffness·dt² at most {mass:.3g} kg, the least "
+                         "effective mass of this device's handle: else the spring overshoots within a step)",
+                         )  # fmt: skip
 
 
 def saturate(fx: float, fy: float, limit: float) -> tuple[float, float]:

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from pter_lab.study.trials import Trial, trial_row
+from pter_lab.physics.dynamics import StepError
+from pter_lab.study.trials import Trial, describe, trial_row
 
 
 def _batch_key(t: Trial) -> tuple:
@@ -45,7 +46,12 @@ class BatchEngine:
         for idx in groups.values():
             scs = [trials[i].scenario() for i in idx]
             batch = BatchSession.from_scenarios(scs)
-            batch.run(scs[0].steps)
+            try:
+                batch.run(scs[0].steps)
+            except StepError as exc:  # which trials: the study names them
+                first, last = trials[idx[0]], trials[idx[-1]]
+                raise StepError(f"a batch of {len(idx)} trials ({describe(first)} … {describe(last)}), at t = "
+                                f"{batch.k * scs[0].dt:.6g} s: {exc}") from None  # fmt: skip
             for j, i in enumerate(idx):
                 rows[i] = trial_row(trials[i], batch.metrics(j, scenario=scs[j].name, wall_time=0.0))
             if progress is not None:

@@ -78,6 +78,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise InputError("command line", "--workers", args.workers, "either --workers or --scheduler, not both")
     if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
         raise InputError("command line", "--workers", args.workers, f"an integer from 1 to {MAX_WORKERS}")
+    from pter_lab.physics.dynamics import StepError
     from pter_lab.study.run import run_study
     from pter_lab.study.runner import ClusterLost
     from pter_lab.study.spec import StudySpec
@@ -87,6 +88,10 @@ def cmd_study(args: argparse.Namespace) -> int:
     try:
         summary = run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                             engine=args.engine)  # fmt: skip
+    except StepError as exc:  # as `run` says it (exit 1); the chunks that finished are kept
+        print(f"pter-lab study: simulation failed in {exc}; finished chunks are kept in {out / 'chunks'} (this "
+              "one fails again until its trials change)", file=sys.stderr)  # fmt: skip
+        return 1
     except ClusterLost as exc:
         print(f"pter-lab study: {exc}; finished chunks are kept in {out / 'chunks'} — rerun the same command "
               "(on a cluster with workers) to resume", file=sys.stderr)  # fmt: skip
@@ -118,7 +123,7 @@ def _export(args: argparse.Namespace) -> int:
     if args.engine != "scalar":
         raise InputError("command line", "--engine", args.engine, "no study flag with `study export`")
     results, row = args.rest
-    if not row.isdigit() or (len(row) > 1 and row[0] == "0") or len(row) > 9:
+    if not (row.isascii() and row.isdigit()) or (len(row) > 1 and row[0] == "0") or len(row) > 9:
         raise InputError("command line", "ROW", repr(row), "a row number as in the `row` column (0, 1, 2, ...)")
     n = int(row)
     export_row(results, n, args.out)

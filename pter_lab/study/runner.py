@@ -31,6 +31,7 @@ import functools
 import hashlib
 import json
 import logging
+import math
 import os
 import re
 import stat
@@ -41,6 +42,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, TextIO
 
+from pter_lab.config import plain_float, show
 from pter_lab.errors import InputError
 from pter_lab.output_files import entry_kind
 from pter_lab.physics.noise import DEFAULT_NOISE
@@ -322,6 +324,26 @@ class ChunkStore:
             raise InputError("command line", "--out", str(f), f"a writable chunk file ({exc.strerror})") from None
 
 
+MAX_WORKERS_WAIT_S = 86_400.0
+"""Longest ``PTER_LAB_WORKERS_WAIT_S`` (s): a day."""
+
+
+def workers_wait_s() -> float:
+    """``PTER_LAB_WORKERS_WAIT_S`` from the environment (s; 30 where it is not set), or an
+    :class:`InputError` naming the variable: a number in (0, 86400] written in ASCII."""
+    text = os.environ.get("PTER_LAB_WORKERS_WAIT_S")
+    if text is None:
+        return 30.0
+    try:
+        value = plain_float(text.strip())
+    except ValueError:
+        value = math.nan
+    if not 0.0 < value <= MAX_WORKERS_WAIT_S:  # nan too: a watchdog that never fires
+        raise InputError("environment", "PTER_LAB_WORKERS_WAIT_S", show(text, 40),
+                         f"a number of seconds in (0, {MAX_WORKERS_WAIT_S:g}]")  # fmt: skip
+    return value
+
+
 class ClusterLost(RuntimeError):
     """The Dask cluster went away mid-study (its scheduler, or every worker); the chunks that
     finished are kept, and a rerun resumes."""
@@ -443,6 +465,9 @@ class Executor:
         if workers is not None or scheduler is not None:
             import importlib.util
 
+            if self.WORKERS_WAIT_S is None:
+                self.WORKERS_WAIT_S = workers_wait_s()
+
             if importlib.util.find_spec("distributed") is None:  # not imported yet: see _start_cluster
                 raise InputError("command line", "--scheduler" if scheduler else "--workers", scheduler or workers,
                                  "dask.distributed installed (pip install 'pter-lab[dist]')")  # fmt: skip
@@ -463,10 +488,10 @@ class Executor:
 
     CONNECT_TIMEOUT_S = 10.0
     """Longest wait for a scheduler (s): TCP connect, the Dask handshake and its first reply."""
-    WORKERS_WAIT_S = float(os.environ.get("PTER_LAB_WORKERS_WAIT_S", "30"))
+    WORKERS_WAIT_S: float | None = None
     """How long a cluster with no worker is waited on (s), before any work and mid-study:
-    ``PTER_LAB_WORKERS_WAIT_S`` in the environment, default 30 (longer where workers start
-    slowly, e.g. from a batch queue)."""
+    ``PTER_LAB_WORKERS_WAIT_S`` in the environment (:func:`workers_wait_s`), default 30 (longer
+    where workers start slowly, e.g. from a batch queue); None: read it when a cluster is used."""
 
     def _check_workers(self, scheduler: str) -> None:
         """Every worker of the cluster imports pter-lab and runs the same code as this process

@@ -62,6 +62,7 @@ from pter_lab.config import (
     resolve,
 )
 from pter_lab.errors import InputError
+from pter_lab.physics.hand import check_coupling_step
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.users import Population, check_correction_step
 
@@ -235,6 +236,8 @@ class StudySpec:
         _check_steps(duration, dt, f.source, "dt")
         check_correction_step(population.ranges["correction_tau"][0], dt, f.source,
                               "population.params.correction_tau")  # fmt: skip
+        check_coupling_step(population.ranges["stiffness"], population.ranges["damping"], device.least_handle_mass(),
+                            dt, f.source, "population.params")  # fmt: skip
         sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
         noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
         chunk = f.integer("chunk", 8, minimum=1)

@@ -317,12 +317,21 @@ def _short(v: Any) -> str:
 
 def run_trial(t: Trial) -> dict[str, Any]:
     """Run one trial on the scalar session; its results row."""
+    from pter_lab.physics.dynamics import StepError
     from pter_lab.session import Session
 
     sc = t.scenario()
     s = Session.from_scenario(sc)
-    s.run(sc.steps)
+    try:
+        s.run(sc.steps)
+    except StepError as exc:  # which trial, and when: the study names it
+        raise StepError(f"{describe(t)}, at t = {s.k * sc.dt:.6g} s: {exc}") from None
     return trial_row(t, s.metrics(scenario=sc.name, wall_time=0.0))
+
+
+def describe(t: Trial) -> str:
+    """A trial as messages name it: phase, user, condition, path."""
+    return f"the {t.phase} trial of user {t.user} under {t.condition} on {_path(t.path_data).name}"
 
 
 class ScalarEngine:

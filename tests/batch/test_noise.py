@@ -262,22 +262,13 @@ def test_a_philox_trial_exports_and_replays_exactly(philox_study, tmp_path):
         assert ("" if v is None else (repr(v) if isinstance(v, float) else str(v))) == r[k], k
 
 
-def test_results_and_chunks_written_before_the_noise_column_still_serve(tmp_path, capsys):
+def test_results_written_before_the_noise_column_still_export(tmp_path, capsys):
     """A results.csv without the ``noise`` column exports its trials (as mt19937, what they ran
-    with), and chunk files whose rows lack the key are reused, not run again; a bad ``noise``
-    cell is refused naming the row and the column."""
+    with); a bad ``noise`` cell is refused naming the row and the column. (Chunk files written
+    before the column are other code's, run again: tests/test_study_hardening.py.)"""
     f = _study(tmp_path)
     out = tmp_path / "out"
     assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
-    first = (out / "results.csv").read_bytes()
-    for chunk in (out / "chunks").glob("*.json"):
-        data = json.loads(chunk.read_text())
-        for row in data["rows"]:
-            del row["noise"]
-        chunk.write_text(json.dumps(data), encoding="utf-8")
-    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
-    s = json.loads((out / "summary.json").read_text())
-    assert s["timing"]["trials_run"] == 0 and (out / "results.csv").read_bytes() == first
     rows = _rows(out / "results.csv")
     old = tmp_path / "old.csv"
     with open(old, "w", newline="") as fh:

@@ -1,0 +1,118 @@
+"""The hand's spring-damper is held over each step (the force of the step's start): on a
+handle of effective mass m it is stable, and gives the handle no energy of its own, only
+where damping ≥ stiffness·dt/2 (Colgate & Schenkel's condition for a sampled spring),
+damping·dt ≤ m and stiffness·dt² ≤ m. Files that ask for more are refused; run anyway
+(through the Python API, which does not check), such a hand does work no spring could."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pter_lab.cli import main
+from pter_lab.config import Fields
+from pter_lab.errors import InputError
+from pter_lab.physics.device import Device
+from pter_lab.physics.hand import HandParams, check_coupling_step
+from pter_lab.scenario import Scenario
+from pter_lab.session import Session
+
+
+def _true_least_mass(dev: Device, n: int = 121) -> float:
+    """min over a grid of poses of λmin(Λ), Λ = J⁻ᵀ M J⁻¹ (kg), numpy's own algebra."""
+    best = math.inf
+    for t1 in np.linspace(-math.pi, math.pi, n):
+        for d in np.linspace(0.0, math.pi, n // 2 + 1)[1:-1]:
+            m11, m12, m22 = dev.mass_matrix(t1, t1 + d)
+            jac = np.array(dev.jacobian(t1, t1 + d))
+            lam = np.linalg.inv(jac @ np.linalg.inv(np.array([[m11, m12], [m12, m22]])) @ jac.T)
+            best = min(best, np.linalg.eigvalsh(lam)[0])
+    return best
+
+
+@settings(max_examples=25, deadline=None)
+@given(l1=st.floats(0.1, 0.5), l2=st.floats(0.1, 0.5), m11=st.floats(0.005, 0.2), m22=st.floats(0.005, 0.2),
+       rho=st.floats(-0.95, 0.95))  # fmt: skip
+def test_least_handle_mass_is_a_lower_bound_over_every_pose(l1, l2, m11, m22, rho):
+    dev = dataclasses.replace(Device.default(), l1=l1, l2=l2, m11=m11, m22=m22, m12=rho * math.sqrt(m11 * m22))
+    bound = dev.least_handle_mass()
+    assert 0.0 < bound <= _true_least_mass(dev, 61) * (1 + 1e-12)
+
+
+def test_least_handle_mass_of_the_bundled_device():
+    dev = Device.default()
+    assert dev.least_handle_mass() == pytest.approx(0.21305, abs=1e-5)
+    assert _true_least_mass(dev) == pytest.approx(0.3507, abs=1e-3)  # the bound is within 2× of the truth
+    assert Device.load("decoupled").least_handle_mass() == pytest.approx(0.045 / 0.18)
+
+
+def _pull(stiffness: float, damping: float, dt: float, reach: float = 0.01, seconds: float = 2.0) -> float:
+    """Human work (J) of a hand pulling the resting handle of the free device toward a target
+    ``reach`` away, over ``seconds``, as a share of ½·k·reach², the most a spring can give."""
+    text = {"version": 1, "duration": seconds, "dt": dt, "controller": {"law": "free"}, "sensors": "ideal",
+            "start": {"handle": [0.0, 0.4]}, "hand": {"targets": [{"t": 0.0, "at": [reach, 0.4]}]}}  # fmt: skip
+    sc = Scenario.from_fields(Fields(text, "pull.yaml"))
+    sc = dataclasses.replace(sc, hand=HandParams(stiffness, damping, 1e4))  # past the file's checks
+    s = Session.from_scenario(sc)
+    for _ in range(sc.steps):
+        s.step()
+    return s.metrics(scenario="pull", wall_time=0.0)["energy_J"]["human_work"] / (0.5 * stiffness * reach * reach)
+
+
+@pytest.mark.parametrize("stiffness, damping, dt", [
+    (400.0, 6.0, 0.001),  # the bundled hand
+    (1e5, 55.0, 0.001),  # stiff, damping just over stiffness·dt/2 = 50
+    (2e5, 150.0, 0.001),  # stiffness·dt² = 0.94·m
+    (1571.0, 9.5, 0.01),  # a coarse step
+])  # fmt: skip
+def test_an_accepted_coupling_gives_no_more_than_a_spring_can(stiffness, damping, dt):
+    check_coupling_step((stiffness,) * 2, (damping,) * 2, Device.default().least_handle_mass(), dt, "t", "hand")
+    assert _pull(stiffness, damping, dt) <= 1.05
+
+
+@pytest.mark.parametrize("stiffness, damping, dt, field, grows", [
+    (1e5, 45.0, 0.001, "hand.damping", 1.15),  # below stiffness·dt/2: the oscillation grows
+    (1e5, 0.0, 0.001, "hand.damping", 100.0),
+    (400.0, 0.0, 0.001, "hand.damping", 1.2),  # the bundled spring with no damper: slowly
+    (400.0, 2000.0, 0.001, "hand.damping", 1000.0),  # the damper overshoots within a step
+    (1e6, 550.0, 0.001, "hand.damping", 1000.0),
+])  # fmt: skip
+def test_a_refused_coupling_does_work_no_spring_could(stiffness, damping, dt, field, grows, tmp_path, capsys):
+    assert _pull(stiffness, damping, dt) > grows
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "duration": 1.0, "dt": dt, "start": {"handle": [0.0, 0.4]},
+                                 "hand": {"stiffness": stiffness, "damping": damping}}), encoding="utf-8")  # fmt: skip
+    assert main(["run", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"s.yaml: {field}: found" in err and "Traceback" not in err
+
+
+def test_the_stiffness_limit_is_named_by_its_field():
+    with pytest.raises(InputError, match=r"hand.stiffness: found 300000 N/m at dt = 0.001 s, expected stiffness <="):
+        check_coupling_step((3e5, 3e5), (200.0, 200.0), Device.default().least_handle_mass(), 0.001, "s.yaml", "hand")
+
+
+def test_a_user_s_arm_and_a_population_are_checked_too(tmp_path, capsys):
+    """A scenario's follower and a study's population (its stiffest arm against its least
+    damped one) meet the same conditions, named by their fields."""
+    f = tmp_path / "u.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "duration": 1.0, "dt": 0.05, "path": str(_PATH),
+                                 "start": {"handle": [-0.1, 0.4]}, "user": {"model": "follower"}}),
+                 encoding="utf-8")  # fmt: skip
+    assert main(["run", str(f)]) == 2
+    assert "u.yaml: user.params.damping: found 8 N·s/m with stiffness 350 N/m at dt = 0.05 s" in capsys.readouterr().err
+    study = tmp_path / "st.yaml"
+    study.write_text(yaml.safe_dump({"version": 1, "paths": [str(_PATH)], "users": 2, "duration": 1.0, "dt": 0.04,
+                                     "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
+    assert main(["study", str(study), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "st.yaml: population.params.damping: found 4 N·s/m with stiffness 600 N/m at dt = 0.04 s" in err
+
+
+_PATH = __import__("pathlib").Path(__file__).resolve().parent.parent / "paths" / "straight_line.yaml"
