@@ -16,12 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pter_lab.cli import main
-from pter_lab.config import Fields
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
-from pter_lab.physics.hand import HandParams, check_coupling_step
-from pter_lab.scenario import Scenario
-from pter_lab.session import Session
+from pter_lab.physics.hand import check_coupling_step
+from tools.hand_coupling import ACCEPTED, REFUSED, pull
 
 
 def _true_least_mass(dev: Device, n: int = 121) -> float:
@@ -52,45 +50,21 @@ def test_least_handle_mass_of_the_bundled_device():
     assert Device.load("decoupled").least_handle_mass() == pytest.approx(0.045 / 0.18)
 
 
-def _pull(stiffness: float, damping: float, dt: float, reach: float = 0.01, seconds: float = 2.0) -> float:
-    """Human work (J) of a hand pulling the resting handle of the free device toward a target
-    ``reach`` away, over ``seconds``, as a share of ½·k·reach², the most a spring can give."""
-    text = {"version": 1, "duration": seconds, "dt": dt, "controller": {"law": "free"}, "sensors": "ideal",
-            "start": {"handle": [0.0, 0.4]}, "hand": {"targets": [{"t": 0.0, "at": [reach, 0.4]}]}}  # fmt: skip
-    sc = Scenario.from_fields(Fields(text, "pull.yaml"))
-    sc = dataclasses.replace(sc, hand=HandParams(stiffness, damping, 1e4))  # past the file's checks
-    s = Session.from_scenario(sc)
-    for _ in range(sc.steps):
-        s.step()
-    return s.metrics(scenario="pull", wall_time=0.0)["energy_J"]["human_work"] / (0.5 * stiffness * reach * reach)
-
-
-@pytest.mark.parametrize("stiffness, damping, dt", [
-    (400.0, 6.0, 0.001),  # the bundled hand
-    (1e5, 55.0, 0.001),  # stiff, damping just over stiffness·dt/2 = 50
-    (2e5, 150.0, 0.001),  # stiffness·dt² = 0.94·m
-    (1571.0, 9.5, 0.01),  # a coarse step
-])  # fmt: skip
+@pytest.mark.parametrize("stiffness, damping, dt", ACCEPTED)  # the bundled hand, then near each edge
 def test_an_accepted_coupling_gives_no_more_than_a_spring_can(stiffness, damping, dt):
     check_coupling_step((stiffness,) * 2, (damping,) * 2, Device.default().least_handle_mass(), dt, "t", "hand")
-    assert _pull(stiffness, damping, dt) <= 1.05
+    assert pull(stiffness, damping, dt) <= 1.0
 
 
-@pytest.mark.parametrize("stiffness, damping, dt, field, grows", [
-    (1e5, 45.0, 0.001, "hand.damping", 1.15),  # below stiffness·dt/2: the oscillation grows
-    (1e5, 0.0, 0.001, "hand.damping", 100.0),
-    (400.0, 0.0, 0.001, "hand.damping", 1.2),  # the bundled spring with no damper: slowly
-    (400.0, 2000.0, 0.001, "hand.damping", 1000.0),  # the damper overshoots within a step
-    (1e6, 550.0, 0.001, "hand.damping", 1000.0),
-])  # fmt: skip
-def test_a_refused_coupling_does_work_no_spring_could(stiffness, damping, dt, field, grows, tmp_path, capsys):
-    assert _pull(stiffness, damping, dt) > grows
+@pytest.mark.parametrize("stiffness, damping, dt", REFUSED)
+def test_a_refused_coupling_does_work_no_spring_could(stiffness, damping, dt, tmp_path, capsys):
+    assert pull(stiffness, damping, dt) > 1.2
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({"version": 1, "duration": 1.0, "dt": dt, "start": {"handle": [0.0, 0.4]},
                                  "hand": {"stiffness": stiffness, "damping": damping}}), encoding="utf-8")  # fmt: skip
     assert main(["run", str(f)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"s.yaml: {field}: found" in err and "Traceback" not in err
+    assert err.count("\n") == 1 and "s.yaml: hand.damping: found" in err and "Traceback" not in err
 
 
 def test_the_stiffness_limit_is_named_by_its_field():
