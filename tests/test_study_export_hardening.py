@@ -286,6 +286,22 @@ def test_md_text_leaves_plain_names_alone_and_escapes_the_rest():
     assert md_text("arc\u202ecri\u200b") == "arc\ufffdcri\ufffd"  # a bidi override reversed the row shown
 
 
+def test_md_text_opens_no_emphasis_strikethrough_or_autolink():
+    """What a CommonMark renderer with GitHub's tables and strikethrough makes of a hostile
+    name in a table cell: its text, literally, and no element (autolinks, an extension this
+    renderer lacks, are checked on the text: their ``www.`` and ``https:`` are escaped)."""
+    import markdown_it  # markdown-it-py: installed with viser (through rich)
+
+    md = markdown_it.MarkdownIt("commonmark").enable(["table", "strikethrough"])
+    name = "@SUM(A1) _u_ ~~s~~ ~t~ *b* __c__ [l](x) `k` <i>"
+    html_out = md.render(f"| {md_text(name)} |\n|---|\n")
+    assert html_out.count("<th>") == 1 and "@SUM(A1) _u_ ~~s~~ ~t~ *b* __c__ [l](x) `k` &lt;i&gt;" in html_out
+    for tag in ("<em>", "<strong>", "<s>", "<del>", "<a ", "<code>", "<i>"):
+        assert tag not in html_out, tag
+    assert md_text("www.evil.example https://x.example/a mail@x.example") == (
+        "www\\.evil.example https\\://x.example/a mail\\@x.example")
+
+
 def test_compare_table_shows_a_file_name_literally(tmp_path, capsys):
     # a scenario's file name is the first cell of compare's Markdown table: `|` split the row,
     # `<script>` and ESC reached stdout as they were

@@ -131,7 +131,11 @@ def read_csv(file: str | Path) -> list[dict[str, str]]:
 
 
 # -- text from users in the Markdown report -----------------------------------------------------------
-_MD_SPECIAL = re.compile(r"([\\`|*\[\]])")
+_MD_SPECIAL = re.compile(r"([\\`|*\[\]~@])|(?<![^\W_])_|_(?![^\W_])|(?<=www)\.|(?:(?<=http)|(?<=https)):(?=//)", re.IGNORECASE)
+"""What would open or close markup: ``\\``, backtick, ``|``, ``*``, ``[``, ``]``, ``~``
+(strikethrough), ``@`` (an e-mail autolink); ``_`` where it is not within a word (``base_arc``
+stays, `` _x_ `` would be emphasis); the ``.`` of ``www.`` and the ``:`` of ``http://`` and
+``https://`` (GitHub's autolinks; ``tcp://`` is none)."""
 _BLANKS = dict.fromkeys(map(ord, "\t\n\r\x0b\x0c\x1c\x1d\x1e\x1f\x85\u2028\u2029"), " ")
 
 
@@ -140,8 +144,9 @@ def md_text(text: object) -> str:
     a paragraph, a table cell): line breaks and tabs become spaces, other control characters,
     lone surrogates and format characters (U+202E, U+200B) U+FFFD, ``&``, ``<`` and ``>`` HTML
     entities (no element is made), and
-    ``\\``, backtick, ``|``, ``*``, ``[`` and ``]`` are backslash-escaped (no code span,
-    table cell, emphasis or link is opened or closed). Plain names come back unchanged.
+    what :data:`_MD_SPECIAL` matches is backslash-escaped (no code span, table cell, emphasis,
+    strikethrough or link, autolinks included, is opened or closed). Plain names (``base_arc``,
+    ``impedance+cone stiffness=1000``) come back unchanged.
 
     (``pter_lab.ui.guard.md`` escapes for viser's page: it also escapes ``_``, ``-``, ``.`` or
     ``+``, which would change every report of the bundled study, and cuts at 200 characters.)
@@ -149,7 +154,7 @@ def md_text(text: object) -> str:
     s = (text if isinstance(text, str) else str(text)).translate(_BLANKS)
     if any(unicodedata.category(c) in HIDDEN_CATEGORIES for c in s):  # (U+202E reversed a table row)
         s = "".join("\ufffd" if unicodedata.category(c) in HIDDEN_CATEGORIES else c for c in s)
-    return _MD_SPECIAL.sub(r"\\\1", html.escape(s, quote=False))
+    return _MD_SPECIAL.sub(lambda m: "\\" + m.group(0), html.escape(s, quote=False))
 
 
 def _code(text: object) -> str:
