@@ -131,7 +131,8 @@ def read_csv(file: str | Path) -> list[dict[str, str]]:
 
 
 # -- text from users in the Markdown report -----------------------------------------------------------
-_MD_SPECIAL = re.compile(r"([\\`|*\[\]~@])|(?<![^\W_])_|_(?![^\W_])|(?<=www)\.|(?:(?<=http)|(?<=https)):(?=//)", re.IGNORECASE)
+_MD_SPECIAL = re.compile(r"[\\`|*\[\]~@]|(?<![^\W_])_|_(?![^\W_])|(?<=www)\.|(?:(?<=http)|(?<=https)):(?=//)",
+                         re.IGNORECASE)  # fmt: skip
 """What would open or close markup: ``\\``, backtick, ``|``, ``*``, ``[``, ``]``, ``~``
 (strikethrough), ``@`` (an e-mail autolink); ``_`` where it is not within a word (``base_arc``
 stays, `` _x_ `` would be emphasis); the ``.`` of ``www.`` and the ``:`` of ``http://`` and
