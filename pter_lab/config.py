@@ -493,9 +493,21 @@ for _loader in LOADERS:
 
 
 # -- strings ------------------------------------------------------------------------------------------
-NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp")
+NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp", "Cn")
 """Unicode categories a name may not hold: control, format (U+202E reverses the text shown,
-U+200B is not seen), line and paragraph separators."""
+U+200B is not seen), line and paragraph separators, unassigned code points and noncharacters
+(U+FFFF)."""
+BLANK_LETTERS = frozenset("\u115f\u1160\u2800\u3164\uffa0")
+"""Letters and symbols that show nothing (the Hangul fillers, the blank Braille pattern): a
+name of them, white space and combining marks alone is blank."""
+FORMULA_STARTS = ("=", "+", "-", "@")
+"""What a name may not begin with: a spreadsheet opening results.csv runs such a cell as a
+formula (``=HYPERLINK(…)``)."""
+
+
+def is_blank(text: str) -> bool:
+    """Nothing visible: only white space, combining marks and :data:`BLANK_LETTERS`."""
+    return all(c.isspace() or c in BLANK_LETTERS or unicodedata.category(c) in ("Mn", "Me", "Mc") for c in text)
 
 
 def plain_int(text: str) -> int:
@@ -637,8 +649,11 @@ class Fields:
         """A display name: one line of at most :data:`MAX_NAME_CHARS` without control characters;
         with ``blank`` (what the error says was expected) also not empty or all white space."""
         value = check_string(self.raw(key, default), self.source, self.where(key), max_chars=MAX_NAME_CHARS, name=True)
-        if blank is not None and not value.strip():
+        if blank is not None and is_blank(value):
             raise self.error(key, value, blank)
+        if value.lstrip().startswith(FORMULA_STARTS):
+            raise self.error(key, value, "a name that does not begin with " + ", ".join(FORMULA_STARTS) + " (a "
+                             "spreadsheet opening results.csv would run it as a formula)")  # fmt: skip
         return value
 
     def file(self, key: str) -> Path:

@@ -273,9 +273,27 @@ def test_names_with_invisible_or_reversing_characters_are_refused(tmp_path, caps
     assert f"U+{ord(char):04X}" in err and "name" in err and char not in err
 
 
+@pytest.mark.parametrize("name", ['"=HYPERLINK(\\"http://x\\")"', '"+1"', '"-x"', '"@SUM(A1)"', '" =1+2"'])
+def test_names_a_spreadsheet_would_run_as_formulas_are_refused(tmp_path, capsys, name):
+    """results.csv holds condition and path names: a cell beginning with =, +, - or @ is a
+    formula to a spreadsheet."""
+    sc = write(tmp_path, scenario_text(name=name))
+    assert "does not begin with =, +, -, @" in run_err(capsys, "run", str(sc))
+    p = write(tmp_path, f"version: 1\nname: {name}\nshape: line\nstart: [0, 0.3]\nend: [0.1, 0.3]\n", "p.yaml")
+    assert "does not begin with" in run_err(capsys, "paths", "check", str(p))
+
+
+@pytest.mark.parametrize("name", ['"\u3000\u2800"', '"\u3164"', '"\u0301\u0302"', '"\uffff"', '" \u115f "'])
+def test_names_that_show_nothing_are_refused(tmp_path, capsys, name):
+    sc = write(tmp_path, scenario_text(name=name))
+    assert "name" in run_err(capsys, "run", str(sc))
+
+
 def test_unicode_names_that_are_text_are_fine(tmp_path):
     sc = write(tmp_path, scenario_text(name='"Bahn über den Kreis, r = 0.40 m — ok ✓"'))
     assert Scenario.from_yaml(sc).name == "Bahn über den Kreis, r = 0.40 m — ok ✓"
+    sc = write(tmp_path, scenario_text(name='"e\u0301t\u00e9 a-b"'))  # a combining accent on a letter; a dash inside
+    assert Scenario.from_yaml(sc).name == "e\u0301t\u00e9 a-b"
 
 
 # -- numbers YAML 1.1 reads as strings; duplicate keys ------------------------------------------------------------
