@@ -116,6 +116,8 @@ class Outputs:
         if file is None:
             return None
         target = Path(file)
+        if target.is_symlink():  # written through, as a plain overwrite would: the link stays a link
+            target = Path(os.path.realpath(target))
         taken = {str(t): f"the one {f} writes" for f, t, _ in self.items.values()}
         old = check_target(flag, target, {**self.inputs, **taken})
         try:

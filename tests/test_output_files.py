@@ -152,3 +152,26 @@ def test_a_study_that_draws_no_figures_commits_none_and_removes_old_ones(tmp_pat
     assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
     assert "figures: none (matplotlib not installed); removed the earlier run's ci.png" in capsys.readouterr().out
     assert _listing(out) == ["chunks", "report.md", "results.csv", "summary.json"]
+
+
+def test_an_output_through_a_link_writes_the_link_s_file_and_keeps_the_link(tmp_path):
+    """`--json lk/link.json` where link.json → real.json: real.json gets the metrics (as a
+    plain overwrite through the link would), and the link stays a link; a link to an input is
+    refused as the input itself is."""
+    sc = _short_scenario(tmp_path)
+    (tmp_path / "lk").mkdir()
+    real = tmp_path / "real.json"
+    real.write_text('{"old": true}\n')
+    link = tmp_path / "lk" / "link.json"
+    link.symlink_to(real)
+    assert main(["run", str(sc), "--json", str(link)]) == 0
+    assert link.is_symlink() and os.readlink(link) == str(real)
+    assert '"energy_J"' in real.read_text() and _listing(tmp_path / "lk") == ["link.json"]
+    dangling = tmp_path / "lk" / "new.json"
+    dangling.symlink_to(tmp_path / "made.json")
+    assert main(["run", str(sc), "--json", str(dangling)]) == 0
+    assert dangling.is_symlink() and '"energy_J"' in (tmp_path / "made.json").read_text()
+    to_input = tmp_path / "lk" / "in.json"
+    to_input.symlink_to(sc)
+    before = sc.read_text()
+    assert main(["run", str(sc), "--json", str(to_input)]) == 2 and sc.read_text() == before
