@@ -611,3 +611,19 @@ def test_a_step_the_physics_cannot_compute_is_one_line_naming_the_trial(tmp_path
     assert code == 1 and len(lines) == 1, err
     assert lines[0].startswith("pter-lab study: simulation failed in ") and "under impedance+cone" in lines[0]
     assert "at t = 0.02 s" in lines[0] and "(injected)" in lines[0] and "finished chunks are kept" in lines[0]
+
+
+def test_the_default_out_folder_is_not_another_study_s(tmp_path, capsys, monkeypatch):
+    """Two study files of one name in two folders share the default out/<name>: the second
+    is refused (exit 2, nothing run) until it is given its own --out; the same study resumes."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    first = write(tmp_path / "a", tiny(), "x.yaml")
+    assert run([str(first), "--quiet"], capsys)[0] == 0
+    before = (tmp_path / "out" / "x" / "results.csv").read_bytes()
+    bad([str(write(tmp_path / "b", tiny(users=3), "x.yaml")), "--quiet"], capsys,
+        "--out: found nothing, so out/x, which holds the results of", str(first), "an --out folder for this study")
+    assert (tmp_path / "out" / "x" / "results.csv").read_bytes() == before
+    assert run([str(first), "--quiet"], capsys)[0] == 0  # the same study: resumed
+    assert run([str(tmp_path / "b" / "x.yaml"), "--quiet", "--out", str(tmp_path / "other")], capsys)[0] == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -69,6 +70,21 @@ def add_parser(sub) -> None:
     s.set_defaults(func=cmd_study)
 
 
+def _check_default_out(out: Path, source: str) -> None:
+    """The default ``out/<stem>`` holds no other study's results (two study files of one name
+    in two folders would overwrite each other's): else an :class:`InputError` asking for ``--out``."""
+    import json
+
+    try:
+        with open(out / "summary.json", encoding="utf-8") as fh:
+            theirs = json.load(fh).get("source")
+    except (OSError, ValueError, AttributeError, RecursionError):  # none, or not one pter-lab wrote
+        return
+    if isinstance(theirs, str) and os.path.realpath(theirs) != os.path.realpath(source):
+        raise InputError("command line", "--out", f"nothing, so {out}, which holds the results of {theirs[:300]!r}",
+                         "an --out folder for this study (the default is the study file's name)")  # fmt: skip
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     if args.study == "export":
         return _export(args)
@@ -85,6 +101,8 @@ def cmd_study(args: argparse.Namespace) -> int:
 
     spec = StudySpec.from_yaml(args.study).with_overrides(users=args.users, duration=args.duration)
     out = Path(args.out) if args.out else Path("out") / Path(args.study).stem
+    if not args.out:
+        _check_default_out(out, spec.source)
     try:
         summary = run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                             engine=args.engine)  # fmt: skip
