@@ -23,6 +23,16 @@ DEVICE_HELP = "device file, or `default` or `decoupled` (the bundled P-TER and i
 """``--device``'s help, of ``capability`` and ``paths check``."""
 
 
+def device_from_flag(spec: str, flag: str = "--device"):
+    """The device a ``--device`` names: built in, or a file (a missing one named by the flag)."""
+    from pter_lab.config import check_file
+    from pter_lab.physics.device import BUILT_IN_DEVICES, Device
+
+    if spec not in BUILT_IN_DEVICES:
+        check_file(spec, "command line", flag)
+    return Device.load(spec)
+
+
 def add_parser(sub) -> None:
     c = sub.add_parser("capability", help="a figure: the achievable-force set across the workspace")
     c.add_argument("--out", required=True, metavar="OUT.png", help="the figure: .png, .pdf or .svg (needs matplotlib)")
@@ -33,7 +43,7 @@ def add_parser(sub) -> None:
 
 def cmd_capability(args: argparse.Namespace) -> int:
     from pter_lab.physics import capability
-    from pter_lab.physics.device import BUILT_IN_DEVICES, Device
+    from pter_lab.physics.device import BUILT_IN_DEVICES
     from pter_lab.report import PLOT_FORMATS
 
     if not 2 <= args.grid <= 400:
@@ -49,7 +59,7 @@ def cmd_capability(args: argparse.Namespace) -> int:
     inputs = {} if args.device in BUILT_IN_DEVICES else {args.device: f"the device file {args.device}"}
     with Outputs(inputs) as written:
         written.reserve("--out", out)
-        device = Device.load(args.device)
+        device = device_from_flag(args.device)
         xy, area, radius = capability.workspace_map(device, args.grid)
         if len(xy) == 0:
             raise InputError(args.device, "joint_limits_deg", "no pose inside the limits", "a non-empty workspace")

@@ -217,6 +217,12 @@ def cmd_compare(args) -> int:
     from pter_lab.report import Progress
 
     laws, translators = _laws_arg(args.laws), _translators_arg(args.translators)
+    from pter_lab.output_files import same_file
+
+    for i, f in enumerate(args.scenarios):  # run twice, its rows would count twice (as a law given twice)
+        twin = next((g for g in args.scenarios[:i] if same_file(f, g)), None)
+        if twin is not None:
+            raise InputError("command line", "SCENARIO", repr(f), f"each scenario once ({f!r} is {twin!r})")
     running: list[str] = []
 
     def progress(label: str, total: int) -> Progress:
@@ -252,11 +258,10 @@ def _translators_arg(text):
 
 
 def cmd_paths_check(args) -> int:
+    from pter_lab.capability_cli import device_from_flag
     from pter_lab.paths import check_path_files
-    from pter_lab.physics.device import Device
 
-    device = Device.load(args.device)
-    code, lines = check_path_files(args.files, device)
+    code, lines = check_path_files(args.files, device_from_flag(args.device))
     for line in lines:
         print(line, file=sys.stdout if code == 0 else sys.stderr)
     return code
@@ -266,6 +271,11 @@ def cmd_serve(args) -> int:
     from pter_lab.ui.serve_args import check_address
 
     check_address(args.host, args.port)  # before viser loads (~2 s): a bad --host/--port fails at once
+    from pter_lab.config import check_file
+
+    for flag, value in (("--path", args.path), ("--scenario", args.scenario)):
+        if value is not None:  # named by its flag, before viser loads
+            check_file(value, "command line", flag)
     _check_names(args.law, args.translator)
     if args.law is not None:
         _check_translator_for(args.law, args.translator)

@@ -328,3 +328,23 @@ def test_study_help_is_the_studys(capsys):
     assert main(["study", "--help"]) == 0
     out = capsys.readouterr().out
     assert "--workers" in out and "`study export --help`" in " ".join(out.split())
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["serve", "--path", "nope.yaml"], "--path"),
+    (["serve", "--scenario", "nope.yaml"], "--scenario"),
+    (["capability", "--out", "m.png", "--device", "nolimits"], "--device"),
+    (["paths", "check", str(REPO / "paths" / "base_arc.yaml"), "--device", "nolimits"], "--device"),
+])  # fmt: skip
+def test_a_missing_file_given_by_a_flag_is_named_by_the_flag(argv, flag, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"command line: {flag}: found 'no" in err and "(no such file)" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_compare_runs_each_scenario_once(capsys):
+    f = REPO / "scenarios" / "free_drag.yaml"
+    assert main(["compare", str(f), str(REPO / "scenarios" / ".." / "scenarios" / "free_drag.yaml")]) == 2
+    assert "SCENARIO: found" in capsys.readouterr().err
