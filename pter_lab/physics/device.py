@@ -277,7 +277,9 @@ class Device:
         """None when the handle can be at (x, y) within the joint limits, else why not."""
         r = math.hypot(x, y)
         if r > self.l1 + self.l2 or r < abs(self.l1 - self.l2) or r == 0.0:
-            return f"radius {r:.3f} m outside the reach [{abs(self.l1 - self.l2):.3f}, {self.l1 + self.l2:.3f}] m"
+            lo, hi = abs(self.l1 - self.l2), self.l1 + self.l2
+            where = "the base itself, where the handle's angle is undefined" if r == 0.0 else f"radius {r:.6g} m"
+            return f"{where}: outside the reach, radius {'(0' if lo == 0.0 else f'[{lo:.6g}'}, {hi:.6g}] m"
         if self.limits is None:
             return None
         return self.limits.problem(*self._ik(x, y))

@@ -437,8 +437,9 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
         name = "sweep " + law + (f"+{tr}" if tr else "") + "".join(f" {k}={_fmt_value(v)}" for k, v in ps)
         cands.append(Condition(name, law, tr, ps))
     _check_distinct([c.name for c in cands], f.source, f.where("grid" if f.has("grid") else "random"),
-                    None if f.has("grid") else "random samples that differ (whole-number parameters are drawn "
-                    "with repeats: sweep those on a `grid:`)")  # fmt: skip
+                    None if f.has("grid") else "random samples whose names differ (names show values to 6 "
+                    "significant digits, so many samples of a narrow range can share one; whole-number parameters "
+                    "repeat: sweep those on a `grid:`, or draw fewer samples)")  # fmt: skip
     clash = sorted({c.name for c in cands} & taken)
     if clash:
         raise InputError(f.source, f.prefix, f"a candidate named {clash[0]!r}, the name of a condition",
