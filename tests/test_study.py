@@ -111,7 +111,7 @@ def test_conditions_expand_translators_times_parameter_values():
           "conditions": [{"law": "free"}, {"name": "sweep impedance+cone stiffness=1000", "law": "active"}]},
          r"sweep: found a candidate named 'sweep impedance\+cone stiffness=1000', the name of a condition"),
         ({"sweep": {"law": "impedance", "random": {"samples": 5, "ranges": {"lag_compensation": [0, 1]}}}},
-         r"sweep.random: found two conditions named .*expected random samples that differ .*on a `grid:`"),
+         r"sweep.random: found two conditions named .*expected random samples whose names differ .*on a `grid:`"),
         # whole-number parameters are whole in every file: fractions are refused, not rounded
         ({"conditions": [{"law": "predictive", "params": {"horizon_steps": 2.5}}]},
          r"conditions\[0\].params.horizon_steps: found 2.5, expected an integer"),
