@@ -862,3 +862,18 @@ def test_numpy_scalars_are_numbers_and_integers_for_the_python_api():
             config.check_number(flag, "api", "x")
     law = make_law("damping", Device(), None, {"normal_damping": np.float32(2.0), "lag_compensation": np.int64(1)})
     assert law.p["normal_damping"] == 2.0 and law.lag_compensation
+
+
+@pytest.mark.parametrize("start, field", [("{joints_deg: [90, 270]}", "start.joints_deg"),
+                                          ("{joints_deg: [10, 10]}", "start.joints_deg"),
+                                          ("{handle: [0, 0.6]}", "start.handle")])  # fmt: skip
+def test_a_start_where_the_jacobian_is_singular_is_refused(tmp_path, capsys, start, field):
+    """With no joint limits the arm may start stretched out or folded onto the base: the laws
+    that invert J would ask for millions of N·m there."""
+    dev = device_with(**{"joint_limits_deg: {theta1: [-60, 150], theta2: [30, 240], elbow: [25, 155]}":
+                         "joint_limits_deg: none"})  # fmt: skip
+    write(tmp_path, dev, "dev.yaml")
+    sc = write(tmp_path, scenario_text(device="dev.yaml", start=start, path="DROP", hand="DROP",
+                                       controller="{law: force}"))  # fmt: skip
+    err = run_err(capsys, "run", str(sc))
+    assert f"{field}: found" in err and "the Jacobian is singular there" in err
