@@ -315,11 +315,16 @@ def test_a_damaged_chunk_is_run_again_and_said_so(clean, tmp_path, capsys, how):
     assert json.loads((out / "summary.json").read_text())["timing"]["chunks_reused"] == 4
 
 
-def test_a_chunk_file_that_is_a_folder_is_bad_input_before_the_work(clean, tmp_path, capsys):
+def _copy_of_clean(clean, tmp_path: Path, victim: int) -> tuple[Path, Path, Path]:
+    """(study file, a copy of the clean study's folder, the copy's ``victim``-th chunk file)."""
     f, src, _ = clean
     out = tmp_path / "o"
     shutil.copytree(src, out)
-    victim = sorted((out / "chunks").glob("*.json"))[2]
+    return f, out, sorted((out / "chunks").glob("*.json"))[victim]
+
+
+def test_a_chunk_file_that_is_a_folder_is_bad_input_before_the_work(clean, tmp_path, capsys):
+    f, out, victim = _copy_of_clean(clean, tmp_path, 2)
     victim.unlink()
     victim.mkdir()
     (out / "results.csv").unlink()
@@ -524,10 +529,7 @@ def test_chunks_of_other_code_are_run_again_never_mixed(clean, tmp_path, capsys,
 
 
 def test_a_chunk_file_s_code_record_is_shown_not_trusted(clean, tmp_path, capsys):
-    f, src, _ = clean
-    out = tmp_path / "o"
-    shutil.copytree(src, out)
-    victim = sorted((out / "chunks").glob("*.json"))[0]
+    f, out, victim = _copy_of_clean(clean, tmp_path, 0)
     data = json.loads(victim.read_text())
     data["code"] = ["\x1b[2J<script>", "zz"]
     victim.write_text(json.dumps(data), encoding="utf-8")
