@@ -96,9 +96,9 @@ def test_the_trace_names_the_point_the_hand_pulls_toward(tmp_path):
 
 def test_a_simulated_persons_trace_holds_the_arm_equilibrium_point(tmp_path):
     # the follower's arm pulls toward x_eq; with no motor noise, no intent and the least arm
-    # damping a sampled spring may have (stiffness·dt/2) its force is the spring's,
-    # stiffness·(x_eq − x), but for damping·(v_eq − ẋ): at most 0.15 N·s/m × 0.5 m/s
-    user = "{model: follower, seed: 4, params: {noise: 0.0, intent_rate: 0.0, damping: 0.15, stiffness: 300.0}}"
+    # damping a sampled spring may have (stiffness·dt) its force is the spring's,
+    # stiffness·(x_eq − x), but for damping·(v_eq − ẋ): at most 0.3 N·s/m × 0.5 m/s
+    user = "{model: follower, seed: 4, params: {noise: 0.0, intent_rate: 0.0, damping: 0.3, stiffness: 300.0}}"
     sc = short_scenario(tmp_path, hand="DROP", user=user)
     out = tmp_path / "t.csv"
     assert main(["run", str(sc), "--trace", str(out)]) == 0
@@ -107,8 +107,8 @@ def test_a_simulated_persons_trace_holds_the_arm_equilibrium_point(tmp_path):
     y = [0.0] + c["y"]
     for k in (50, 150, 299):
         assert math.isfinite(c["hand_x"][k]) and math.isfinite(c["hand_y"][k])
-        assert c["fx"][k] == pytest.approx(300.0 * (c["hand_x"][k] - x[k]), abs=0.075)
-        assert c["fy"][k] == pytest.approx(300.0 * (c["hand_y"][k] - y[k]), abs=0.075)
+        assert c["fx"][k] == pytest.approx(300.0 * (c["hand_x"][k] - x[k]), abs=0.15)
+        assert c["fy"][k] == pytest.approx(300.0 * (c["hand_y"][k] - y[k]), abs=0.15)
 
 
 def test_law_and_translator_override(tmp_path):

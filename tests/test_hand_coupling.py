@@ -1,8 +1,9 @@
-"""The hand's spring-damper is held over each step (the force of the step's start): on a
-handle of effective mass m it is stable, and gives the handle no energy of its own, only
-where damping ≥ stiffness·dt/2 (Colgate & Schenkel's condition for a sampled spring),
-damping·dt ≤ m and stiffness·dt² ≤ m. Files that ask for more are refused; run anyway
-(through the Python API, which does not check), such a hand does work no spring could."""
+"""The hand's spring-damper is held over each step (the force of the step's start): a sampled
+spring gives the handle energy of its own, booked as human work, unless damping ≥
+stiffness·dt, and the held force is stable only below (k·dt² + 2·b·dt)/m = 4 (files may use
+half of that, on a lower bound m of the handle's mass). Files that ask for more are refused;
+run anyway (through the Python API, which does not check), such a hand does work no spring
+could."""
 
 from __future__ import annotations
 
@@ -53,12 +54,12 @@ def test_least_handle_mass_of_the_bundled_device():
 @pytest.mark.parametrize("stiffness, damping, dt", ACCEPTED)  # the bundled hand, then near each edge
 def test_an_accepted_coupling_gives_no_more_than_a_spring_can(stiffness, damping, dt):
     check_coupling_step((stiffness,) * 2, (damping,) * 2, Device.default().least_handle_mass(), dt, "t", "hand")
-    assert pull(stiffness, damping, dt) <= 1.0
+    assert pull(stiffness, damping, dt) <= 0.65
 
 
 @pytest.mark.parametrize("stiffness, damping, dt", REFUSED)
 def test_a_refused_coupling_does_work_no_spring_could(stiffness, damping, dt, tmp_path, capsys):
-    assert pull(stiffness, damping, dt) > 1.2
+    assert pull(stiffness, damping, dt) > 1.05
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({"version": 1, "duration": 1.0, "dt": dt, "start": {"handle": [0.0, 0.4]},
                                  "hand": {"stiffness": stiffness, "damping": damping}}), encoding="utf-8")  # fmt: skip
@@ -67,9 +68,25 @@ def test_a_refused_coupling_does_work_no_spring_could(stiffness, damping, dt, tm
     assert err.count("\n") == 1 and "s.yaml: hand.damping: found" in err and "Traceback" not in err
 
 
-def test_the_stiffness_limit_is_named_by_its_field():
-    with pytest.raises(InputError, match=r"hand.stiffness: found 300000 N/m at dt = 0.001 s, expected stiffness <="):
-        check_coupling_step((3e5, 3e5), (200.0, 200.0), Device.default().least_handle_mass(), 0.001, "s.yaml", "hand")
+def test_the_stability_limit_is_named_by_the_damping_the_larger_term():
+    """Given damping ≥ stiffness·dt, 2·damping·dt is the larger term of the limit."""
+    m = Device.default().least_handle_mass()
+    with pytest.raises(InputError, match=r"hand.damping: found 400 N·s/m with stiffness 300000 N/m at dt = 0.001 s, "
+                                         r"expected stiffness·dt² \+ 2·damping·dt <= 0.426 kg"):  # fmt: skip
+        check_coupling_step((3e5, 3e5), (400.0, 400.0), m, 0.001, "s.yaml", "hand")
+    check_coupling_step((1e5, 1e5), (100.0, 160.0), m, 0.001, "s.yaml", "hand")  # 0.1 + 0.32 <= 0.426
+
+
+def test_the_stability_limit_is_where_a_held_force_on_a_mass_diverges():
+    """(k·dt² + 2·b·dt)/m < 4: the held force on a free mass m is a symplectic Euler step with
+    an explicit damper, u' = (1 − B)·u − K·x, x' = x + u' (u = v·dt; K = k·dt²/m, B = b·dt/m),
+    whose eigenvalues leave the unit circle where K + 2B crosses 4."""
+    for kk, bb in ((0.5, 1.7), (2.0, 0.99), (3.9, 0.0), (0.1, 1.9)):
+        for margin, stable in ((-1e-3, True), (1e-3, False)):
+            scale = (4.0 + margin) / (kk + 2 * bb)
+            k, b = kk * scale, bb * scale
+            rho = max(abs(np.linalg.eigvals(np.array([[1 - k, 1 - b], [-k, 1 - b]]))))
+            assert (rho < 1.0) == stable, (kk, bb, margin, rho)
 
 
 def test_a_user_s_arm_and_a_population_are_checked_too(tmp_path, capsys):
@@ -81,12 +98,13 @@ def test_a_user_s_arm_and_a_population_are_checked_too(tmp_path, capsys):
                  encoding="utf-8")  # fmt: skip
     assert main(["run", str(f)]) == 2
     assert "u.yaml: user.params.damping: found 8 N·s/m with stiffness 350 N/m at dt = 0.05 s" in capsys.readouterr().err
+    # the default population: its least damping (4 N·s/m) against its largest stiffness (600 N/m)
     study = tmp_path / "st.yaml"
-    study.write_text(yaml.safe_dump({"version": 1, "paths": [str(_PATH)], "users": 2, "duration": 1.0, "dt": 0.04,
+    study.write_text(yaml.safe_dump({"version": 1, "paths": [str(_PATH)], "users": 2, "duration": 1.0, "dt": 0.01,
                                      "conditions": [{"law": "free"}]}), encoding="utf-8")  # fmt: skip
     assert main(["study", str(study), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "st.yaml: population.params.damping: found 4 N·s/m with stiffness 600 N/m at dt = 0.04 s" in err
+    assert "st.yaml: population.params.damping: found 4 N·s/m with stiffness 600 N/m at dt = 0.01 s" in err
 
 
 _PATH = __import__("pathlib").Path(__file__).resolve().parent.parent / "paths" / "straight_line.yaml"

@@ -715,10 +715,10 @@ def test_any_file_inside_the_ranges_runs_or_fails_with_one_line(tmp_path_factory
         scenario["path"] = str(REPO / "paths" / "straight_line.yaml")
     (tmp / "dev.yaml").write_text(json.dumps(device))  # JSON is YAML
     if rng.random() < 0.7:  # most runs: a hand the coupling check lets through (else it is refused)
-        mass = Device.from_yaml(tmp / "dev.yaml").least_handle_mass()
-        k = rng.random() * min(mass / dt**2, config.bound("stiffness").high)
-        b_lo, b_hi = 0.5 * k * dt, min(mass / dt, config.bound("damping").high)
-        scenario["hand"].update(stiffness=k, damping=rng.uniform(b_lo, max(b_lo, b_hi)))
+        mass = Device.from_yaml(tmp / "dev.yaml").least_handle_mass()  # b >= k·dt, k·dt² + 2·b·dt <= 2·mass
+        k = rng.random() * min(2.0 * mass / (3.0 * dt**2), config.bound("stiffness").high)
+        b_lo, b_hi = k * dt, min((2.0 * mass - k * dt**2) / (2.0 * dt), config.bound("damping").high)
+        scenario["hand"].update(stiffness=k, damping=b_lo + rng.uniform(0.001, 0.999) * max(0.0, b_hi - b_lo))
     (tmp / "s.yaml").write_text(json.dumps(scenario))
     out = tmp / "m.json"
     stderr = StringIO()

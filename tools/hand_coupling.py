@@ -3,9 +3,10 @@ most a spring can give (docs/physics.md, "The hand"; tests/test_hand_coupling.py
 
 A hand pulls the resting handle of the free bundled device toward a target 1 cm away for 2 s
 (ideal sensors); a spring of stiffness k can give at most ½·k·(1 cm)². The couplings the files
-accept (damping ≥ stiffness·dt/2, damping·dt and stiffness·dt² at most the device's least
-handle mass) give at most that; the ones they refuse give more, some without end. The
-hands are set past the file's checks (the Python API does not check them).
+accept (damping ≥ stiffness·dt, and stiffness·dt² + 2·damping·dt at most twice the device's
+least handle mass: half the stability limit) give less; the ones they refuse give more. The
+hands are set past the file's checks (the Python API does not check them). ``--scan`` prints
+the share along damping = c·stiffness·dt/2 for c = 1, 1.5, 2, 3 over a grid of stiffness and dt.
 
     .venv/bin/python tools/hand_coupling.py
 """
@@ -24,10 +25,14 @@ from pter_lab.physics.hand import HandParams  # noqa: E402
 from pter_lab.scenario import Scenario  # noqa: E402
 from pter_lab.session import Session  # noqa: E402
 
-ACCEPTED = [(400.0, 6.0, 0.001), (1e5, 55.0, 0.001), (2e5, 150.0, 0.001), (1571.0, 9.5, 0.01)]
-"""(stiffness N/m, damping N·s/m, dt s) the files accept: the bundled hand, then near each edge."""
-REFUSED = [(1e5, 45.0, 0.001), (1e5, 0.0, 0.001), (400.0, 0.0, 0.001), (400.0, 2000.0, 0.001), (1e6, 550.0, 0.001)]
-"""... and ones they refuse: below stiffness·dt/2 (three), damping·dt above the least mass (two)."""
+ACCEPTED = [(400.0, 6.0, 0.001), (1e5, 100.0, 0.001), (1.4e5, 140.0, 0.001), (1000.0, 10.0, 0.01), (600.0, 4.0, 0.005)]
+"""(stiffness N/m, damping N·s/m, dt s) the files accept: the bundled hand; damping = stiffness·dt,
+the first two near half the stability limit on the device's least handle mass; a stiff
+person's arm of little damping at 5 ms."""
+REFUSED = [(1e5, 50.0, 0.001), (1e5, 0.0, 0.001), (400.0, 0.0, 0.001), (400.0, 2000.0, 0.001), (1e6, 1000.0, 0.001)]
+"""... and ones they refuse: damping below stiffness·dt (three; the first at Colgate and
+Schenkel's k·dt/2), and beyond the stability limit itself on the bundled device's true least
+mass, 0.351 kg (two)."""
 
 
 def pull(stiffness: float, damping: float, dt: float, reach: float = 0.01, seconds: float = 2.0) -> float:
@@ -43,11 +48,22 @@ def pull(stiffness: float, damping: float, dt: float, reach: float = 0.01, secon
 
 
 def main(argv: list[str] | None = None) -> int:
-    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args(argv)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scan", action="store_true", help="also the share along damping = c·stiffness·dt/2")
+    a = ap.parse_args(argv)
     for label, cases in (("accepted", ACCEPTED), ("refused", REFUSED)):
         for k, b, dt in cases:
             print(f"{label:8s} stiffness {k:>9g} N/m, damping {b:>6g} N·s/m, dt {dt:g} s: "
                   f"human work / (½·k·(1 cm)²) = {pull(k, b, dt):.4g}")  # fmt: skip
+    if a.scan:
+        from pter_lab.physics.device import Device
+
+        m = Device.default().least_handle_mass()
+        for dt in (0.001, 0.003, 0.01):
+            for share in (0.01, 0.1, 0.5, 1.0, 1.5):  # stiffness·dt²/m
+                k = share * m / dt**2
+                cells = [f"c = {c:g}: {pull(k, c * k * dt / 2, dt):.3f}" for c in (1.0, 1.5, 2.0, 3.0)]
+                print(f"dt {dt:g} s, stiffness {k:.4g} N/m (stiffness·dt²/m = {share:g}): " + ", ".join(cells))
     return 0
 
 

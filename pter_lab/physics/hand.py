@@ -41,36 +41,40 @@ class HandParams:
         return saturate(fx, fy, self.max_force)
 
 
+STABILITY_SHARE = 0.5
+"""Share of the stability limit a coupling may use: (k·dt² + 2·b·dt)/m ≤ 4·this."""
+
+
 def check_coupling_step(stiffness: tuple[float, float], damping: tuple[float, float], mass: float, dt: float,
                         source: str, field: str) -> None:  # fmt: skip
     """A spring-damper coupling (the virtual hand, a simulated person's arm) whose force is the
     step's start's, held over the step, on a handle of effective mass at least ``mass`` (kg,
-    :meth:`Device.least_handle_mass`), stepped every ``dt`` (s); ``stiffness`` (N/m) and
-    ``damping`` (N·s/m) as (least, largest) over the users it is for. Else an
-    :class:`InputError` naming ``field``.stiffness or ``field``.damping:
+    :meth:`Device.least_handle_mass`, a lower bound), stepped every ``dt`` (s); ``stiffness``
+    (N/m) and ``damping`` (N·s/m) as (least, largest) over the users it is for. Else an
+    :class:`InputError` naming ``field``.damping or ``field``.stiffness:
 
-    - damping ≥ stiffness·dt/2: a spring sampled once a step hands the mass ½·k·Δx² a step
-      more than the spring's energy gives back (Colgate & Schenkel's condition for a sampled
-      spring, b > kT/2); below it the oscillation grows, booked as human work;
-    - damping·dt ≤ mass and stiffness·dt² ≤ mass: within one step the damper and the spring
-      change the handle's velocity by at most its own size (the linear analysis allows twice
-      that on a free mass; the device's implicit step has been seen to diverge nearer the edge).
+    - damping ≥ stiffness·dt: a spring sampled once a step hands the handle ½·k·Δx² a step more
+      than the spring's energy gives back, which the books count as human work. At
+      Colgate & Schenkel's b = k·dt/2 (their passivity bound for a sampled spring over a
+      physical damper) the human work of a pull reached 1.2–1.35× the most a spring can give
+      (``tools/hand_coupling.py``); at b = k·dt at most 0.82×;
+    - (k·dt² + 2·b·dt)/m ≤ 2, half the stability limit 4 of the held force on a mass m (the
+      step is then a symplectic Euler step with an explicit damper; beyond 4 the oscillation
+      grows without bound).
     """
     (_, k_hi), (b_lo, b_hi) = stiffness, damping
-    if b_lo < 0.5 * k_hi * dt:
+    if b_lo < k_hi * dt:
         found = f"{b_lo:g} N·s/m with stiffness {k_hi:g} N/m at dt = {dt:g} s"
-        raise InputError(source, f"{field}.damping", found, f"damping >= stiffness·dt/2 = {0.5 * k_hi * dt:.4g} "
-                         "N·s/m (a spring sampled once a step gives the handle energy that grows an oscillation, "
-                         "booked as human work: raise the damping or shorten dt)")  # fmt: skip
-    if b_hi * dt > mass:
-        raise InputError(source, f"{field}.damping", f"{b_hi:g} N·s/m at dt = {dt:g} s",
-                         f"damping <= {mass / dt:.4g} N·s/m (damping·dt at most {mass:.3g} kg, the least effective "
-                         "mass of this device's handle: else the damper overshoots within a step)")  # fmt: skip
-    if k_hi * dt * dt > mass:
-        raise InputError(source, f"{field}.stiffness", f"{k_hi:g} N/m at dt = {dt:g} s",
-                         f"stiffness <= {mass / (dt * dt):.4g} N/m (stiffness·dt² at most {mass:.3g} kg, the least "
-                         "effective mass of this device's handle: else the spring overshoots within a step)",
-                         )  # fmt: skip
+        raise InputError(source, f"{field}.damping", found, f"damping >= stiffness·dt = {k_hi * dt:.4g} N·s/m "
+                         "(a spring sampled once a step gives the handle energy, booked as human work: raise the "
+                         "damping or shorten dt)")  # fmt: skip
+    limit = 4.0 * STABILITY_SHARE * mass
+    if k_hi * dt * dt + 2.0 * b_hi * dt > limit:
+        found = f"{b_hi:g} N·s/m with stiffness {k_hi:g} N/m at dt = {dt:g} s"  # (the larger term, given the first)
+        raise InputError(source, f"{field}.damping", found,
+                         f"stiffness·dt² + 2·damping·dt <= {limit:.3g} kg, half the stability limit on a handle of "
+                         f"{mass:.3g} kg (no pose of this device gives its handle less mass): lower them or "
+                         "shorten dt")  # fmt: skip
 
 
 def saturate(fx: float, fy: float, limit: float) -> tuple[float, float]:
