@@ -645,15 +645,21 @@ class Fields:
             raise self.error(key, value, "one of: " + ", ".join(choices))
         return value
 
-    def name(self, key: str = "name", default: Any = _MISSING, *, blank: str | None = None) -> str:
+    def name(self, key: str = "name", default: Any = _MISSING, *, blank: str | None = None,
+             in_results: bool = False) -> str:  # fmt: skip
         """A display name: one line of at most :data:`MAX_NAME_CHARS` without control characters;
-        with ``blank`` (what the error says was expected) also not empty or all white space."""
+        with ``blank`` (what the error says was expected) also not only white space or marks;
+        ``in_results`` (a path's or a condition's name: a column of results.csv) also not
+        beginning with one of :data:`FORMULA_STARTS`."""
+        written = self.has(key)
         value = check_string(self.raw(key, default), self.source, self.where(key), max_chars=MAX_NAME_CHARS, name=True)
         if blank is not None and is_blank(value):
             raise self.error(key, value, blank)
-        if value.lstrip().startswith(FORMULA_STARTS):
-            raise self.error(key, value, "a name that does not begin with " + ", ".join(FORMULA_STARTS) + " (a "
-                             "spreadsheet opening results.csv would run it as a formula)")  # fmt: skip
+        if in_results and value.lstrip().startswith(FORMULA_STARTS):
+            taken = "" if written else " (taken from the file's name, as it has no `name:`: give it one)"
+            raise InputError(self.source, self.where(key), show(value) + taken, "a name that does not begin with "
+                             + ", ".join(FORMULA_STARTS) + " (a spreadsheet opening results.csv would run it as a "
+                             "formula)")  # fmt: skip
         return value
 
     def file(self, key: str) -> Path:

@@ -274,14 +274,24 @@ def test_names_with_invisible_or_reversing_characters_are_refused(tmp_path, caps
 
 
 @pytest.mark.parametrize("name", ['"=HYPERLINK(\\"http://x\\")"', '"+1"', '"-x"', '"@SUM(A1)"', '" =1+2"'])
-def test_names_a_spreadsheet_would_run_as_formulas_are_refused(tmp_path, capsys, name):
-    """results.csv holds condition and path names: a cell beginning with =, +, - or @ is a
-    formula to a spreadsheet."""
+def test_names_a_spreadsheet_would_run_as_formulas_are_refused_where_results_hold_them(tmp_path, capsys, name):
+    """results.csv holds path and condition names: a cell beginning with =, +, - or @ is a
+    formula to a spreadsheet. A scenario's name is in no results file, and may."""
     sc = write(tmp_path, scenario_text(name=name))
-    assert "does not begin with =, +, -, @" in run_err(capsys, "run", str(sc))
+    assert main(["run", str(sc)]) == 0
+    capsys.readouterr()
     p = write(tmp_path, f"version: 1\nname: {name}\nshape: line\nstart: [0, 0.3]\nend: [0.1, 0.3]\n", "p.yaml")
-    assert "does not begin with" in run_err(capsys, "paths", "check", str(p))
+    assert "does not begin with =, +, -, @" in run_err(capsys, "paths", "check", str(p))
+    study = write(tmp_path, f"version: 1\npaths: [{REPO / 'paths' / 'straight_line.yaml'}]\nusers: 2\n"
+                            f"duration: 0.1\nconditions: [{{law: free, name: {name}}}]\n", "st.yaml")  # fmt: skip
+    err = run_err(capsys, "study", str(study), "--out", str(tmp_path / "o"))
+    assert "conditions[0].name: found" in err and "does not begin with" in err
 
+
+def test_a_path_name_taken_from_its_file_s_name_says_so(tmp_path, capsys):
+    p = write(tmp_path, "version: 1\nshape: line\nstart: [0, 0.3]\nend: [0.1, 0.3]\n", "-5mm.yaml")
+    err = run_err(capsys, "paths", "check", str(p))
+    assert "name: found '-5mm' (taken from the file's name, as it has no `name:`: give it one)" in err
 
 @pytest.mark.parametrize("name", ['"\u3000\u2800"', '"\u3164"', '"\u0301\u0302"', '"\uffff"', '" \u115f "'])
 def test_names_that_show_nothing_are_refused(tmp_path, capsys, name):

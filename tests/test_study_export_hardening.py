@@ -289,17 +289,18 @@ def test_md_text_leaves_plain_names_alone_and_escapes_the_rest():
 def test_md_text_opens_no_emphasis_strikethrough_or_autolink():
     """What a CommonMark renderer with GitHub's tables and strikethrough makes of a hostile
     name in a table cell: its text, literally, and no element (autolinks, an extension this
-    renderer lacks, are checked on the text: their ``www.`` and ``https:`` are escaped)."""
+    renderer lacks, are checked on the text: their ``www.`` and ``https:`` are escaped; an
+    e-mail address stays a link to itself under GitHub's renderer, which nothing stops)."""
     import markdown_it  # markdown-it-py: installed with viser (through rich)
 
     md = markdown_it.MarkdownIt("commonmark").enable(["table", "strikethrough"])
-    name = "@SUM(A1) _u_ ~~s~~ ~t~ *b* __c__ [l](x) `k` <i>"
+    name = "SUM(A1) _u_ ~~s~~ ~t~ *b* __c__ [l](x) `k` <i>"
     html_out = md.render(f"| {md_text(name)} |\n|---|\n")
-    assert html_out.count("<th>") == 1 and "@SUM(A1) _u_ ~~s~~ ~t~ *b* __c__ [l](x) `k` &lt;i&gt;" in html_out
+    assert html_out.count("<th>") == 1 and "SUM(A1) _u_ ~~s~~ ~t~ *b* __c__ [l](x) `k` &lt;i&gt;" in html_out
     for tag in ("<em>", "<strong>", "<s>", "<del>", "<a ", "<code>", "<i>"):
         assert tag not in html_out, tag
-    assert md_text("www.evil.example https://x.example/a mail@x.example") == (
-        "www\\.evil.example https\\://x.example/a mail\\@x.example")
+    assert md_text("www.evil.example https://x.example/a ftp://y.example mail@x.example tcp://h:1") == (
+        "www\\.evil.example https\\://x.example/a ftp\\://y.example mail@x.example tcp://h:1")
 
 
 def test_compare_table_shows_a_file_name_literally(tmp_path, capsys):

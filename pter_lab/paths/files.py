@@ -68,7 +68,8 @@ def path_from_fields(f: Fields) -> Path:
     f.version()
     shape = f.string("shape", choices=SHAPES)
     default_name = pathlib.Path(f.source).stem if f.source.endswith((".yaml", ".yml")) else "unnamed path"
-    name = f.name("name", default_name[:100], blank="a name with visible text (or no `name:`: the file's)")
+    name = f.name("name", default_name[:100], blank="a name with visible text (or no `name:`: the file's)",
+                  in_results=True)  # fmt: skip
     speed = f.number("speed", within="speed") if f.has("speed") else f.raw("speed", None)
     own = SHAPE_KEYS[shape]
     for key in f.data:

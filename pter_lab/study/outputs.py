@@ -131,12 +131,14 @@ def read_csv(file: str | Path) -> list[dict[str, str]]:
 
 
 # -- text from users in the Markdown report -----------------------------------------------------------
-_MD_SPECIAL = re.compile(r"[\\`|*\[\]~@]|(?<![^\W_])_|_(?![^\W_])|(?<=www)\.|(?:(?<=http)|(?<=https)):(?=//)",
+_MD_SPECIAL = re.compile(r"[\\`|*\[\]~]|(?<![^\W_])_|_(?![^\W_])|(?<=www)\.|(?:(?<=http)|(?<=https)|(?<=ftp)):(?=//)",
                          re.IGNORECASE)  # fmt: skip
 """What would open or close markup: ``\\``, backtick, ``|``, ``*``, ``[``, ``]``, ``~``
-(strikethrough), ``@`` (an e-mail autolink); ``_`` where it is not within a word (``base_arc``
-stays, `` _x_ `` would be emphasis); the ``.`` of ``www.`` and the ``:`` of ``http://`` and
-``https://`` (GitHub's autolinks; ``tcp://`` is none)."""
+(strikethrough); ``_`` where it is not within a word (``base_arc`` stays, `` _x_ `` would be
+emphasis); the ``.`` of ``www.`` and the ``:`` of ``http://``, ``https://`` and ``ftp://``
+(GitHub's autolinks; ``tcp://`` is none). An e-mail address (``a@b.c``, ``mailto:``,
+``xmpp:``) is still a link under GitHub's renderer, which no escape or entity stops (cmark-gfm
+links what it decodes); its text is its target, so the link hides nothing."""
 _BLANKS = dict.fromkeys(map(ord, "\t\n\r\x0b\x0c\x1c\x1d\x1e\x1f\x85\u2028\u2029"), " ")
 
 
@@ -146,7 +148,8 @@ def md_text(text: object) -> str:
     lone surrogates and format characters (U+202E, U+200B) U+FFFD, ``&``, ``<`` and ``>`` HTML
     entities (no element is made), and
     what :data:`_MD_SPECIAL` matches is backslash-escaped (no code span, table cell, emphasis,
-    strikethrough or link, autolinks included, is opened or closed). Plain names (``base_arc``,
+    strikethrough, link or web-address autolink is opened or closed; an e-mail address stays a
+    link to itself under GitHub's renderer). Plain names (``base_arc``,
     ``impedance+cone stiffness=1000``) come back unchanged.
 
     (``pter_lab.ui.guard.md`` escapes for viser's page: it also escapes ``_``, ``-``, ``.`` or

@@ -369,7 +369,7 @@ def _expand(f: Fields, most: int = MAX_CONDITIONS) -> list[Condition]:
             out.append(Condition(name, law, tr, ps))
     _check_distinct([c.name for c in out], f.source, f.where("params" if params else "translator"))
     if f.has("name"):
-        given = f.name("name", blank="a condition name with visible text")
+        given = f.name("name", blank="a condition name with visible text", in_results=True)
         if len(out) != 1:
             raise f.error("name", given, f"no `name:` on an entry that expands to {len(out)} conditions")
         out = [replace(out[0], name=given)]
