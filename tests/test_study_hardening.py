@@ -629,3 +629,19 @@ def test_the_default_out_folder_is_not_another_study_s(tmp_path, capsys, monkeyp
     assert (tmp_path / "out" / "x" / "results.csv").read_bytes() == before
     assert run([str(first), "--quiet"], capsys)[0] == 0  # the same study: resumed
     assert run([str(tmp_path / "b" / "x.yaml"), "--quiet", "--out", str(tmp_path / "other")], capsys)[0] == 0
+
+
+def test_export_says_when_the_study_ran_on_other_code(clean, tmp_path, capsys, monkeypatch):
+    """A row replays exactly with the code that computed it (summary.json's `software`): an
+    export from another code's study is written, and stderr says the replay may differ."""
+    from pter_lab.study import runner
+
+    f, out, _ = _copy_of_clean(clean, tmp_path, 0)
+    scen = tmp_path / "t.yaml"
+    assert main(["study", "export", str(out / "results.csv"), "1", "--out", str(scen)]) == 0
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(runner, "code_fingerprint", lambda: ("9.9", "0123456789abcdef"))
+    assert main(["study", "export", str(out / "results.csv"), "1", "--out", str(scen)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "computed by pter-lab" in err
+    assert "this is pter-lab 9.9 with code 0123456789abcdef" in err and "may differ from the row" in err

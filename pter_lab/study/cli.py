@@ -128,7 +128,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from pter_lab.study.export import export_row
+    from pter_lab.study.export import export_row, other_software
 
     if len(args.rest) != 2:
         raise InputError("command line", "study export", " ".join(args.rest) or "nothing", "RESULTS_CSV ROW")
@@ -146,4 +146,8 @@ def _export(args: argparse.Namespace) -> int:
     n = int(row)
     export_row(results, n, args.out)
     print(f"wrote {args.out}: replay it with `pter-lab run {args.out}`")
+    other = other_software(results)
+    if other is not None:  # the trial is written as it ran; its replay runs today's model
+        print(f"pter-lab study export: the study's rows were computed by {other}: the replay runs this code's "
+              "model and may differ from the row", file=sys.stderr)  # fmt: skip
     return 0

@@ -202,6 +202,24 @@ def _validate(tmp: str, row: dict[str, str], source: str, device: str) -> None:
         raise InputError(source, _where(n, column), found, exc.expected) from None
 
 
+def other_software(results: str | Path) -> str | None:
+    """What the study beside ``results`` (its ``summary.json``) says computed its rows, when
+    that is not this pter-lab's code: the replay may then differ from the row. None when it
+    is the same, or when there is no readable summary to say."""
+    import json
+
+    from pter_lab.study.runner import _code_text, code_fingerprint
+
+    try:
+        with open(Path(results).parent / "summary.json", encoding="utf-8") as fh:
+            sw = json.load(fh).get("software")
+        theirs = [sw["pter_lab"], sw["code"]]
+    except (OSError, ValueError, RecursionError, AttributeError, KeyError, TypeError):
+        return None
+    mine = code_fingerprint()
+    return None if theirs == list(mine) else f"{_code_text(theirs)}, this is {_code_text(mine)}"
+
+
 def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]:
     """Write row ``row`` (the ``row`` column) of ``results`` as a scenario file; returns its mapping.
 
