@@ -24,10 +24,13 @@ from tools.hand_coupling import ACCEPTED, REFUSED, pull
 
 
 def _true_least_mass(dev: Device, n: int = 121) -> float:
-    """min over a grid of poses of λmin(Λ), Λ = J⁻ᵀ M J⁻¹ (kg), numpy's own algebra."""
+    """min over a grid of the poses its limits allow of λmin(Λ), Λ = J⁻ᵀ M J⁻¹ (kg), numpy's own
+    algebra."""
     best = math.inf
     for t1 in np.linspace(-math.pi, math.pi, n):
-        for d in np.linspace(0.0, math.pi, n // 2 + 1)[1:-1]:
+        for d in np.linspace(-math.pi, math.pi, n)[1:-1]:
+            if abs(math.sin(d)) < 1e-9 or (dev.limits is not None and dev.limits.problem(t1, t1 + d) is not None):
+                continue
             m11, m12, m22 = dev.mass_matrix(t1, t1 + d)
             jac = np.array(dev.jacobian(t1, t1 + d))
             lam = np.linalg.inv(jac @ np.linalg.inv(np.array([[m11, m12], [m12, m22]])) @ jac.T)
@@ -37,18 +40,27 @@ def _true_least_mass(dev: Device, n: int = 121) -> float:
 
 @settings(max_examples=25, deadline=None)
 @given(l1=st.floats(0.1, 0.5), l2=st.floats(0.1, 0.5), m11=st.floats(0.005, 0.2), m22=st.floats(0.005, 0.2),
-       rho=st.floats(-0.95, 0.95))  # fmt: skip
-def test_least_handle_mass_is_a_lower_bound_over_every_pose(l1, l2, m11, m22, rho):
+       rho=st.floats(-0.95, 0.95), limited=st.booleans())  # fmt: skip
+def test_least_handle_mass_is_a_lower_bound_over_every_pose(l1, l2, m11, m22, rho, limited):
     dev = dataclasses.replace(Device.default(), l1=l1, l2=l2, m11=m11, m22=m22, m12=rho * math.sqrt(m11 * m22))
+    if not limited:
+        dev = dataclasses.replace(dev, limits=None)
     bound = dev.least_handle_mass()
     assert 0.0 < bound <= _true_least_mass(dev, 61) * (1 + 1e-12)
 
 
 def test_least_handle_mass_of_the_bundled_device():
+    """Within its elbow limits (25°–155°) the bound takes |cos δ| ≤ cos 25°; without limits 1.
+    A strongly coupled device (|m12| = 0.999·√(m11·m22)) keeps a usable bound inside its limits."""
     dev = Device.default()
-    assert dev.least_handle_mass() == pytest.approx(0.21305, abs=1e-5)
-    assert _true_least_mass(dev) == pytest.approx(0.3507, abs=1e-3)  # the bound is within 2× of the truth
-    assert Device.load("decoupled").least_handle_mass() == pytest.approx(0.045 / 0.18)
+    assert dev.least_handle_mass() == pytest.approx(0.22900, abs=1e-5)
+    assert _true_least_mass(dev) == pytest.approx(0.363, abs=5e-3)  # the bound is within 1.6× of it
+    assert dataclasses.replace(dev, limits=None).least_handle_mass() == pytest.approx(0.21305, abs=1e-5)
+    sigma2 = 0.09 + 0.09 * math.cos(math.radians(25))  # σmax(J)² at the elbow limit, l1 = l2 = 0.3
+    assert Device.load("decoupled").least_handle_mass() == pytest.approx(0.045 / sigma2)
+    coupled = dataclasses.replace(dev, m12=0.0519)
+    assert 0.02 < coupled.least_handle_mass() <= _true_least_mass(coupled, 61)
+    assert dataclasses.replace(coupled, limits=None).least_handle_mass() < 4e-4
 
 
 @pytest.mark.parametrize("stiffness, damping, dt", ACCEPTED)  # the bundled hand, then near each edge
@@ -72,9 +84,9 @@ def test_the_stability_limit_is_named_by_the_damping_the_larger_term():
     """Given damping ≥ stiffness·dt, 2·damping·dt is the larger term of the limit."""
     m = Device.default().least_handle_mass()
     with pytest.raises(InputError, match=r"hand.damping: found 400 N·s/m with stiffness 300000 N/m at dt = 0.001 s, "
-                                         r"expected stiffness·dt² \+ 2·damping·dt <= 0.426 kg"):  # fmt: skip
+                                         r"expected stiffness·dt² \+ 2·damping·dt <= 0.458 kg"):  # fmt: skip
         check_coupling_step((3e5, 3e5), (400.0, 400.0), m, 0.001, "s.yaml", "hand")
-    check_coupling_step((1e5, 1e5), (100.0, 160.0), m, 0.001, "s.yaml", "hand")  # 0.1 + 0.32 <= 0.426
+    check_coupling_step((1e5, 1e5), (100.0, 170.0), m, 0.001, "s.yaml", "hand")  # 0.1 + 0.34 <= 0.458
 
 
 def test_the_stability_limit_is_where_a_held_force_on_a_mass_diverges():

@@ -32,7 +32,7 @@ person's arm of little damping at 5 ms."""
 REFUSED = [(1e5, 50.0, 0.001), (1e5, 0.0, 0.001), (400.0, 0.0, 0.001), (400.0, 2000.0, 0.001), (1e6, 1000.0, 0.001)]
 """... and ones they refuse: damping below stiffness·dt (three; the first at Colgate and
 Schenkel's k·dt/2), and beyond the stability limit itself on the bundled device's true least
-mass, 0.351 kg (two)."""
+mass within its limits, 0.363 kg (two)."""
 
 
 def pull(stiffness: float, damping: float, dt: float, reach: float = 0.01, seconds: float = 2.0) -> float:

@@ -290,15 +290,29 @@ class Device:
         return (self.m11, self.m12 * math.cos(theta1 - theta2), self.m22)
 
     def least_handle_mass(self) -> float:
-        """A lower bound (kg) on the handle's effective mass, in any direction at any pose:
-        vᵀΛv = dᵀMd / |Jd|² (d = J⁻¹v) is at least λmin(M) / σmax(J)², with λmin(M) at its least
-        where |cos(θ1 − θ2)| = 1 (λmin of [[m11, |m12|], [|m12|, m22]]) and σmax(J)² at its largest
-        at full stretch, (l1² + l2²)/2 + √(((l1² − l2²)/2)² + l1²l2²). 0.213 kg for the bundled
-        device (the least over its poses is 0.351 kg)."""
-        a, b, c = self.m11, abs(self.m12), self.m22
-        lam = 0.5 * (a + c) - math.hypot(0.5 * (a - c), b)
+        """A lower bound (kg) on the handle's effective mass, in any direction at any pose the
+        joint limits allow: vᵀΛv = dᵀMd / |Jd|² (d = J⁻¹v) is at least λmin(M) / σmax(J)², and
+        both get worse as |cos δ| (δ = θ2 − θ1) grows, so the bound takes the largest |cos δ|
+        over the elbow angles the limits allow (1 without limits): λmin of
+        [[m11, |m12|·c], [|m12|·c, m22]] over (l1² + l2²)/2 + √(((l1² − l2²)/2)² + l1²l2²c²).
+        0.229 kg for the bundled device (elbow 25°–155°; the least over its poses is 0.363 kg),
+        0.213 kg without its limits."""
+        c = self._largest_cos_elbow()
+        a, b, m22 = self.m11, abs(self.m12) * c, self.m22
+        lam = 0.5 * (a + m22) - math.hypot(0.5 * (a - m22), b)
         s1, s2 = self.l1 * self.l1, self.l2 * self.l2
-        return lam / (0.5 * (s1 + s2) + math.hypot(0.5 * (s1 - s2), self.l1 * self.l2))
+        return lam / (0.5 * (s1 + s2) + math.hypot(0.5 * (s1 - s2), self.l1 * self.l2 * c))
+
+    def _largest_cos_elbow(self) -> float:
+        """max |cos δ| over the elbow angles δ = θ2 − θ1 the joint limits allow (1 without)."""
+        if self.limits is None:
+            return 1.0
+        lim = self.limits
+        lo = max(lim.elbow[0], lim.theta2[0] - lim.theta1[1])
+        hi = min(lim.elbow[1], lim.theta2[1] - lim.theta1[0])
+        if hi - lo >= math.pi or math.floor(lo / math.pi) != math.floor(hi / math.pi) or lo % math.pi == 0.0:
+            return 1.0  # the range holds a multiple of π, where |cos δ| = 1
+        return max(abs(math.cos(lo)), abs(math.cos(hi)))
 
     def centrifugal(self, theta1: float, theta2: float, omega1: float, omega2: float) -> tuple[float, float]:
         """V(θ, θ̇) = (m12·sin(θ1−θ2)·θ̇2², −m12·sin(θ1−θ2)·θ̇1²) (N·m)."""
