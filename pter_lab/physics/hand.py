@@ -56,8 +56,8 @@ def check_coupling_step(stiffness: tuple[float, float], damping: tuple[float, fl
     - damping ≥ stiffness·dt: a spring sampled once a step hands the handle ½·k·Δx² a step more
       than the spring's energy gives back, which the books count as human work. At
       Colgate & Schenkel's b = k·dt/2 (their passivity bound for a sampled spring over a
-      physical damper) the human work of a pull reached 1.2–1.35× the most a spring can give
-      (``tools/hand_coupling.py``); at b = k·dt at most 0.82×;
+      physical damper) the human work of a pull reached 0.99–1.39× the most a spring can give
+      (``tools/hand_coupling.py --scan``); at b = k·dt 0.52–0.97×;
     - (k·dt² + 2·b·dt)/m ≤ 2, half the stability limit 4 of the held force on a mass m (the
       step is then a symplectic Euler step with an explicit damper; beyond 4 the oscillation
       grows without bound).
