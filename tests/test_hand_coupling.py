@@ -120,3 +120,21 @@ def test_a_user_s_arm_and_a_population_are_checked_too(tmp_path, capsys):
 
 
 _PATH = __import__("pathlib").Path(__file__).resolve().parent.parent / "paths" / "straight_line.yaml"
+
+
+def test_the_lab_refuses_a_simulated_user_s_scenario_whose_step_its_live_hand_cannot_meet(tmp_path):
+    """`serve --scenario` on a simulated user's scenario: after the user's run the lab's live
+    hand (the default 400 N/m, 6 N·s/m) drags at the scenario's dt, and its recordings are
+    scenarios with that hand: at 18 ms none would load. Refused at start, naming the dt."""
+    import subprocess
+    import sys
+
+    f = tmp_path / "u.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "duration": 0.5, "dt": 0.018, "path": str(_PATH),
+                                 "start": {"handle": [-0.1, 0.4]}, "user": {"model": "follower"}}),
+                 encoding="utf-8")  # fmt: skip
+    assert main(["run", str(f)]) == 0  # the user's own arm (350 N/m, 8 N·s/m) meets 18 ms
+    done = subprocess.run([sys.executable, "-m", "pter_lab.cli", "serve", "--scenario", str(f), "--port", "0"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "u.yaml: dt: found 0.018 s, expected a step at which the lab's live hand (400 N/m, 6 N·s/m" in done.stderr
