@@ -358,3 +358,17 @@ def test_shutdown_saves_elsewhere_when_the_recordings_folder_cannot_be_written(m
     assert len(files) == 1, lines
     assert any("not writable" in line for line in lines) and any(str(files[0]) in line for line in lines)
     assert Scenario.from_yaml(files[0]).controller.law == "manual"
+
+
+def test_shutdown_keeps_a_recording_whose_typed_name_the_files_refuse(make_lab, paths_dir):
+    """A name the path rules refuse (`-x`: a formula to a spreadsheet; only a Hangul filler:
+    blank) would leave the drag unsaved at shutdown: it is saved under the default name."""
+    from pter_lab.scenario import Scenario
+
+    lab = make_lab(law="manual")
+    lab.panel.rec_name.value = "\u3164"
+    _record_a_while(lab)
+    lines = lab.save_unsaved_recordings()
+    files = sorted((paths_dir.parent / "recordings").glob("*.yaml"))
+    assert len(files) == 1 and any("was refused" in line and "saved as 'live drag'" in line for line in lines), lines
+    assert Scenario.from_yaml(files[0]).name == "live drag"

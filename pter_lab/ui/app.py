@@ -48,6 +48,7 @@ from pter_lab.scenario import Controller, Scenario, Start
 from pter_lab.session import Session
 from pter_lab.ui import files
 from pter_lab.ui.camera import PlanarCamera
+from pter_lab.ui.files import DEFAULT_RECORDING_NAME
 from pter_lab.ui.guard import MessageGuard, UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
 from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml
@@ -471,13 +472,21 @@ class Lab:
         if self.panel.pending_recording is not None and self.panel.pending_recording not in recs:
             recs.append(self.panel.pending_recording)
         lines = []
-        name = self.panel._typed_name(self.panel.rec_name, "live drag")
+        name = self.panel._typed_name(self.panel.rec_name, DEFAULT_RECORDING_NAME)
         for rec in recs:
             try:
                 file = self.save_recording(rec, name)
             except InputError as err:
-                lines.append(f"the recording in progress was not saved: {err}")
-                continue
+                if name == DEFAULT_RECORDING_NAME:
+                    lines.append(f"the recording in progress was not saved: {err}")
+                    continue
+                try:  # a typed name the files refuse (`-x`, blank): the drag is kept under the default
+                    file = self.save_recording(rec, DEFAULT_RECORDING_NAME)
+                except (InputError, OSError) as err2:
+                    lines.append(f"the recording in progress was not saved: {err}; {err2}")
+                    continue
+                lines.append(f"the typed name {name!r} was refused ({err.expected}): saved as "
+                             f"{DEFAULT_RECORDING_NAME!r}")  # fmt: skip
             except OSError as err:
                 try:
                     file = self.save_recording(rec, name, Path(tempfile.gettempdir()) / "pter-lab-recordings")

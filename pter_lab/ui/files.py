@@ -20,6 +20,8 @@ MAX_UPLOAD_BYTES = 64 * 1024
 """Largest path file the browser may upload."""
 MAX_NAME = 60
 """Longest file stem written (characters)."""
+DEFAULT_RECORDING_NAME = "live drag"
+"""A recording's name when none (or none the files take) was typed."""
 
 
 def sanitize_name(name: str, default: str = "untitled") -> str:

@@ -38,6 +38,7 @@ from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
 from pter_lab.paths import path_from_dict, spline_through, workspace_problems
 from pter_lab.ui import files
+from pter_lab.ui.files import DEFAULT_RECORDING_NAME
 from pter_lab.ui.guard import clean_text, hand_target, is_clean, md
 from pter_lab.ui.keys import Transport
 from pter_lab.ui.plots import ACT_LABELS, Plots
@@ -212,7 +213,7 @@ class Panel:
             self.scenario = gui.add_dropdown("Scenario", self._scenario_options() or ("(none)",))
             self.btn_scenario = gui.add_button("Play scenario", icon=viser.Icon.PLAYER_PLAY)
             self.btn_live = gui.add_button("Back to live hand")
-            self.rec_name = gui.add_text("Recording name", "live drag")
+            self.rec_name = gui.add_text("Recording name", DEFAULT_RECORDING_NAME)
             self.btn_rec = gui.add_button("Start recording", icon=viser.Icon.PLAYER_RECORD)
             self.btn_rec_stop = gui.add_button("Stop and save recording", icon=viser.Icon.DEVICE_FLOPPY)
             self.btn_rec_retry = gui.add_button("Retry saving recording", visible=False)
@@ -762,7 +763,7 @@ class Panel:
                          f"hand target (a replay needs at least 2, 20 ms at 50 Hz: was the simulation paused?); "
                          "it is discarded, and a new recording can start")  # fmt: skip
             return
-        name = self._typed_name(self.rec_name, "live drag")
+        name = self._typed_name(self.rec_name, DEFAULT_RECORDING_NAME)
         try:
             file = self.lab.save_recording(rec, name)
         except (InputError, OSError) as err:
