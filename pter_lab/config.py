@@ -493,10 +493,17 @@ for _loader in LOADERS:
 
 
 # -- strings ------------------------------------------------------------------------------------------
-NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp", "Cn")
+NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp")
 """Unicode categories a name may not hold: control, format (U+202E reverses the text shown,
-U+200B is not seen), line and paragraph separators, unassigned code points and noncharacters
-(U+FFFF)."""
+U+200B is not seen), line and paragraph separators. (Not "unassigned": Python's Unicode tables
+lag, and an emoji newer than them would be refused on one Python and read on the next.)"""
+
+
+def is_noncharacter(c: str) -> bool:
+    """U+FDD0–U+FDEF and the last two code points of every plane (U+FFFE, U+FFFF, …), which
+    Unicode keeps out of interchange for ever."""
+    cp = ord(c)
+    return 0xFDD0 <= cp <= 0xFDEF or cp & 0xFFFE == 0xFFFE
 BLANK_LETTERS = frozenset("\u115f\u1160\u2800\u3164\uffa0")
 """Letters and symbols that show nothing (the Hangul fillers, the blank Braille pattern): a
 name of them, white space and combining marks alone is blank."""
@@ -550,9 +557,10 @@ def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_ST
     if len(value) > max_chars:
         raise InputError(source, field, f"a string of {len(value)} characters", f"at most {max_chars} characters")
     if name:
-        bad = next((c for c in value if unicodedata.category(c) in NOT_IN_NAMES), None)
+        bad = next((c for c in value if unicodedata.category(c) in NOT_IN_NAMES or is_noncharacter(c)), None)
         if bad is not None:
-            found = f"{ascii(value)[:120]} (control or format character U+{ord(bad):04X})"
+            kind = "noncharacter" if is_noncharacter(bad) else "control or format character"
+            found = f"{ascii(value)[:120]} ({kind} U+{ord(bad):04X})"
             raise InputError(source, field, found, "one line of visible text (no control, bidirectional or zero-width "
                              "characters)")  # fmt: skip
     elif "\x00" in value:

@@ -299,6 +299,13 @@ def test_names_that_show_nothing_are_refused(tmp_path, capsys, name):
     assert "name" in run_err(capsys, "run", str(sc))
 
 
+def test_a_noncharacter_is_refused_and_an_emoji_newer_than_python_s_tables_is_not(tmp_path, capsys):
+    sc = write(tmp_path, scenario_text(name='"arc \\uffff"'))
+    assert "(noncharacter U+FFFF)" in run_err(capsys, "run", str(sc))
+    sc = write(tmp_path, scenario_text(name='"drag \\U0001FA77"'))  # Unicode 15.0: Python 3.11's tables are 14.0
+    assert Scenario.from_yaml(sc).name == "drag \U0001fa77"
+
+
 def test_unicode_names_that_are_text_are_fine(tmp_path):
     sc = write(tmp_path, scenario_text(name='"Bahn über den Kreis, r = 0.40 m — ok ✓"'))
     assert Scenario.from_yaml(sc).name == "Bahn über den Kreis, r = 0.40 m — ok ✓"
