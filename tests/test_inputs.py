@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -894,3 +895,27 @@ def test_a_start_where_the_jacobian_is_singular_is_refused(tmp_path, capsys, sta
                                        controller="{law: force}"))  # fmt: skip
     err = run_err(capsys, "run", str(sc))
     assert f"{field}: found" in err and "the Jacobian is singular there" in err
+
+
+def test_an_apparent_mass_between_none_and_its_least_is_refused_everywhere(tmp_path, capsys):
+    """impedance's `mass` is 0 or >= 1e-4 kg: in a batch's per-member arrays (any numpy type)
+    and in a random sweep's range, which would draw values between (the scalar engine then
+    stopped mid-study and the batch engine picked such a candidate)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from pter_lab.batch.session import BatchSession
+
+    sc = Scenario.from_yaml(REPO / "scenarios" / "guided_base_arc.yaml")
+    for params, found in (({"mass": [1e-300, 0.0]}, "mass[0]: found 1e-300"),
+                          ({"mass": np.float32(1e-30)}, "mass[0]: found 1.0000000031710769e-30"),
+                          ({"estimator": [0.0, 0.5]}, "estimator[1]: found 0.5")):  # fmt: skip
+        with pytest.raises(InputError, match=re.escape(found)):
+            BatchSession.from_scenarios([replace(sc, seed=s) for s in range(2)], law="impedance",
+                                        translator="cone", params=params)  # fmt: skip
+    study = write(tmp_path, f"version: 1\npaths: [{REPO / 'paths' / 'straight_line.yaml'}]\nusers: 3\nduration: 0.05\n"
+                            "conditions: [{law: free}]\nsweep: {law: impedance, random: {samples: 4, ranges: "
+                            "{mass: [0, 0.0004]}}}\n", "st.yaml")  # fmt: skip
+    err = run_err(capsys, "study", str(study), "--out", str(tmp_path / "o"))
+    assert "sweep.random.ranges.mass: found [0, 0.0004], expected a range that draws no value in (0, 0.0001)" in err

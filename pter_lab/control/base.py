@@ -119,7 +119,7 @@ def _choice(value: Any, source: str, field: str, names: dict[str, float]) -> flo
     raise InputError(source, field, show(value), expected)
 
 
-def _check_param(q: Param, value: Any, source: str, field: str) -> float:
+def check_param(q: Param, value: Any, source: str, field: str) -> float:
     """One value of ``q``: a number in its range (whole where it is), and 0 or at least its
     :attr:`Param.least_nonzero`."""
     v = check_number(value, source, field, minimum=q.minimum, maximum=q.maximum, integer=q.whole)
@@ -232,7 +232,7 @@ class Law:
         :attr:`Param.whole` parameter must be a whole number. ``estimator`` also takes its name
         (``filter``, ``kalman``), ``lag_compensation`` on/off or a YAML boolean."""
         est = {n: float(i) for i, n in enumerate(ESTIMATOR_NAMES)}
-        spec = {q.name: (lambda v, f, q=q: _check_param(q, v, source, f)) for q in cls.params}
+        spec = {q.name: (lambda v, f, q=q: check_param(q, v, source, f)) for q in cls.params}
         if any(q is ESTIMATOR for q in cls.params):
             spec["estimator"] = lambda v, f: _choice(v, source, f, est)
         if any(q is LAG_COMPENSATION for q in cls.params):

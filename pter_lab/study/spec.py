@@ -421,6 +421,10 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
             hi = _check_param(cls, key, lohi[1], f.source, where + "[1]")
             if hi <= lo:
                 raise InputError(f.source, where, repr(lohi), "[low, high] with low < high")
+            least = next((q.least_nonzero for q in cls.params if q.name == key), 0.0)
+            if lo < least and hi > 0.0:  # draws in (0, least) are values the law refuses
+                raise InputError(f.source, where, repr(lohi), f"a range that draws no value in (0, {least:g}), which "
+                                 f"the law refuses (0 is none): low >= {least:g}")  # fmt: skip
             bounds.append((str(key), lo, hi, _is_whole(cls, key)))
         r.done()
         u = np.random.default_rng(seed).random((n, len(bounds)))

@@ -22,8 +22,7 @@ import numpy as np
 
 from pter_lab.batch.control.translators.mixed import translator_name_of
 from pter_lab.batch.device import BatchDevice
-from pter_lab.config import check_number
-from pter_lab.control.base import ESTIMATOR_NAMES, Law, Param
+from pter_lab.control.base import ESTIMATOR_NAMES, Law, Param, check_param
 from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
@@ -108,9 +107,10 @@ def param_arrays(
             raise InputError(source, f"{field}.{name}", repr(value), f"a number or {n} numbers (one per member)")
         arr = np.broadcast_to(arr, (n,)).copy()
         bad = ~(np.isfinite(arr) & (arr >= q.minimum) & (arr <= q.maximum))
-        if bad.any():
+        bad |= (q.whole & (arr != np.floor(arr))) | ((np.abs(arr) > 0.0) & (np.abs(arr) < q.least_nonzero))
+        if bad.any():  # the first member that breaks it, named as the scalar law's check names it
             i = int(np.flatnonzero(bad)[0])
-            check_number(float(arr[i]), source, f"{field}.{name}[{i}]", minimum=q.minimum, maximum=q.maximum)
+            check_param(q, float(arr[i]), source, f"{field}.{name}[{i}]")
         out[name] = arr
     return out
 
