@@ -226,11 +226,6 @@ class Scenario:
         Path(file).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
 
 
-SINGULAR_SIN = 1e-6
-"""Least |sin(θ2 − θ1)| of a start pose (det J = l1·l2·sin(θ2 − θ1)): a handle at full
-stretch, or joint angles 180° apart at the base, is refused."""
-
-
 def _start(f: Fields, device: Device) -> Start:
     if not f.has("start"):
         raise InputError(f.source, f.where("start"), "nothing (missing key)", "a start pose: `start: {handle: "
@@ -251,7 +246,7 @@ def _start(f: Fields, device: Device) -> Start:
             if problem is not None:
                 raise s.error("joints_deg", [a, b], f"a pose within the joint limits ({problem})")
 
-    if abs(math.sin(theta[1] - theta[0])) < SINGULAR_SIN:  # J is singular: the laws would divide by it
+    if device.is_singular(*theta):  # the laws would divide by J
         key = "handle" if s.has("handle") else "joints_deg"
         raise s.error(key, s.data[key], "a pose whose elbow angle θ2 − θ1 is not 0° or 180° (the arm stretched "
                       "out, or folded onto the base: the Jacobian is singular there)")  # fmt: skip

@@ -645,3 +645,17 @@ def test_export_says_when_the_study_ran_on_other_code(clean, tmp_path, capsys, m
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "computed by pter-lab" in err
     assert "this is pter-lab 9.9 with code 0123456789abcdef" in err and "may differ from the row" in err
+
+
+def test_a_path_that_starts_where_the_jacobian_is_singular_is_refused(tmp_path, capsys):
+    """Every trial starts on its path's start point, as a scenario's `start:` (which refuses
+    such a pose): a study names the path before any work."""
+    dev = DEVICE.read_text(encoding="utf-8").replace(
+        "joint_limits_deg: {theta1: [-60, 150], theta2: [30, 240], elbow: [25, 155]}", "joint_limits_deg: none")
+    assert "joint_limits_deg: none" in dev
+    (tmp_path / "nolim.yaml").write_text(dev, encoding="utf-8")
+    (tmp_path / "edge.yaml").write_text("version: 1\nname: edge\nshape: line\nstart: [0.6, 0.0]\nend: [0.4, 0.1]\n")
+    f = write(tmp_path, tiny(device="nolim.yaml", paths=["edge.yaml"]))
+    bad([str(f), "--out", str(tmp_path / "o"), "--quiet"], capsys, "paths[0]: found 'edge.yaml'",
+        "the Jacobian is singular")
+    assert not (tmp_path / "o").exists()

@@ -289,6 +289,12 @@ class Device:
         """M(θ) as its entries (m11, m12·cos(θ1−θ2), m22) (kg·m²)."""
         return (self.m11, self.m12 * math.cos(theta1 - theta2), self.m22)
 
+    @staticmethod
+    def is_singular(theta1: float, theta2: float) -> bool:
+        """J is singular at (θ1, θ2): det J = l1·l2·sin(θ2 − θ1) within |sin| < 1e-6 of 0 (the
+        arm stretched out, or folded onto the base); the laws that invert J divide by it."""
+        return abs(math.sin(theta2 - theta1)) < 1e-6
+
     def least_handle_mass(self) -> float:
         """A lower bound (kg) on the handle's effective mass, in any direction at any pose the
         joint limits allow: vᵀΛv = dᵀMd / |Jd|² (d = J⁻¹v) is at least λmin(M) / σmax(J)², and

@@ -185,7 +185,7 @@ class StudySpec:
 
     @classmethod
     def from_fields(cls, f: Fields) -> StudySpec:
-        from pter_lab.paths import check_path_files
+        from pter_lab.paths import check_path_files, load_path
         from pter_lab.physics.device import BUILT_IN_DEVICES, Device
         from pter_lab.study.trials import freeze
 
@@ -225,6 +225,11 @@ class StudySpec:
             if code != 0:
                 raise InputError(f.source, f"paths[{i}]", repr(p), "a path file inside the device workspace: "
                                  + "; ".join(lines))  # fmt: skip
+            x0, y0 = load_path(pfile).point_at(0.0)  # every trial starts there, as a scenario's start
+            if device.is_singular(*device.inverse_kinematics(x0, y0)):
+                raise InputError(f.source, f"paths[{i}]", repr(p), f"a path whose start ({x0:g}, {y0:g}) m is no "
+                                 "pose where the Jacobian is singular (the arm stretched out, or folded onto the "
+                                 "base)")  # fmt: skip
             paths.append(pfile)
         users = f.integer("users", minimum=1, maximum=MAX_USERS)
         seed = f.integer("seed", 0, minimum=0, maximum=MAX_SEED)
