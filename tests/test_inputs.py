@@ -919,3 +919,10 @@ def test_an_apparent_mass_between_none_and_its_least_is_refused_everywhere(tmp_p
                             "{mass: [0, 0.0004]}}}\n", "st.yaml")  # fmt: skip
     err = run_err(capsys, "study", str(study), "--out", str(tmp_path / "o"))
     assert "sweep.random.ranges.mass: found [0, 0.0004], expected a range that draws no value in (0, 0.0001)" in err
+
+
+@pytest.mark.parametrize("name", ['"   "', '"\\u3164"'])
+def test_a_device_name_that_shows_nothing_is_refused(tmp_path, capsys, name):
+    write(tmp_path, device_with(**{"name: P-TER (illustrative parameters)": f"name: {name}"}), "dev.yaml")
+    sc = write(tmp_path, scenario_text(device="dev.yaml"))
+    assert "dev.yaml: name: found" in run_err(capsys, "run", str(sc))

@@ -659,3 +659,19 @@ def test_a_path_that_starts_where_the_jacobian_is_singular_is_refused(tmp_path, 
     bad([str(f), "--out", str(tmp_path / "o"), "--quiet"], capsys, "paths[0]: found 'edge.yaml'",
         "the Jacobian is singular")
     assert not (tmp_path / "o").exists()
+
+
+def test_the_default_out_check_knows_a_study_by_its_file_not_by_how_it_was_typed(tmp_path, capsys, monkeypatch):
+    """The same study typed relative to two folders is one study (it resumes); another file
+    typed the same way is another (refused)."""
+    (tmp_path / "d").mkdir()
+    write(tmp_path / "d", tiny(), "x.yaml")
+    monkeypatch.chdir(tmp_path)
+    assert run(["d/x.yaml", "--out", "d/out/x", "--quiet"], capsys)[0] == 0
+    monkeypatch.chdir(tmp_path / "d")
+    assert run(["x.yaml", "--quiet"], capsys)[0] == 0  # out/x here is d/out/x: the same study
+    (tmp_path / "e").mkdir()
+    write(tmp_path / "e", tiny(users=3), "x.yaml")
+    (tmp_path / "e" / "out").symlink_to(tmp_path / "d" / "out")
+    monkeypatch.chdir(tmp_path / "e")
+    bad(["x.yaml", "--quiet"], capsys, "which holds the results of", str(tmp_path / "d" / "x.yaml"))

@@ -151,7 +151,7 @@ class Device:
         (``pter_lab.config.BOUNDS``)."""
         f.only("version", "name", "links", "inertia", "bodies", "joint_limits_deg", "actuators", "sensors")
         f.version()
-        name = f.name("name", "unnamed device")
+        name = f.name("name", "unnamed device", blank="a name with visible text (or no `name:`)")
         links = f.sub("links")
         links.only("l1", "l2")
         l1 = links.number("l1", within="length")

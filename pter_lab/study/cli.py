@@ -77,10 +77,10 @@ def _check_default_out(out: Path, source: str) -> None:
 
     try:
         with open(out / "summary.json", encoding="utf-8") as fh:
-            theirs = json.load(fh).get("source")
+            theirs = json.load(fh).get("source_path")  # resolved when written (a `source` is as typed)
     except (OSError, ValueError, AttributeError, RecursionError):  # none, or not one pter-lab wrote
         return
-    if isinstance(theirs, str) and os.path.realpath(theirs) != os.path.realpath(source):
+    if isinstance(theirs, str) and theirs != os.path.realpath(source):
         raise InputError("command line", "--out", f"nothing, so {out}, which holds the results of {theirs[:300]!r}",
                          "an --out folder for this study (the default is the study file's name)")  # fmt: skip
 

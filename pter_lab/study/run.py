@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -103,7 +104,8 @@ def run_study(spec: StudySpec, out: str | Path, *, workers: int | None = None, s
     steps = sum(v["session_steps"] for v in ph.values())
     timing["session_steps_per_s"] = steps / run_s if run_s > 0 and steps else None
     summary = {
-        "name": spec.name, "source": spec.source, "users": spec.users, "n_train": spec.n_train,
+        "name": spec.name, "source": spec.source, "source_path": os.path.realpath(spec.source),
+        "users": spec.users, "n_train": spec.n_train,
         "users_reported": spec.users - spec.n_train, "seed": spec.seed,
         "paths": outputs.path_keys(spec.paths), "path_files": list(spec.paths),
         "duration": spec.duration, "dt": spec.dt, "sensors": "ideal" if spec.sensors_ideal else "realistic",
