@@ -498,18 +498,19 @@ NOT_IN_NAMES: tuple[str, ...] = ("Cc", "Cf", "Zl", "Zp")
 U+200B is not seen), line and paragraph separators. (Not "unassigned": Python's Unicode tables
 lag, and an emoji newer than them would be refused on one Python and read on the next.)"""
 
-
-def is_noncharacter(c: str) -> bool:
-    """U+FDD0–U+FDEF and the last two code points of every plane (U+FFFE, U+FFFF, …), which
-    Unicode keeps out of interchange for ever."""
-    cp = ord(c)
-    return 0xFDD0 <= cp <= 0xFDEF or cp & 0xFFFE == 0xFFFE
 BLANK_LETTERS = frozenset("\u115f\u1160\u2800\u3164\uffa0")
 """Letters and symbols that show nothing (the Hangul fillers, the blank Braille pattern): a
 name of them, white space and combining marks alone is blank."""
 FORMULA_STARTS = ("=", "+", "-", "@")
 """What a name may not begin with: a spreadsheet opening results.csv runs such a cell as a
 formula (``=HYPERLINK(…)``)."""
+
+
+def is_noncharacter(c: str) -> bool:
+    """U+FDD0–U+FDEF and the last two code points of every plane (U+FFFE, U+FFFF, …), which
+    Unicode keeps out of interchange for ever."""
+    cp = ord(c)
+    return 0xFDD0 <= cp <= 0xFDEF or cp & 0xFFFE == 0xFFFE
 
 
 def is_blank(text: str) -> bool:

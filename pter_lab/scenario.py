@@ -248,8 +248,7 @@ def _start(f: Fields, device: Device) -> Start:
 
     if device.is_singular(*theta):  # the laws would divide by J
         key = "handle" if s.has("handle") else "joints_deg"
-        raise s.error(key, s.data[key], "a pose whose elbow angle θ2 − θ1 is not 0° or 180° (the arm stretched "
-                      "out, or folded onto the base: the Jacobian is singular there)")  # fmt: skip
+        raise s.error(key, s.data[key], f"a pose whose elbow angle θ2 − θ1 is not 0° or 180° ({Device.SINGULAR})")
     w = s.vector("joint_velocity_deg_s", default=[0.0, 0.0], within="angular_velocity")
     s.done()
     return Start(theta, (math.radians(w[0]), math.radians(w[1])))

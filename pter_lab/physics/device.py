@@ -289,6 +289,9 @@ class Device:
         """M(θ) as its entries (m11, m12·cos(θ1−θ2), m22) (kg·m²)."""
         return (self.m11, self.m12 * math.cos(theta1 - theta2), self.m22)
 
+    SINGULAR = "the arm stretched out, or folded onto the base: the Jacobian is singular there"
+    """What :meth:`is_singular` poses are, as messages say it."""
+
     @staticmethod
     def is_singular(theta1: float, theta2: float) -> bool:
         """J is singular at (θ1, θ2): det J = l1·l2·sin(θ2 − θ1) within |sin| < 1e-6 of 0 (the
@@ -316,8 +319,8 @@ class Device:
         lim = self.limits
         lo = max(lim.elbow[0], lim.theta2[0] - lim.theta1[1])
         hi = min(lim.elbow[1], lim.theta2[1] - lim.theta1[0])
-        if hi - lo >= math.pi or math.floor(lo / math.pi) != math.floor(hi / math.pi) or lo % math.pi == 0.0:
-            return 1.0  # the range holds a multiple of π, where |cos δ| = 1
+        if math.floor(lo / math.pi) != math.floor(hi / math.pi):
+            return 1.0  # the range holds a multiple of π, where |cos δ| = 1 (at an end, the max below is 1)
         return max(abs(math.cos(lo)), abs(math.cos(hi)))
 
     def centrifugal(self, theta1: float, theta2: float, omega1: float, omega2: float) -> tuple[float, float]:

@@ -73,13 +73,9 @@ def add_parser(sub) -> None:
 def _check_default_out(out: Path, source: str) -> None:
     """The default ``out/<stem>`` holds no other study's results (two study files of one name
     in two folders would overwrite each other's): else an :class:`InputError` asking for ``--out``."""
-    import json
+    from pter_lab.study.outputs import read_summary
 
-    try:
-        with open(out / "summary.json", encoding="utf-8") as fh:
-            theirs = json.load(fh).get("source_path")  # resolved when written (a `source` is as typed)
-    except (OSError, ValueError, AttributeError, RecursionError):  # none, or not one pter-lab wrote
-        return
+    theirs = read_summary(out).get("source_path")  # resolved when written (a `source` is as typed)
     if isinstance(theirs, str) and theirs != os.path.realpath(source):
         raise InputError("command line", "--out", f"nothing, so {out}, which holds the results of {theirs[:300]!r}",
                          "an --out folder for this study (the default is the study file's name)")  # fmt: skip

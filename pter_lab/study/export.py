@@ -30,7 +30,7 @@ from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs, check_target, same_file
 from pter_lab.physics.device import BUILT_IN_DEVICES
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
-from pter_lab.study.outputs import iter_csv
+from pter_lab.study.outputs import iter_csv, read_summary
 from pter_lab.study.trials import ID_COLUMNS, Trial, digest, freeze
 from pter_lab.users import PARAM_NAMES, FollowerParams
 
@@ -137,10 +137,11 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
         path = load_path(pfile)
     except InputError as exc:
         raise _file_error(exc, source, n, "path_file", pfile, "a path file") from None
+    path_data = freeze(path.to_dict())
     if row.get("path_digest"):
-        _check_digest(row, "path_digest", digest(freeze(path.to_dict())), source, "path", pfile)
+        _check_digest(row, "path_digest", digest(path_data), source, "path", pfile)
     return Trial(_text(row, "phase", source), _num(row, "user", source, plain_int), user_seed, user, 0, pfile,
-                 freeze(path.to_dict()), _text(row, "condition", source), check_string(row["law"], source,
+                 path_data, _text(row, "condition", source), check_string(row["law"], source,
                  _where(n, "law")), check_string(row["translator"], source, _where(n, "translator")) or None,
                  tuple(params), device, _num(row, "duration", source), _num(row, "dt", source),
                  sensors == "ideal", noise=noise)  # fmt: skip
@@ -206,15 +207,12 @@ def other_software(results: str | Path) -> str | None:
     """What the study beside ``results`` (its ``summary.json``) says computed its rows, when
     that is not this pter-lab's code: the replay may then differ from the row. None when it
     is the same, or when there is no readable summary to say."""
-    import json
-
     from pter_lab.study.runner import _code_text, code_fingerprint
 
     try:
-        with open(Path(results).parent / "summary.json", encoding="utf-8") as fh:
-            sw = json.load(fh).get("software")
+        sw = read_summary(Path(results).parent)["software"]
         theirs = [sw["pter_lab"], sw["code"]]
-    except (OSError, ValueError, RecursionError, AttributeError, KeyError, TypeError):
+    except (KeyError, TypeError):  # no summary, or not one that names its software
         return None
     mine = code_fingerprint()
     return None if theirs == list(mine) else f"{_code_text(theirs)}, this is {_code_text(mine)}"

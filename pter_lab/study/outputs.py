@@ -130,6 +130,17 @@ def read_csv(file: str | Path) -> list[dict[str, str]]:
     return list(iter_csv(file))
 
 
+def read_summary(folder: str | Path) -> dict:
+    """The ``summary.json`` of a study's output folder, or ``{}`` when there is none that reads
+    as a JSON mapping (for what a later command checks against it: nothing is trusted)."""
+    try:
+        with open(Path(folder) / "summary.json", encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (OSError, ValueError, RecursionError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
 # -- text from users in the Markdown report -----------------------------------------------------------
 _MD_SPECIAL = re.compile(r"[\\`|*\[\]~]|(?<![^\W_])_|_(?![^\W_])|(?<=www)\.|(?:(?<=http)|(?<=https)|(?<=ftp)):(?=//)",
                          re.IGNORECASE)  # fmt: skip

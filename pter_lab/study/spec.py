@@ -228,8 +228,7 @@ class StudySpec:
             x0, y0 = load_path(pfile).point_at(0.0)  # every trial starts there, as a scenario's start
             if device.is_singular(*device.inverse_kinematics(x0, y0)):
                 raise InputError(f.source, f"paths[{i}]", repr(p), f"a path whose start ({x0:g}, {y0:g}) m is no "
-                                 "pose where the Jacobian is singular (the arm stretched out, or folded onto the "
-                                 "base)")  # fmt: skip
+                                 f"singular pose ({Device.SINGULAR})")  # fmt: skip
             paths.append(pfile)
         users = f.integer("users", minimum=1, maximum=MAX_USERS)
         seed = f.integer("seed", 0, minimum=0, maximum=MAX_SEED)
