@@ -47,7 +47,7 @@ from pter_lab.errors import InputError
 from pter_lab.output_files import entry_kind
 from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.study.spec import Condition, StudySpec
-from pter_lab.study.trials import DeviceFileTrial, Trial, freeze, row_problem, run_chunk
+from pter_lab.study.trials import DeviceFileTrial, Trial, row_problem, run_chunk
 
 MAX_CHUNK_ROW_BYTES = 100_000
 """Largest chunk file read back: this many bytes a row (a row is about 4 KB), plus 1 MB."""
@@ -70,11 +70,9 @@ gets it back from the task and says it in one line, as in process)."""
 
 def make_trials(spec: StudySpec, phase: str, conditions: Sequence[Condition], users: Iterable[int]) -> list[Trial]:
     """Every (condition, path, user) trial of a phase, in that order."""
-    from pter_lab.paths import load_path
-
     users = list(users)
     people = {i: spec.population.user(i) for i in users}
-    path_data = [freeze(load_path(p).to_dict()) for p in spec.paths]
+    path_data = spec.path_data
     extra: tuple = () if spec.device_data is None else (spec.device_data,)
     make: Any = Trial if spec.device_data is None else DeviceFileTrial
     out = []

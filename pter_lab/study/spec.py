@@ -136,6 +136,8 @@ class StudySpec:
     """The device file's mapping, frozen (None for a bundled device): the trials carry it."""
     noise: str = DEFAULT_NOISE
     """The sensor-noise generator of every trial (:data:`pter_lab.physics.noise.NOISE_GENERATORS`)."""
+    path_data: tuple = ()
+    """Each path file's mapping as read at load, frozen (the trials carry it; the file is read once)."""
 
     @property
     def n_train(self) -> int:
@@ -185,7 +187,7 @@ class StudySpec:
 
     @classmethod
     def from_fields(cls, f: Fields) -> StudySpec:
-        from pter_lab.paths import check_path_files, load_path
+        from pter_lab.paths import load_path, workspace_problems
         from pter_lab.physics.device import BUILT_IN_DEVICES, Device
         from pter_lab.study.trials import freeze
 
@@ -210,6 +212,7 @@ class StudySpec:
             raise InputError(f.source, "paths", f"a list of {len(raw_paths)} path files",
                              f"at most {MAX_PATHS} path files")  # fmt: skip
         paths = []
+        path_data: list[tuple] = []
         seen: dict[tuple[int, int], int] = {}
         for i, p in enumerate(raw_paths):
             check_string(p, f.source, f"paths[{i}]")
@@ -221,15 +224,17 @@ class StudySpec:
                 raise InputError(f.source, f"paths[{i}]", f"{p!r}, the file of paths[{seen[key]}] "
                                  f"({raw_paths[seen[key]]!r})", "each path file once")  # fmt: skip
             seen[key] = i
-            code, lines = check_path_files([Path(pfile)], device)
-            if code != 0:
+            path = load_path(pfile)  # read once: the checks below and every trial's path_data
+            problems = workspace_problems(path, device)
+            if problems:
                 raise InputError(f.source, f"paths[{i}]", repr(p), "a path file inside the device workspace: "
-                                 + "; ".join(lines))  # fmt: skip
-            x0, y0 = load_path(pfile).point_at(0.0)  # every trial starts there, as a scenario's start
+                                 + "; ".join(f"{Path(pfile)}: {q.describe()}" for q in problems))  # fmt: skip
+            x0, y0 = path.point_at(0.0)  # every trial starts there, as a scenario's start
             if device.is_singular(*device.inverse_kinematics(x0, y0)):
                 raise InputError(f.source, f"paths[{i}]", repr(p), f"a path whose start ({x0:g}, {y0:g}) m is no "
                                  f"singular pose ({Device.SINGULAR})")  # fmt: skip
             paths.append(pfile)
+            path_data.append(freeze(path.to_dict()))
         users = f.integer("users", minimum=1, maximum=MAX_USERS)
         seed = f.integer("seed", 0, minimum=0, maximum=MAX_SEED)
         population = Population.from_fields(f.sub("population", {}), seed)
@@ -261,7 +266,8 @@ class StudySpec:
         if sweep is not None and users < 2:
             raise f.error("users", users, "at least 2 with a sweep (training and held-out users)")
         spec = cls(name, f.source, device_spec, tuple(paths), users, seed, population, duration, dt,
-                   sensors == "ideal", chunk, tuple(conditions), baseline, sweep, device_data, noise)  # fmt: skip
+                   sensors == "ideal", chunk, tuple(conditions), baseline, sweep, device_data, noise,
+                   tuple(path_data))  # fmt: skip
         spec._check_trials(f.source, "users")
         return spec
 
