@@ -1,9 +1,9 @@
 """The hand's spring-damper is held over each step (the force of the step's start): a sampled
 spring gives the handle energy of its own, booked as human work, unless damping ≥
 stiffness·dt, and the held force is stable only below (k·dt² + 2·b·dt)/m = 4 (files may use
-half of that, on a lower bound m of the handle's mass). Files that ask for more are refused;
-run anyway (through the Python API, which does not check), such a hand does work no spring
-could."""
+half of that, m the handle's least effective mass over the poses the device allows). Files
+that ask for more are refused; run anyway (through the Python API, which does not check), such
+a hand does work no spring could."""
 
 from __future__ import annotations
 
@@ -42,31 +42,42 @@ def _true_least_mass(dev: Device, n: int = 121) -> float:
 @given(l1=st.floats(0.1, 0.5), l2=st.floats(0.1, 0.5), m11=st.floats(0.005, 0.2), m22=st.floats(0.005, 0.2),
        rho=st.floats(-0.95, 0.95), limited=st.booleans())  # fmt: skip
 def test_least_handle_mass_is_a_lower_bound_over_every_pose(l1, l2, m11, m22, rho, limited):
+    """No pose of a grid gives less (the grid's own algebra may differ from the closed form by
+    round-off where the least mass does not depend on the pose: hence 1e-9)."""
     dev = dataclasses.replace(Device.default(), l1=l1, l2=l2, m11=m11, m22=m22, m12=rho * math.sqrt(m11 * m22))
     if not limited:
         dev = dataclasses.replace(dev, limits=None)
     bound = dev.least_handle_mass()
-    assert 0.0 < bound <= _true_least_mass(dev, 61) * (1 + 1e-12)
+    assert 0.0 < bound <= _true_least_mass(dev, 61) * (1 + 1e-9)
 
 
 def test_least_handle_mass_of_the_bundled_device():
-    """Within its elbow limits (25°–155°) the bound takes |cos δ| ≤ cos 25°; without limits 1.
-    A strongly coupled device (|m12| = 0.999·√(m11·m22)) keeps a usable bound inside its limits."""
+    """Within its elbow limits (25°–155°) the least mass is at |cos δ| = cos 25°; without limits
+    at |cos δ| = 1. It is the least over the poses, not a bound below it: a fine grid comes
+    within 0.2 % of it from above. A strongly coupled device (|m12| = 0.999·√(m11·m22)), whose
+    joint inertia is nearly singular, still has a handle of finite least mass."""
     dev = Device.default()
-    assert dev.least_handle_mass() == pytest.approx(0.22900, abs=1e-5)
-    assert _true_least_mass(dev) == pytest.approx(0.363, abs=5e-3)  # the bound is within 1.6× of it
-    assert dataclasses.replace(dev, limits=None).least_handle_mass() == pytest.approx(0.21305, abs=1e-5)
-    sigma2 = 0.09 + 0.09 * math.cos(math.radians(25))  # σmax(J)² at the elbow limit, l1 = l2 = 0.3
-    assert Device.load("decoupled").least_handle_mass() == pytest.approx(0.045 / sigma2)
+    assert dev.least_handle_mass() == pytest.approx(0.360894, abs=1e-6)
+    assert dev.least_handle_mass() <= _true_least_mass(dev, 241) <= dev.least_handle_mass() * 1.002
+    free = dataclasses.replace(dev, limits=None)
+    assert free.least_handle_mass() == pytest.approx(0.350617, abs=1e-6)
+    assert free.least_handle_mass() <= _true_least_mass(free, 241) <= free.least_handle_mass() * 1.002
+    # decoupled (m12 = 0): λ solves (m11 − λl1²)(m22 − λl2²) = c²·λ²l1²l2², c = cos 25°
+    dec = Device.load("decoupled")
+    lam = dec.least_handle_mass()
+    c = math.cos(math.radians(25))
+    assert (dec.m11 - lam * dec.l1**2) * (dec.m22 - lam * dec.l2**2) == pytest.approx((c * lam * dec.l1 * dec.l2) ** 2)
+    assert lam < min(dec.m11 / dec.l1**2, dec.m22 / dec.l2**2)  # the smaller root
     coupled = dataclasses.replace(dev, m12=0.0519)
-    assert 0.02 < coupled.least_handle_mass() <= _true_least_mass(coupled, 61)
-    assert dataclasses.replace(coupled, limits=None).least_handle_mass() < 4e-4
+    assert coupled.least_handle_mass() <= _true_least_mass(coupled, 241) <= coupled.least_handle_mass() * 1.01
+    loose = dataclasses.replace(coupled, limits=None)
+    assert 0.05 < loose.least_handle_mass() <= _true_least_mass(loose, 61)
 
 
 @pytest.mark.parametrize("stiffness, damping, dt", ACCEPTED)  # the bundled hand, then near each edge
 def test_an_accepted_coupling_gives_no_more_than_a_spring_can(stiffness, damping, dt):
     check_coupling_step((stiffness,) * 2, (damping,) * 2, Device.default().least_handle_mass(), dt, "t", "hand")
-    assert pull(stiffness, damping, dt) <= 0.65
+    assert pull(stiffness, damping, dt) < 1.0
 
 
 @pytest.mark.parametrize("stiffness, damping, dt", REFUSED)
@@ -84,9 +95,9 @@ def test_the_stability_limit_is_named_by_the_damping_the_larger_term():
     """Given damping ≥ stiffness·dt, 2·damping·dt is the larger term of the limit."""
     m = Device.default().least_handle_mass()
     with pytest.raises(InputError, match=r"hand.damping: found 400 N·s/m with stiffness 300000 N/m at dt = 0.001 s, "
-                                         r"expected stiffness·dt² \+ 2·damping·dt <= 0.458 kg"):  # fmt: skip
+                                         r"expected stiffness·dt² \+ 2·damping·dt <= 0.722 kg"):  # fmt: skip
         check_coupling_step((3e5, 3e5), (400.0, 400.0), m, 0.001, "s.yaml", "hand")
-    check_coupling_step((1e5, 1e5), (100.0, 170.0), m, 0.001, "s.yaml", "hand")  # 0.1 + 0.34 <= 0.458
+    check_coupling_step((1e5, 1e5), (100.0, 310.0), m, 0.001, "s.yaml", "hand")  # 0.1 + 0.62 <= 0.722
 
 
 def test_the_stability_limit_is_where_a_held_force_on_a_mass_diverges():

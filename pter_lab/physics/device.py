@@ -299,18 +299,20 @@ class Device:
         return abs(math.sin(theta2 - theta1)) < 1e-6
 
     def least_handle_mass(self) -> float:
-        """A lower bound (kg) on the handle's effective mass, in any direction at any pose the
-        joint limits allow: vᵀΛv = dᵀMd / |Jd|² (d = J⁻¹v) is at least λmin(M) / σmax(J)², and
-        both get worse as |cos δ| (δ = θ2 − θ1) grows, so the bound takes the largest |cos δ|
-        over the elbow angles the limits allow (1 without limits): λmin of
-        [[m11, |m12|·c], [|m12|·c, m22]] over (l1² + l2²)/2 + √(((l1² − l2²)/2)² + l1²l2²c²).
-        0.229 kg for the bundled device (elbow 25°–155°; the least over its poses is 0.363 kg),
-        0.213 kg without its limits."""
-        c = self._largest_cos_elbow()
-        a, b, m22 = self.m11, abs(self.m12) * c, self.m22
-        lam = 0.5 * (a + m22) - math.hypot(0.5 * (a - m22), b)
-        s1, s2 = self.l1 * self.l1, self.l2 * self.l2
-        return lam / (0.5 * (s1 + s2) + math.hypot(0.5 * (s1 - s2), self.l1 * self.l2 * c))
+        """The least effective mass of the handle (kg), in any direction at any pose the joint
+        limits allow: the least generalized eigenvalue λ of (M, JᵀJ), i.e. of Λ = J⁻ᵀMJ⁻¹.
+        Both matrices depend on the pose through c = cos δ only (δ = θ2 − θ1): M = [[m11,
+        m12·c], [m12·c, m22]], JᵀJ = [[l1², l1·l2·c], [l1·l2·c, l2²]], and det(M − λ·JᵀJ) =
+        (m11 − λl1²)(m22 − λl2²) − c²·(m12 − λl1l2)² falls as c² grows, so λ is least at the
+        largest |cos δ| the elbow limits allow (1 without limits, where JᵀJ is singular and the
+        quadratic's smaller root is its only finite one). 0.3609 kg for the bundled device
+        (elbow 25°–155°), 0.3506 kg without its limits (tested against a pose grid)."""
+        c2 = self._largest_cos_elbow() ** 2
+        s1, s2, s12 = self.l1 * self.l1, self.l2 * self.l2, self.l1 * self.l2
+        a = s1 * s2 * (1.0 - c2)  # λ²·a − λ·b + e = 0
+        b = self.m11 * s2 + self.m22 * s1 - 2.0 * c2 * self.m12 * s12  # > 0 while M is positive definite
+        e = self.m11 * self.m22 - c2 * self.m12 * self.m12
+        return 2.0 * e / (b + math.sqrt(max(b * b - 4.0 * a * e, 0.0)))  # the smaller root, stable at a = 0
 
     def _largest_cos_elbow(self) -> float:
         """max |cos δ| over the elbow angles δ = θ2 − θ1 the joint limits allow (1 without)."""

@@ -49,15 +49,15 @@ def check_coupling_step(stiffness: tuple[float, float], damping: tuple[float, fl
                         source: str, field: str) -> None:  # fmt: skip
     """A spring-damper coupling (the virtual hand, a simulated person's arm) whose force is the
     step's start's, held over the step, on a handle of effective mass at least ``mass`` (kg,
-    :meth:`Device.least_handle_mass`, a lower bound), stepped every ``dt`` (s); ``stiffness``
+    :meth:`Device.least_handle_mass`, the least over its poses), stepped every ``dt`` (s); ``stiffness``
     (N/m) and ``damping`` (N·s/m) as (least, largest) over the users it is for. Else an
     :class:`InputError` naming ``field``.damping or ``field``.stiffness:
 
     - damping ≥ stiffness·dt: a spring sampled once a step hands the handle ½·k·Δx² a step more
       than the spring's energy gives back, which the books count as human work. At
       Colgate & Schenkel's b = k·dt/2 (their passivity bound for a sampled spring over a
-      physical damper) the human work of a pull reached 0.99–1.39× the most a spring can give
-      (``tools/hand_coupling.py --scan``); at b = k·dt 0.52–0.97×;
+      physical damper) the human work of a pull reached 0.98–1.24× the most a spring can give
+      (``tools/hand_coupling.py --scan``); where the files accept it 0.36–0.91×;
     - (k·dt² + 2·b·dt)/m ≤ 2, half the stability limit 4 of the held force on a mass m (the
       step is then a symplectic Euler step with an explicit damper; beyond 4 the oscillation
       grows without bound).
