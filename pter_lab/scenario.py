@@ -158,7 +158,9 @@ class Scenario:
         hand, script = _hand(f, duration)
         user = _user(f, path, script, dt)
         arm, where = (hand, "hand") if user is None else (user.params, "user.params")
-        check_coupling_step((arm.stiffness,) * 2, (arm.damping,) * 2, device.least_handle_mass(), dt, f.source, where)
+        if user is not None or script.targets:  # a hand with no targets holds nothing: its spring never acts
+            check_coupling_step((arm.stiffness,) * 2, (arm.damping,) * 2, device.least_handle_mass(), dt, f.source,
+                                where)  # fmt: skip
         f.done()
         return cls(name, device, path, Controller(law, translator, params), duration, dt, sensors == "ideal",
                    seed, start, hand, script, f.source, device_spec, path_spec, user, noise)  # fmt: skip

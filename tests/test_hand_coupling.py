@@ -85,7 +85,8 @@ def test_a_refused_coupling_does_work_no_spring_could(stiffness, damping, dt, tm
     assert pull(stiffness, damping, dt) > 1.05
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({"version": 1, "duration": 1.0, "dt": dt, "start": {"handle": [0.0, 0.4]},
-                                 "hand": {"stiffness": stiffness, "damping": damping}}), encoding="utf-8")  # fmt: skip
+                                 "hand": {"stiffness": stiffness, "damping": damping,
+                                          "targets": [{"t": 0.0, "at": [0.01, 0.4]}]}}), encoding="utf-8")  # fmt: skip
     assert main(["run", str(f)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "s.yaml: hand.damping: found" in err and "Traceback" not in err
@@ -149,3 +150,28 @@ def test_the_lab_refuses_a_simulated_user_s_scenario_whose_step_its_live_hand_ca
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
     assert "u.yaml: dt: found 0.018 s, expected a step at which the lab's live hand (400 N/m, 6 N·s/m" in done.stderr
+
+
+def test_a_hand_without_targets_is_not_checked_in_a_run_but_is_in_the_lab(tmp_path):
+    """A hand with no targets holds nothing (its spring never acts): a coast at dt = 20 ms runs
+    with the default hand, which that step would refuse once it has a target; the lab, where
+    the same hand is the one the mouse drags, refuses the scenario at start, naming the dt."""
+    import subprocess
+    import sys
+
+    coast = {"version": 1, "duration": 0.5, "dt": 0.02, "controller": {"law": "free"},
+             "start": {"handle": [0.0, 0.4], "joint_velocity_deg_s": [20.0, -10.0]}}  # fmt: skip
+    f = tmp_path / "coast.yaml"
+    f.write_text(yaml.safe_dump(coast), encoding="utf-8")
+    assert main(["run", str(f)]) == 0
+    held = tmp_path / "held.yaml"
+    held.write_text(yaml.safe_dump({**coast, "hand": {"targets": [{"t": 0.0, "at": [0.0, 0.4]}]}}), encoding="utf-8")
+    with pytest.raises(InputError, match="held.yaml: hand.damping: found 6 N·s/m with stiffness 400 N/m at dt = 0.02"):
+        from pter_lab.scenario import Scenario
+
+        Scenario.from_yaml(held)
+    done = subprocess.run([sys.executable, "-m", "pter_lab.cli", "serve", "--scenario", str(f), "--port", "0"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "coast.yaml: dt: found 0.02 s, expected a step at which the lab's live hand (400 N/m, 6 N·s/m, the " \
+           "one you drag with) meets the step" in done.stderr

@@ -247,21 +247,23 @@ class Lab:
     # -- construction helpers --------------------------------------------------------------------------
     def _live_from_scenario(self, sc: Scenario) -> LiveConfig:
         """The live session after the scenario: its device, dt, hand, sensors and start. A
-        scenario of a simulated user has no hand of its own: the live hand is the default one,
-        which must meet the scenario's step too (else every recording of the lab would be a
-        file that does not load)."""
+        scenario of a simulated user has no hand of its own: the live hand is the default one;
+        a scenario's hand without targets was not checked (it holds nothing there). Either must
+        meet the scenario's step here (else every recording of the lab would be a file that
+        does not load)."""
         spec = sc.device_spec
         if spec not in BUILT_IN_DEVICES:
             spec = str((Path(sc.source).resolve().parent / spec).resolve())
-        if sc.user is not None:
+        if sc.user is not None or not sc.script.targets:
             h = sc.hand
             try:
                 check_coupling_step((h.stiffness,) * 2, (h.damping,) * 2, sc.device.least_handle_mass(), sc.dt,
                                     sc.source, "hand")  # fmt: skip
             except InputError as exc:
+                after = " after the simulated user's run" if sc.user is not None else ""
                 raise InputError(sc.source, "dt", f"{sc.dt:g} s", f"a step at which the lab's live hand "
-                                 f"({h.stiffness:g} N/m, {h.damping:g} N·s/m, the one you drag with after the "
-                                 f"simulated user's run) meets the step: {exc.expected}") from None  # fmt: skip
+                                 f"({h.stiffness:g} N/m, {h.damping:g} N·s/m, the one you drag with{after}) "
+                                 f"meets the step: {exc.expected}") from None  # fmt: skip
         return LiveConfig(sc.device, spec, sc.dt, sc.hand, sc.sensors_ideal, sc.seed, sc.start, sc.noise)
 
     @staticmethod
