@@ -336,3 +336,28 @@ def test_shutdown_saves_a_kept_recording_and_the_one_started_after_the_restart(m
     durations = sorted(Scenario.from_yaml(f).duration for f in files)
     assert durations[0] == pytest.approx(0.2, abs=0.021) and durations[1] == pytest.approx(0.3, abs=0.021)
     assert lab.save_unsaved_recordings() == []
+
+
+def test_shutdown_while_the_physics_is_stuck_saves_the_server_s_copy(make_lab, paths_dir):
+    """Ctrl-C while the physics process does not answer (SIGSTOP) and a drag is being recorded:
+    the stop times out (or the watchdog kills the process meanwhile), and closing the lab saves
+    the server's streamed copy, said cut short. Before, the drag was dropped without a word."""
+    lab = make_lab(law="impedance")
+    r = lab.runner
+    r.pause()
+    wait_until(lambda: r.snapshot.paused, 10.0, what="a paused physics")
+    r.set_target((0.12, 0.36))
+    r.start_recording()
+    _steps(r, 200, r.snapshot.frame.k)
+    wait_until(lambda: r._rec_copy is not None and len(r._rec_copy["samples"]) == 11, 10.0,
+               what="the samples streamed to the server")  # fmt: skip
+    os.kill(r.pid, signal.SIGSTOP)
+    try:
+        lines = lab.save_unsaved_recordings()
+    finally:
+        os.kill(r.pid, signal.SIGCONT)  # (a killed one ignores it)
+    files = sorted((paths_dir.parent / "recordings").glob("*.yaml"))
+    assert len(files) == 1 and len(lines) == 1 and "cut short: the physics did not answer" in lines[0], lines
+    assert Scenario.from_yaml(files[0]).duration == pytest.approx(0.2, abs=1e-9)
+    again = lab.save_unsaved_recordings()
+    assert again == [], again

@@ -461,19 +461,30 @@ class Lab:
         temporary folder instead; one too short to replay (under 2 samples) is reported and
         dropped.
         """
-        recs = []
+        recs: list[Recording] = []
+        lines = []
+        cut_short: list[Recording] = []
         # a recording kept over a physics restart comes first, then one started after it
         for _ in range(3):
             try:
                 rec = self.runner.stop_recording() if self.runner.alive else None
-            except (TimeoutError, PhysicsError):
-                rec = None
+            except (TimeoutError, PhysicsError) as err:
+                # the physics does not answer (or was just killed for it): what the server holds
+                while True:
+                    rec, short_t = self.runner.take_recording_copy()
+                    if rec is None:
+                        break
+                    cut_short.append(rec)
+                if short_t is not None:
+                    lines.append(f"the recording in progress was lost: the physics did not answer ({err}) and "
+                                 f"the server holds under 2 samples of it (to t = {short_t:.2f} s)")  # fmt: skip
+                recs += cut_short
+                break
             if rec is None:
                 break
             recs.append(rec)
         if self.panel.pending_recording is not None and self.panel.pending_recording not in recs:
             recs.append(self.panel.pending_recording)
-        lines = []
         name = self.panel._typed_name(self.panel.rec_name, DEFAULT_RECORDING_NAME)
         for rec in recs:
             try:
@@ -497,7 +508,8 @@ class Lab:
                     continue
                 lines.append(f"{self.recordings_dir} is not writable ({err.strerror or err})")
             self.panel.pending_recording = None
-            lines.append(f"the recording in progress ({rec.end_t:.1f} s) was saved to {file} "
+            how = ", cut short: the physics did not answer" if any(rec is r for r in cut_short) else ""
+            lines.append(f"the recording in progress ({rec.end_t:.1f} s{how}) was saved to {file} "
                          f"(replay: pter-lab run {file})")  # fmt: skip
         return lines
 

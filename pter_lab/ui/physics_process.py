@@ -704,8 +704,10 @@ class PhysicsProcess:
                 box[0].set()
             elif msg[1] in self._late:
                 self._late.discard(msg[1])
-                if msg[2] and msg[3] is not None:
-                    self._salvaged.append(self._returned(msg[3], self._child))
+                d = msg[3]
+                taken = d is not None and d["serial"] is not None and (self._child, d["serial"]) in self._rec_done
+                if msg[2] and d is not None and not taken:  # (taken: by take_recording_copy meanwhile)
+                    self._salvaged.append(self._returned(d, self._child))
 
     def _returned(self, d: dict, child: int) -> Recording:
         """The recording process ``child`` returned (it holds it no more, nor does the server's copy)."""
@@ -965,6 +967,23 @@ class PhysicsProcess:
             child = self._child
         d = self.request("rec_stop")
         return None if d is None else self._returned(d, child)
+
+    def take_recording_copy(self) -> tuple[Recording | None, float | None]:
+        """What the server holds of a recording, taken (shutdown, when the physics does not
+        answer a stop): one kept over a restart first, then its copy of the one in progress,
+        ``(recording cut short, None)``; ``(None, t)`` when that copy holds under 2 samples (too
+        short to replay; t its end, s); ``(None, None)`` when there is none (call until then)."""
+        with self._lock:
+            self._rec_asked = False  # stopped: a restart does not start it again
+            if self._salvaged:
+                return self._salvaged.pop(0), None
+            c, self._rec_copy = self._rec_copy, None
+            if c is None or c["ident"] in self._rec_done:
+                return None, None
+            self._rec_done.add(c["ident"])  # a late answer to the stop brings it again: dropped then
+            if len(c["samples"]) < 2:
+                return None, float(c["end_t"])
+            return self._recording(c), None
 
     def reset_max_lag(self) -> None:
         """Forget the largest lag so far (benchmarks measure it over a window)."""

@@ -380,6 +380,10 @@ class RealtimeRunner:
 
         self.control(do)
 
+    def take_recording_copy(self) -> tuple[Recording | None, float | None]:
+        """(None, None): in this process a stop always answers (the physics process keeps a copy)."""
+        return None, None
+
     def stop_recording(self) -> Recording | None:
         """Stop recording; returns what was recorded, also a recording a reset or a swap cut
         short (None when there is none)."""
