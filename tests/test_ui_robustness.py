@@ -148,3 +148,34 @@ def test_a_replay_time_outside_the_run_is_put_back_as_the_time_shown(make_lab):
         rp._quiet = False
         rp._on_slider(None)
         assert rp.t == shown and rp.slider.value == shown
+
+
+def test_saving_the_drawn_path_being_followed_keeps_the_recording_and_writes_one_file(make_lab, paths_dir):
+    """Draw, Use drawn path, Start recording, Save drawn path, Stop and save: the save gave the
+    path a file and made a new path object of it, which cut the recording ("the path changed")
+    and left the recording to save the same path again under another name. Now the path being
+    followed takes the file: the recording goes on and names it; a different draft still
+    changes the path."""
+    lab = make_lab(law="free")
+    panel = lab.panel
+    ev = SimpleNamespace(client=None)
+    panel.draft[:] = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46)]
+    panel._on_use(ev)
+    wait_until(lambda: lab.runner.snapshot.session.path.kind == "spline", 10.0, what="the drawn path to run")
+    followed = lab.runner.snapshot.session.path
+    lab.runner.set_target((-0.19, 0.46))
+    panel._on_record(ev)
+    wait_until(lambda: lab.runner.snapshot.recording and lab.runner.snapshot.t > 0.2, 20.0, what="a recording")
+    before = set(paths_dir.glob("*.yaml"))
+    panel.draft[:] = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46)]
+    panel._on_save(ev)
+    (saved,) = set(paths_dir.glob("*.yaml")) - before
+    assert lab.file_of(followed) == saved.resolve() and lab.runner.snapshot.session.path is followed
+    assert lab.runner.snapshot.recording and not lab.runner.snapshot.recording_interrupted
+    assert not any(title == "Recording interrupted" for title, _ in lab.notices)
+    file = lab.save_recording(lab.runner.stop_recording(), "drag on a drawn path")
+    assert set(paths_dir.glob("*.yaml")) - before == {saved}  # the path is not written a second time
+    assert Scenario.from_yaml(file).path_spec == f"../{paths_dir.name}/{saved.name}"
+    panel.draft[:] = [(-0.20, 0.46), (0.0, 0.52), (0.20, 0.46)]  # another drawing: a new path
+    panel._on_save(ev)
+    wait_until(lambda: lab.runner.snapshot.session.path is not followed, 10.0, what="the new path")

@@ -84,6 +84,17 @@ def path_yaml(path: Any, comment: str | None = None) -> str:
     return text
 
 
+def _same_geometry(a: Any, b: Any) -> bool:
+    """Two paths of the same shape and numbers (their names aside)."""
+    try:
+        da, db = a.to_dict(), b.to_dict()
+    except AttributeError:
+        return False
+    da.pop("name", None)
+    db.pop("name", None)
+    return da == db
+
+
 def notify_error(client: viser.ClientHandle | None, title: str, body: str) -> None:
     """A red notification to ``client`` (plain text; cleaned and bounded: it may quote input)."""
     if client is None:
@@ -679,7 +690,13 @@ class Panel:
         except InputError as err:  # should not happen: we wrote it
             notify_error(event.client, "Saved file does not read back", str(err))
             return
-        self.set_path(path, file)
+        current = self._session().path
+        if current is not None and self.lab.file_of(current) is None and _same_geometry(current, path):
+            # the drawn path being followed, saved: its file now; no path change (a recording goes on)
+            self.lab.register_path(current, file)
+            self.refresh_lists(select=file.name)
+        else:
+            self.set_path(path, file)
         with self._lock:
             self.draft.clear()
         self._redraw_draft()
