@@ -161,7 +161,9 @@ def test_saving_the_drawn_path_being_followed_keeps_the_recording_and_writes_one
     ev = SimpleNamespace(client=None)
     panel.draft[:] = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46)]
     panel._on_use(ev)
-    wait_until(lambda: lab.runner.snapshot.session.path.kind == "spline", 10.0, what="the drawn path to run")
+    k0 = lab.runner.snapshot.frame.k
+    wait_until(lambda: lab.runner.snapshot.session.path.kind == "spline" and lab.runner.snapshot.frame.k > k0 + 50,
+               10.0, what="the drawn path to run in the physics")  # fmt: skip
     followed = lab.runner.snapshot.session.path
     lab.runner.set_target((-0.19, 0.46))
     panel._on_record(ev)
@@ -179,3 +181,49 @@ def test_saving_the_drawn_path_being_followed_keeps_the_recording_and_writes_one
     panel.draft[:] = [(-0.20, 0.46), (0.0, 0.52), (0.20, 0.46)]  # another drawing: a new path
     panel._on_save(ev)
     wait_until(lambda: lab.runner.snapshot.session.path is not followed, 10.0, what="the new path")
+
+
+def test_closing_the_lab_saves_the_drawn_path_and_the_draft(make_lab, paths_dir):
+    """Nothing drawn is lost at shutdown: the drawn path being followed (Use drawn path, never
+    saved) and the draft (points clicked, not used) are written to the paths folder, each said;
+    a draft that is no path is said with its points; a lab with nothing drawn writes nothing."""
+    from pter_lab.paths import load_path
+
+    lab = make_lab(law="free")
+    panel = lab.panel
+    before = set(paths_dir.glob("*.yaml"))
+    assert lab.save_unsaved_paths() == []  # the bundled path it started on has its file
+    ev = SimpleNamespace(client=None)
+    panel.draft[:] = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46)]
+    panel._on_use(ev)
+    wait_until(lambda: lab.runner.snapshot.session.path.kind == "spline", 10.0, what="the drawn path to run")
+    panel.draft[:] = [(-0.20, 0.40), (0.0, 0.45), (0.20, 0.40)]
+    lines = lab.save_unsaved_paths()
+    assert len(lines) == 2 and "the path being followed" in lines[0] and "the draft was saved" in lines[1], lines
+    new = sorted(set(paths_dir.glob("*.yaml")) - before)
+    assert len(new) == 2
+    points = sorted(tuple(map(tuple, load_path(f).to_dict()["points"])) for f in new)
+    assert points == sorted([((-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46)),
+                             ((-0.20, 0.40), (0.0, 0.45), (0.20, 0.40))])  # fmt: skip
+    panel.draft[:] = [(0.1, 0.4)]
+    (line,) = lab.save_unsaved_paths()  # the followed path has its file now; a one-point draft is no path
+    assert "the draft (1 point) was not saved" in line and "(0.1000, 0.4000)" in line
+
+
+def test_a_recording_started_right_after_a_new_path_records_on_it(make_lab):
+    """The physics ran a runner command (start recording) at once but a session change queued
+    just before it (the new path) only at the next step: a recording started right after Use
+    drawn path was saved as on the old path, though the drag ran on the new one."""
+    lab = make_lab(law="free")
+    panel = lab.panel
+    ev = SimpleNamespace(client=None)
+    for _ in range(5):  # back to back, as two quick clicks; a few times (the race is within a step)
+        panel.draft[:] = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46)]
+        panel._on_use(ev)
+        want = lab.runner.session.path
+        panel._on_record(ev)
+        wait_until(lambda: lab.runner.snapshot.recording, 10.0, what="a recording")
+        k = lab.runner.snapshot.frame.k
+        wait_until(lambda k=k: lab.runner.snapshot.frame.k > k + 40, 10.0, what="steps")
+        rec = lab.runner.stop_recording()
+        assert rec is not None and rec.path is not None and rec.path.to_dict() == want.to_dict()

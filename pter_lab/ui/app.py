@@ -51,7 +51,7 @@ from pter_lab.ui.camera import PlanarCamera
 from pter_lab.ui.files import DEFAULT_RECORDING_NAME
 from pter_lab.ui.guard import MessageGuard, UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
-from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml
+from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml, same_geometry
 from pter_lab.ui.physics_process import PhysicsError, PhysicsProcess, build_session, live_spec, scenario_spec
 from pter_lab.ui.realtime import MAX_RECORDING_SAMPLES, Recording, raise_thread_priority, recording_limit_s
 from pter_lab.ui.replay import ReplayPlayer
@@ -513,6 +513,47 @@ class Lab:
                          f"(replay: pter-lab run {file})")  # fmt: skip
         return lines
 
+    def save_unsaved_paths(self) -> list[str]:
+        """On shutdown (after the recordings, which save the path they ran on): save the drawn
+        path being followed if it has no file yet, and the draft if it holds points, to the
+        paths folder (the system's temporary folder if that cannot be written); returns one
+        console line for each. A draft that is no path (under 2 points, points too close) is
+        reported with its points."""
+        lines = []
+        session = self.runner.snapshot.session
+        current = session.path if session is not None else None
+        if current is not None and self.file_of(current) is None:
+            what = "the path being followed (drawn, with no file yet)"
+            lines.append(self._save_path_at_exit(current, what, current.name))
+        with self.panel._lock:
+            pts = list(self.panel.draft)
+        if pts:
+            try:
+                draft = self.panel._draft_path(pts=pts)
+            except InputError as err:
+                shown = ", ".join(f"({x:.4f}, {y:.4f})" for x, y in pts[:20]) + (" …" if len(pts) > 20 else "")
+                n = f"{len(pts)} point{'s' if len(pts) != 1 else ''}"
+                lines.append(f"the draft ({n}) was not saved: {err.expected}; its points: {shown}")
+            else:
+                if current is None or not same_geometry(draft, current):
+                    lines.append(self._save_path_at_exit(draft, "the draft", draft.name))
+        return lines
+
+    def _save_path_at_exit(self, path, what: str, name: str) -> str:
+        when = time.strftime("%Y-%m-%d %H:%M:%S")
+        text = path_yaml(path, f"drawn in the pter-lab browser lab, saved when it closed ({when})")
+        stem = files.sanitize_name(name, "drawn_path")
+        try:
+            file = files.write_new(self.paths_dir, stem, text)
+        except OSError as err:
+            try:
+                file = files.write_new(Path(tempfile.gettempdir()) / "pter-lab-paths", stem, text)
+            except OSError as err2:
+                return f"{what} could not be saved ({err}; {err2})"
+            return f"{self.paths_dir} is not writable ({err.strerror or err}): {what} was saved to {file}"
+        self.register_path(path, file)
+        return f"{what} was saved to {file}"
+
     # -- the view loop ------------------------------------------------------------------------------------
     def view_cap_hz(self) -> float:
         """The scene update rate now: no faster than the slowest page draws (its own frame rate,
@@ -675,7 +716,7 @@ def serve(
             previous[signal.SIGINT] = signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
         try:
-            for line in lab.save_unsaved_recordings():
+            for line in lab.save_unsaved_recordings() + lab.save_unsaved_paths():
                 print(f"pter-lab serve: {line}", flush=True)
         finally:
             lab.stop()

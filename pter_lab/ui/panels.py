@@ -84,7 +84,7 @@ def path_yaml(path: Any, comment: str | None = None) -> str:
     return text
 
 
-def _same_geometry(a: Any, b: Any) -> bool:
+def same_geometry(a: Any, b: Any) -> bool:
     """Two paths of the same shape and numbers (their names aside)."""
     try:
         da, db = a.to_dict(), b.to_dict()
@@ -691,7 +691,7 @@ class Panel:
             notify_error(event.client, "Saved file does not read back", str(err))
             return
         current = self._session().path
-        if current is not None and self.lab.file_of(current) is None and _same_geometry(current, path):
+        if current is not None and self.lab.file_of(current) is None and same_geometry(current, path):
             # the drawn path being followed, saved: its file now; no path change (a recording goes on)
             self.lab.register_path(current, file)
             self.refresh_lists(select=file.name)

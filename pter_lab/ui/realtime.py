@@ -440,10 +440,13 @@ class RealtimeRunner:
                 if kind == "session":
                     self.session.post(cmd)
                 else:
+                    # the session's changes queued before it first (in order: a recording started
+                    # after a new path or law records under them, not under the old ones)
+                    self.session.drain()
                     cmd(self)
             except Exception as exc:  # a bad command must not stop the physics
                 self._error(exc)
-        # (commands posted to the session run at the start of its next step)
+        # (the other commands posted to the session run at the start of its next step)
 
     def _make_snapshot(self) -> Snapshot:
         s = self.session
