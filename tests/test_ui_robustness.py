@@ -227,3 +227,27 @@ def test_a_recording_started_right_after_a_new_path_records_on_it(make_lab):
         wait_until(lambda k=k: lab.runner.snapshot.frame.k > k + 40, 10.0, what="steps")
         rec = lab.runner.stop_recording()
         assert rec is not None and rec.path is not None and rec.path.to_dict() == want.to_dict()
+
+
+def test_replay_loads_are_one_at_a_time_and_close_gives_back_the_live_session_as_it_was(make_lab):
+    """Replay selected scenario pressed twice at once ran two headless loads, and the second
+    replay took the first's pause of the live session for the live state: Close replay left
+    the live session paused."""
+    lab = make_lab(law="impedance")
+    panel, replay = lab.panel, lab.replay
+    ev = SimpleNamespace(client=None)
+    panel.scenario.value = "scenarios/guided_base_arc.yaml"
+    assert not lab.runner.snapshot.paused
+    opened = []
+    start = replay.start
+    replay.start = lambda rep: (opened.append(rep), start(rep))
+    clicks = [threading.Thread(target=replay._on_load, args=(ev,)) for _ in range(3)]
+    for t in clicks:
+        t.start()
+    for t in clicks:
+        t.join(120.0)
+    assert len(opened) == 1 and replay.active
+    replay._on_load(ev)  # a replay over a replay: the live session's state is still the first one's
+    assert len(opened) == 2
+    replay.stop()
+    wait_until(lambda: not lab.runner.snapshot.paused, 10.0, what="the live session playing again")

@@ -58,6 +58,8 @@ class ReplayPlayer:
         self._slider_sent = 0.0
         self._quiet = False
         self._was_paused = True
+        self._loading = threading.Lock()  # one load at a time (each is a headless run of the file)
+        self._closed = 0  # Close replay's count: a load begun before the last close does not open
         self._drawn: tuple[int, int] | None = None
         self.folder = gui.add_folder("Replay")
         with self.folder:
@@ -82,20 +84,32 @@ class ReplayPlayer:
 
     # -- loading ----------------------------------------------------------------------------------
     def _on_load(self, event) -> None:
-        panel = self.lab.panel
-        try:
-            file = panel._scenario_file(panel.scenario.value)
-            rep = load_replay(file)
-        except InputError as err:
-            from pter_lab.ui.panels import notify_error
+        from pter_lab.ui.panels import notify_error
 
-            notify_error(event.client, "Replay not loaded", str(err))
+        if not self._loading.acquire(blocking=False):  # (viser runs each click in its thread pool)
+            notify_error(event.client, "Replay not loaded", "a replay is being loaded: wait for it")
             return
-        self.start(rep)
+        try:
+            closed = self._closed
+            panel = self.lab.panel
+            try:
+                file = panel._scenario_file(panel.scenario.value)
+                rep = load_replay(file)
+            except InputError as err:
+                notify_error(event.client, "Replay not loaded", str(err))
+                return
+            if self._closed != closed:
+                notify_error(event.client, "Replay not opened", "Close replay was pressed while it loaded")
+                return
+            self.start(rep)
+        finally:
+            self._loading.release()
 
     def start(self, replay: Replay) -> None:
         """Show ``replay`` (the live session is paused until *Close replay*)."""
-        self._was_paused = self.lab.runner.snapshot.paused
+        with self._lock:
+            if not self.active:  # (a replay over a replay: the live session's state is the first's)
+                self._was_paused = self.lab.runner.snapshot.paused
         self.lab.runner.pause()
         self.lab.hand.release_all()
         with self._lock:
@@ -126,6 +140,7 @@ class ReplayPlayer:
         with self._lock:
             self.active = False
             self.playing = False
+            self._closed += 1
         for h in (self.slider, self.btn_play, self.speed_dd, self.btn_back, self.btn_fwd, self.btn_live):
             h.disabled = True
         self.btn_play.label = "Play replay"
