@@ -647,3 +647,23 @@ def test_messages_viser_could_not_take_are_refused_before_it(make_lab, page_on):
     wait_until(lambda: lab.runner.snapshot.session.law.name == "impedance", 10.0, what="the law change")
     assert lab.runner.snapshot.session.law.translator.name == "cone"
     assert lab.runner.alive and not lab.runner.errors and client.client_id in lab.server.get_clients()
+
+
+@pytest.mark.browser
+def test_a_browser_s_own_inputs_are_guarded_too(make_lab, page_on):
+    """The Hand folder's inputs are each browser's own (``client.gui``): viser dispatches their
+    updates to that connection's handler, which the guard did not sit in front of, so a
+    property other than `value` raised in viser (a traceback on the server). Refused now."""
+    from viser import _messages
+
+    lab = make_lab(law="manual")
+    page, client = page_on(lab)
+    own = list(client.gui._gui_input_handle_from_uuid.items())
+    assert own, "the page has inputs of its own"
+    for uid, _ in own:
+        for updates in ({"label": "<b>x</b>"}, {"nonexistent": 1}):
+            dispatch(lab, _messages.GuiUpdateMessage(uid, updates), client)  # no exception
+    assert lab.messages.refused == 2 * len(own)
+    page.get_by_text("Input ignored").first.wait_for(timeout=10_000)
+    assert all("<b>" not in str(getattr(h._impl, "label", "")) for _, h in own)
+    assert lab.runner.alive and not lab.runner.errors and client.client_id in lab.server.get_clients()

@@ -331,6 +331,7 @@ class Lab:
     def _on_connect(self, client: viser.ClientHandle) -> None:
         snap = self.runner.snapshot
         xy = snap.session.device.handle(*snap.frame.state.theta)
+        self.messages.guard_client(client)  # its own elements (the Hand folder) too
         self.hand.add_client(client, xy)
         self.panel.add_client(client)
         self.camera.add_client(client)

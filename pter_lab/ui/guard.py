@@ -340,6 +340,15 @@ class MessageGuard:
                    server.scene._handle_scene_pointer_updates, self._pointer_problem)  # fmt: skip
         logging.getLogger("websockets.server").addFilter(_UNDECODABLE)
 
+    def guard_client(self, client) -> None:
+        """Also guard the GUI updates of one browser's own elements (``client.gui``: viser
+        dispatches those to that client's handler, not the server's)."""
+        from viser import _messages
+
+        gui = client.gui
+        self._wrap(gui._websock_interface, _messages.GuiUpdateMessage, gui._handle_gui_updates,
+                   lambda m: self._gui_problem(m, gui), _clean_typed_text)  # fmt: skip
+
     def _wrap(self, ws, message_cls, original, problem: Callable[[object], str | None],
               mend: Callable[[object], None] | None = None) -> None:  # fmt: skip
         async def guarded(client_id, message) -> None:
@@ -355,8 +364,9 @@ class MessageGuard:
         ws.unregister_handler(message_cls, original)
         ws.register_handler(message_cls, guarded)
 
-    def _gui_problem(self, message) -> str | None:
-        handle = self._gui._gui_input_handle_from_uuid.get(message.uuid, None) if isinstance(message.uuid, str) \
+    def _gui_problem(self, message, gui=None) -> str | None:
+        gui = self._gui if gui is None else gui
+        handle = gui._gui_input_handle_from_uuid.get(message.uuid, None) if isinstance(message.uuid, str) \
             else None  # fmt: skip
         if handle is None:
             return None  # viser ignores an update of no input
