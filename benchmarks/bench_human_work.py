@@ -20,7 +20,7 @@ Columns: human work, stopping, their sum, ΔKE, and stopping as a share of human
 loop (the follower) moves differently at each h (it reacts to what it sees), so its figures
 also change with h beyond the books' first-order part. The README's and docs/energy.md's
 figures come from here; ``--study`` adds a small study (6 users × 2 paths × 4 laws at 1, 0.5,
-0.25 ms, ~1.5 min): mean human work and stopping per condition, and the change of the mean
+0.25 ms, ~2 min): mean human work and stopping per condition, and the change of the mean
 human work per halving of h.
 
     .venv/bin/python benchmarks/bench_human_work.py            # ~1 min
@@ -119,7 +119,7 @@ def study() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--study", action="store_true", help="also a small study at three h (~1.5 min)")
+    ap.add_argument("--study", action="store_true", help="also a small study at three h (~2 min)")
     a = ap.parse_args(argv)
     scenarios()
     if a.study:

@@ -175,3 +175,16 @@ def test_a_hand_without_targets_is_not_checked_in_a_run_but_is_in_the_lab(tmp_pa
     assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
     assert "coast.yaml: dt: found 0.02 s, expected a step at which the lab's live hand (400 N/m, 6 N·s/m, the " \
            "one you drag with) meets the step" in done.stderr
+
+
+def test_the_lab_s_play_scenario_checks_the_hand_the_mouse_drags_with(make_lab, tmp_path):
+    """*Play scenario* on a scenario whose hand has no targets: the mouse drags with that hand,
+    which the file did not check; at dt = 20 ms a recording of the drag would not load. Refused
+    (the panel says "Scenario not started"), as `serve --scenario` refuses it at start."""
+    lab = make_lab(law="free")
+    f = tmp_path / "coast.yaml"
+    f.write_text(yaml.safe_dump({"version": 1, "duration": 0.5, "dt": 0.02, "controller": {"law": "free"},
+                                 "start": {"handle": [0.0, 0.4]}}), encoding="utf-8")  # fmt: skip
+    with pytest.raises(InputError, match="coast.yaml: dt: found 0.02 s, expected a step at which the lab's live hand"):
+        lab.play_scenario(f)
+    assert lab.runner.snapshot.session.dt == 0.001  # the live session goes on

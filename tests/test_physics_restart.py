@@ -361,3 +361,28 @@ def test_shutdown_while_the_physics_is_stuck_saves_the_server_s_copy(make_lab, p
     assert Scenario.from_yaml(files[0]).duration == pytest.approx(0.2, abs=1e-9)
     again = lab.save_unsaved_recordings()
     assert again == [], again
+
+
+def test_shutdown_while_the_physics_is_stuck_says_a_recording_it_never_streamed_was_lost(make_lab, paths_dir):
+    """A recording started just before the physics stopped answering, none of it copied to
+    the server yet: closing the lab says it was lost (it said nothing when the stop timed out
+    before the watchdog killed the process; when the watchdog is first, its restart note says
+    it, on the console and to every browser)."""
+    lab = make_lab(law="impedance")
+    r = lab.runner
+    wait_until(lambda: r.snapshot.frame.k > 20, 10.0, what="steps")
+    os.kill(r.pid, signal.SIGSTOP)
+    try:
+        r.start_recording()
+        lines = lab.save_unsaved_recordings()
+    finally:
+        os.kill(r.pid, signal.SIGCONT)
+    said = [line for line in lines if "none of it had been copied" in line]
+
+    def noted() -> list[str]:  # (the restart's note comes once the new process runs)
+        return [body for _, body in lab.notices if "recording started just before" in body and "lost" in body]
+
+    if not said:
+        wait_until(lambda: noted(), 30.0, what="the restart's note")
+    assert len(said) + len(noted()) >= 1 and len(lines) == len(said), (lines, list(lab.notices))
+    assert not (paths_dir.parent / "recordings").exists()

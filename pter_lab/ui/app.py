@@ -246,25 +246,31 @@ class Lab:
 
     # -- construction helpers --------------------------------------------------------------------------
     def _live_from_scenario(self, sc: Scenario) -> LiveConfig:
-        """The live session after the scenario: its device, dt, hand, sensors and start. A
-        scenario of a simulated user has no hand of its own: the live hand is the default one;
-        a scenario's hand without targets was not checked (it holds nothing there). Either must
-        meet the scenario's step here (else every recording of the lab would be a file that
-        does not load)."""
+        """The live session after the scenario: its device, dt, hand, sensors and start (the
+        hand checked against the step: :meth:`_check_live_hand`)."""
         spec = sc.device_spec
         if spec not in BUILT_IN_DEVICES:
             spec = str((Path(sc.source).resolve().parent / spec).resolve())
-        if sc.user is not None or not sc.script.targets:
-            h = sc.hand
-            try:
-                check_coupling_step((h.stiffness,) * 2, (h.damping,) * 2, sc.device.least_handle_mass(), sc.dt,
-                                    sc.source, "hand")  # fmt: skip
-            except InputError as exc:
-                after = " after the simulated user's run" if sc.user is not None else ""
-                raise InputError(sc.source, "dt", f"{sc.dt:g} s", f"a step at which the lab's live hand "
-                                 f"({h.stiffness:g} N/m, {h.damping:g} N·s/m, the one you drag with{after}) "
-                                 f"meets the step: {exc.expected}") from None  # fmt: skip
+        self._check_live_hand(sc)
         return LiveConfig(sc.device, spec, sc.dt, sc.hand, sc.sensors_ideal, sc.seed, sc.start, sc.noise)
+
+    @staticmethod
+    def _check_live_hand(sc: Scenario) -> None:
+        """The mouse drags with the scenario's hand where its script has no targets, and after a
+        simulated user's run (whose scenario has no hand of its own: the default one). The file
+        did not check that hand against the step (it held nothing there); the lab must (else a
+        recording of the drag would be a file that does not load)."""
+        if sc.user is None and sc.script.targets:
+            return
+        h = sc.hand
+        try:
+            check_coupling_step((h.stiffness,) * 2, (h.damping,) * 2, sc.device.least_handle_mass(), sc.dt,
+                                sc.source, "hand")  # fmt: skip
+        except InputError as exc:
+            after = " after the simulated user's run" if sc.user is not None else ""
+            raise InputError(sc.source, "dt", f"{sc.dt:g} s", f"a step at which the lab's live hand "
+                             f"({h.stiffness:g} N/m, {h.damping:g} N·s/m, the one you drag with{after}) "
+                             f"meets the step: {exc.expected}") from None  # fmt: skip
 
     @staticmethod
     def _require_reachable(path, device, source: str, field: str) -> None:
@@ -382,6 +388,7 @@ class Lab:
     # -- scenarios -------------------------------------------------------------------------------------
     def play_scenario(self, file: Path) -> None:
         sc = Scenario.from_yaml(file)
+        self._check_live_hand(sc)
         spec = scenario_spec(file)
         session = build_session(spec, scenario=sc)
         if sc.path is not None and sc.path_spec is not None:
@@ -472,13 +479,13 @@ class Lab:
             except (TimeoutError, PhysicsError) as err:
                 # the physics does not answer (or was just killed for it): what the server holds
                 while True:
-                    rec, short_t = self.runner.take_recording_copy()
+                    rec, lost = self.runner.take_recording_copy()
                     if rec is None:
                         break
                     cut_short.append(rec)
-                if short_t is not None:
+                if lost is not None:
                     lines.append(f"the recording in progress was lost: the physics did not answer ({err}) and "
-                                 f"the server holds under 2 samples of it (to t = {short_t:.2f} s)")  # fmt: skip
+                                 f"{lost}")  # fmt: skip
                 recs += cut_short
                 break
             if rec is None:
@@ -524,7 +531,7 @@ class Lab:
         session = self.runner.snapshot.session
         current = session.path if session is not None else None
         if current is not None and self.file_of(current) is None:
-            what = "the path being followed (drawn, with no file yet)"
+            what = "the path being followed (drawn or uploaded, with no file yet)"
             lines.append(self._save_path_at_exit(current, what, current.name))
         with self.panel._lock:
             pts = list(self.panel.draft)

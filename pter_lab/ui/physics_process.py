@@ -961,28 +961,34 @@ class PhysicsProcess:
     def stop_recording(self) -> Recording | None:
         """Stop recording; what was recorded (also a recording cut short), or None."""
         with self._lock:
-            self._rec_asked = False
+            asked, self._rec_asked = self._rec_asked, False
             if self._salvaged:  # cut short by a restart, or stopped after its request timed out: first
                 return self._salvaged.pop(0)
             child = self._child
-        d = self.request("rec_stop")
+        try:
+            d = self.request("rec_stop")
+        except (TimeoutError, PhysicsError):
+            with self._lock:  # not stopped: still asked for (a restart, or take_recording_copy, says it lost)
+                self._rec_asked = self._rec_asked or asked
+            raise
         return None if d is None else self._returned(d, child)
 
-    def take_recording_copy(self) -> tuple[Recording | None, float | None]:
+    def take_recording_copy(self) -> tuple[Recording | None, str | None]:
         """What the server holds of a recording, taken (shutdown, when the physics does not
         answer a stop): one kept over a restart first, then its copy of the one in progress,
-        ``(recording cut short, None)``; ``(None, t)`` when that copy holds under 2 samples (too
-        short to replay; t its end, s); ``(None, None)`` when there is none (call until then)."""
+        ``(recording cut short, None)``; ``(None, what was lost)`` when a recording was asked
+        for and the copy holds under 2 samples of it (too short to replay) or none yet (the
+        stream comes every 0.2 s); ``(None, None)`` when there is none (call until then)."""
         with self._lock:
-            self._rec_asked = False  # stopped: a restart does not start it again
+            asked, self._rec_asked = self._rec_asked, False  # stopped: a restart does not start it again
             if self._salvaged:
                 return self._salvaged.pop(0), None
             c, self._rec_copy = self._rec_copy, None
             if c is None or c["ident"] in self._rec_done:
-                return None, None
+                return None, ("none of it had been copied to the server yet" if asked and c is None else None)
             self._rec_done.add(c["ident"])  # a late answer to the stop brings it again: dropped then
             if len(c["samples"]) < 2:
-                return None, float(c["end_t"])
+                return None, f"the server holds under 2 samples of it (to t = {float(c['end_t']):.2f} s)"
             return self._recording(c), None
 
     def reset_max_lag(self) -> None:

@@ -380,7 +380,7 @@ class RealtimeRunner:
 
         self.control(do)
 
-    def take_recording_copy(self) -> tuple[Recording | None, float | None]:
+    def take_recording_copy(self) -> tuple[Recording | None, str | None]:
         """(None, None): in this process a stop always answers (the physics process keeps a copy)."""
         return None, None
 
