@@ -312,19 +312,25 @@ def test_a_recording_stopped_after_its_request_timed_out_is_kept(physics):
     assert r.stop_recording() is None and r.restarts == 0
 
 
-def test_shutdown_saves_a_kept_recording_and_the_one_started_after_the_restart(make_lab, paths_dir):
-    """A drag cut short by a restart, and a second drag recorded in the new process and never
-    stopped: closing the lab saves both (neither is lost silently)."""
-    lab = make_lab(law="impedance")
+def _recording_200_steps(lab):
+    """The lab's physics paused, a drag recorded over 200 single steps (0.2 s: 11 samples),
+    all streamed to the server; the runner."""
     r = lab.runner
     r.pause()
     wait_until(lambda: r.snapshot.paused, 10.0, what="a paused physics")
     r.set_target((0.12, 0.36))
     r.start_recording()
-    k0 = r.snapshot.frame.k
-    _steps(r, 200, k0)
-    wait_until(lambda: r._rec_copy is not None and len(r._rec_copy["samples"]) >= 10, 10.0,
+    _steps(r, 200, r.snapshot.frame.k)
+    wait_until(lambda: r._rec_copy is not None and len(r._rec_copy["samples"]) == 11, 10.0,
                what="the samples streamed to the server")  # fmt: skip
+    return r
+
+
+def test_shutdown_saves_a_kept_recording_and_the_one_started_after_the_restart(make_lab, paths_dir):
+    """A drag cut short by a restart, and a second drag recorded in the new process and never
+    stopped: closing the lab saves both (neither is lost silently)."""
+    lab = make_lab(law="impedance")
+    r = _recording_200_steps(lab)
     _kill(r)
     wait_until(lambda: r.snapshot.recording_interrupted, 10.0, what="the recording shown as cut short")
     r.set_target((0.12, 0.36))
@@ -343,14 +349,7 @@ def test_shutdown_while_the_physics_is_stuck_saves_the_server_s_copy(make_lab, p
     the stop times out (or the watchdog kills the process meanwhile), and closing the lab saves
     the server's streamed copy, said cut short. Before, the drag was dropped without a word."""
     lab = make_lab(law="impedance")
-    r = lab.runner
-    r.pause()
-    wait_until(lambda: r.snapshot.paused, 10.0, what="a paused physics")
-    r.set_target((0.12, 0.36))
-    r.start_recording()
-    _steps(r, 200, r.snapshot.frame.k)
-    wait_until(lambda: r._rec_copy is not None and len(r._rec_copy["samples"]) == 11, 10.0,
-               what="the samples streamed to the server")  # fmt: skip
+    r = _recording_200_steps(lab)
     os.kill(r.pid, signal.SIGSTOP)
     try:
         lines = lab.save_unsaved_recordings()
