@@ -1,9 +1,9 @@
 """The hand's spring-damper is held over each step (the force of the step's start): a sampled
-spring gives the handle energy of its own, booked as human work, unless damping ≥
-stiffness·dt, and the held force is stable only below (k·dt² + 2·b·dt)/m = 4 (files may use
-half of that, m the handle's least effective mass over the poses the device allows). Files
-that ask for more are refused; run anyway (through the Python API, which does not check), such
-a hand does work no spring could."""
+spring, its impulse applied at once, books more human work than any spring could give unless
+damping ≥ stiffness·dt, and the held force is stable only below (k·dt² + 2·b·dt)/m = 4
+(files may use half of that, m the handle's least effective mass over the poses the device
+allows). Files that ask for more are refused; run anyway (through the Python API, which does
+not check), such a hand books work no spring could give, or is unstable."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from pter_lab.cli import main
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
 from pter_lab.physics.hand import check_coupling_step
-from tools.hand_coupling import ACCEPTED, REFUSED, pull
+from tools.hand_coupling import ACCEPTED, REFUSED, pull, pull_books
 
 
 def _true_least_mass(dev: Device, n: int = 121) -> float:
@@ -81,8 +81,11 @@ def test_an_accepted_coupling_gives_no_more_than_a_spring_can(stiffness, damping
 
 
 @pytest.mark.parametrize("stiffness, damping, dt", REFUSED)
-def test_a_refused_coupling_does_work_no_spring_could(stiffness, damping, dt, tmp_path, capsys):
-    assert pull(stiffness, damping, dt) > 1.05
+def test_a_refused_coupling_books_work_no_spring_could(stiffness, damping, dt, tmp_path, capsys):
+    booked, kept = pull_books(stiffness, damping, dt)
+    assert booked > 1.05
+    if (stiffness * dt**2 + 2 * damping * dt) / Device.default().least_handle_mass() < 4.0:
+        assert kept < 1.0  # stable: the device kept less than a spring gives; the excess is the steps'
     f = tmp_path / "s.yaml"
     f.write_text(yaml.safe_dump({"version": 1, "duration": 1.0, "dt": dt, "start": {"handle": [0.0, 0.4]},
                                  "hand": {"stiffness": stiffness, "damping": damping,

@@ -39,6 +39,14 @@ mass within its limits, 0.361 kg (two)."""
 
 def pull(stiffness: float, damping: float, dt: float, reach: float = 0.01, seconds: float = 2.0) -> float:
     """Human work (J) of the pull over ``seconds``, as a share of ½·k·reach²."""
+    return pull_books(stiffness, damping, dt, reach, seconds)[0]
+
+
+def pull_books(stiffness: float, damping: float, dt: float, reach: float = 0.01,
+               seconds: float = 2.0) -> tuple[float, float]:  # fmt: skip
+    """(human work, human work + stopping) of the pull over ``seconds``, each as a share of
+    ½·k·reach² (the second: what the device kept or its friction took, the step's jump loss
+    on the hand's impulses given back)."""
     text = {"version": 1, "duration": seconds, "dt": dt, "controller": {"law": "free"}, "sensors": "ideal",
             "start": {"handle": [0.0, 0.4]},  # a weak hand any dt accepts, replaced below
             "hand": {"stiffness": 1.0, "damping": 1.0, "targets": [{"t": 0.0, "at": [reach, 0.4]}]}}  # fmt: skip
@@ -47,7 +55,9 @@ def pull(stiffness: float, damping: float, dt: float, reach: float = 0.01, secon
     s = Session.from_scenario(sc)
     for _ in range(sc.steps):
         s.step()
-    return s.metrics(scenario="pull", wall_time=0.0)["energy_J"]["human_work"] / (0.5 * stiffness * reach * reach)
+    e = s.metrics(scenario="pull", wall_time=0.0)["energy_J"]
+    spring = 0.5 * stiffness * reach * reach
+    return e["human_work"] / spring, (e["human_work"] + e["stopping"]) / spring
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,8 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     for label, cases in (("accepted", ACCEPTED), ("refused", REFUSED)):
         for k, b, dt in cases:
+            human, kept = pull_books(k, b, dt)
             print(f"{label:8s} stiffness {k:>9g} N/m, damping {b:>6g} N·s/m, dt {dt:g} s: "
-                  f"human work / (½·k·(1 cm)²) = {pull(k, b, dt):.4g}")  # fmt: skip
+                  f"human work / (½·k·(1 cm)²) = {human:.4g}, (human work + stopping) / (½·k·(1 cm)²) = "
+                  f"{kept:.4g}")  # fmt: skip
     if a.scan:
         from pter_lab.errors import InputError
         from pter_lab.physics.device import Device

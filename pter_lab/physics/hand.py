@@ -53,8 +53,10 @@ def check_coupling_step(stiffness: tuple[float, float], damping: tuple[float, fl
     (N/m) and ``damping`` (N·s/m) as (least, largest) over the users it is for. Else an
     :class:`InputError` naming ``field``.damping or ``field``.stiffness:
 
-    - damping ≥ stiffness·dt: a spring sampled once a step hands the handle ½·k·Δx² a step more
-      than the spring's energy gives back, which the books count as human work. At
+    - damping ≥ stiffness·dt: a spring sampled once a step does ½·k·Δx² a step more work than
+      the potential it loses, and the step's impulse books ½‖u‖²_{M⁻¹} more human work than the
+      held force does within the step (taken back by ``stopping``): the booked human work then
+      exceeds what a spring could give. At
       Colgate & Schenkel's b = k·dt/2 (their passivity bound for a sampled spring over a
       physical damper) the human work of a pull reached 0.98–1.24× the most a spring can give
       (``tools/hand_coupling.py --scan``); where the files accept it 0.36–0.91×;
@@ -66,8 +68,8 @@ def check_coupling_step(stiffness: tuple[float, float], damping: tuple[float, fl
     if b_lo < k_hi * dt:
         found = f"{b_lo:g} N·s/m with stiffness {k_hi:g} N/m at dt = {dt:g} s"
         raise InputError(source, f"{field}.damping", found, f"damping >= stiffness·dt = {k_hi * dt:.4g} N·s/m "
-                         "(a spring sampled once a step gives the handle energy, booked as human work: raise the "
-                         "damping or shorten dt)")  # fmt: skip
+                         "(else a spring sampled once a step books more human work than any spring could give: "
+                         "raise the damping or shorten dt)")  # fmt: skip
     limit = 4.0 * STABILITY_SHARE * mass
     if k_hi * dt * dt + 2.0 * b_hi * dt > limit:
         found = f"{b_hi:g} N·s/m with stiffness {k_hi:g} N/m at dt = {dt:g} s"  # (the larger term, given the first)
