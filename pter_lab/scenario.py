@@ -44,7 +44,7 @@ import yaml
 from pter_lab.config import MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml, show
 from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
-from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey, check_coupling_step
+from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey, check_arm_step
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.users import UserSpec, check_correction_step
 
@@ -110,7 +110,8 @@ class Scenario:
     @classmethod
     def from_fields(cls, f: Fields) -> Scenario:
         from pter_lab.control import law_class
-        from pter_lab.paths import check_path_files, load_path
+        from pter_lab.paths import load_path
+        from pter_lab.paths.check import workspace_lines
 
         f.only("version", "name", "device", "path", "controller", "duration", "dt", "sensors", "seed", "noise", "start",
                "hand", "user")  # fmt: skip
@@ -126,8 +127,8 @@ class Scenario:
             path_spec = f.string("path")
             pfile = f.file("path")
             path = load_path(pfile)
-            code, lines = check_path_files([pfile], device)
-            if code != 0:
+            lines = workspace_lines(path, device, str(pfile))  # (the path as read once)
+            if lines:
                 raise f.error("path", path_spec, "a path inside the device workspace: " + "; ".join(lines))
         c = f.sub("controller", {"law": "free"})
         c.only("law", "translator", "params")
@@ -159,8 +160,7 @@ class Scenario:
         user = _user(f, path, script, dt)
         arm, where = (hand, "hand") if user is None else (user.params, "user.params")
         if user is not None or script.targets:  # a hand with no targets holds nothing: its spring never acts
-            check_coupling_step((arm.stiffness,) * 2, (arm.damping,) * 2, device.least_handle_mass(), dt, f.source,
-                                where)  # fmt: skip
+            check_arm_step(arm, device.least_handle_mass(), dt, f.source, where)
         f.done()
         return cls(name, device, path, Controller(law, translator, params), duration, dt, sensors == "ideal",
                    seed, start, hand, script, f.source, device_spec, path_spec, user, noise)  # fmt: skip

@@ -119,6 +119,12 @@ def workspace_problems(path: Path, device: Reach, *, step: float = DEFAULT_STEP)
     return out
 
 
+def workspace_lines(path: Path, device: Reach, label: str, *, step: float = DEFAULT_STEP) -> list[str]:
+    """One report line per stretch of ``path`` outside the device's workspace (``LABEL: s = a..b
+    m outside the workspace: why``); empty when it all lies inside."""
+    return [f"{label}: {p.describe()}" for p in workspace_problems(path, device, step=step)]
+
+
 def check_path_files(
     files: Iterable[str | os.PathLike[str]], device: Reach | None = None, *, step: float = DEFAULT_STEP
 ) -> tuple[int, list[str]]:
@@ -152,10 +158,10 @@ def check_path_files(
             lines.append(str(err))
             code = 2
             continue
-        problems = workspace_problems(path, device, step=step)
+        problems = workspace_lines(path, device, label, step=step)
         if not problems:
             lines.append(f"{label}: ok ({path.kind}, length {path.length:.3f} m)")
             continue
         code = 2
-        lines.extend(f"{label}: {p.describe()}" for p in problems)
+        lines.extend(problems)
     return code, lines

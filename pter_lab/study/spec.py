@@ -187,7 +187,8 @@ class StudySpec:
 
     @classmethod
     def from_fields(cls, f: Fields) -> StudySpec:
-        from pter_lab.paths import load_path, workspace_problems
+        from pter_lab.paths import load_path
+        from pter_lab.paths.check import workspace_lines
         from pter_lab.physics.device import BUILT_IN_DEVICES, Device
         from pter_lab.study.trials import freeze
 
@@ -225,10 +226,10 @@ class StudySpec:
                                  f"({raw_paths[seen[key]]!r})", "each path file once")  # fmt: skip
             seen[key] = i
             path = load_path(pfile)  # read once: the checks below and every trial's path_data
-            problems = workspace_problems(path, device)
-            if problems:
+            lines = workspace_lines(path, device, str(Path(pfile)))
+            if lines:
                 raise InputError(f.source, f"paths[{i}]", repr(p), "a path file inside the device workspace: "
-                                 + "; ".join(f"{Path(pfile)}: {q.describe()}" for q in problems))  # fmt: skip
+                                 + "; ".join(lines))  # fmt: skip
             x0, y0 = path.point_at(0.0)  # every trial starts there, as a scenario's start
             if device.is_singular(*device.inverse_kinematics(x0, y0)):
                 raise InputError(f.source, f"paths[{i}]", repr(p), f"a path whose start ({x0:g}, {y0:g}) m is no "
@@ -320,9 +321,9 @@ def _check_param(cls: Any, name: str, value: Any, source: str, field: str) -> fl
         raise InputError(source, field, exc.found, exc.expected) from None
 
 
-def _is_whole(cls: Any, name: str) -> bool:
-    """Whether law parameter ``name`` takes whole numbers only (:attr:`Param.whole`)."""
-    return next(p.whole for p in cls.params if p.name == name)
+def _declared(cls: Any, name: str) -> Any:
+    """The :class:`~pter_lab.control.base.Param` ``name`` of law ``cls`` (one :func:`_check_param` took)."""
+    return next(p for p in cls.params if p.name == name)
 
 
 def _default_name(source: str) -> str:
@@ -431,11 +432,12 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
             hi = _check_param(cls, key, lohi[1], f.source, where + "[1]")
             if hi <= lo:
                 raise InputError(f.source, where, repr(lohi), "[low, high] with low < high")
-            least = next((q.least_nonzero for q in cls.params if q.name == key), 0.0)
+            decl = _declared(cls, key)
+            least = decl.least_nonzero
             if lo < least and hi > 0.0:  # draws in (0, least) are values the law refuses
                 raise InputError(f.source, where, repr(lohi), f"a range that draws no value in (0, {least:g}), which "
                                  f"the law refuses (0 is none): low >= {least:g}")  # fmt: skip
-            bounds.append((str(key), lo, hi, _is_whole(cls, key)))
+            bounds.append((str(key), lo, hi, decl.whole))
         r.done()
         u = np.random.default_rng(seed).random((n, len(bounds)))
         for row in u:  # a whole-number parameter: uniform over the integers lo … hi (the same u)
