@@ -79,6 +79,12 @@ def check_coupling_step(stiffness: tuple[float, float], damping: tuple[float, fl
                          "shorten dt")  # fmt: skip
 
 
+def check_arm_step(arm, mass: float, dt: float, source: str, field: str) -> None:
+    """:func:`check_coupling_step` for one arm: anything with ``stiffness`` (N/m) and ``damping``
+    (N·s/m), a :class:`HandParams` or a simulated person's parameters."""
+    check_coupling_step((arm.stiffness,) * 2, (arm.damping,) * 2, mass, dt, source, field)
+
+
 def saturate(fx: float, fy: float, limit: float) -> tuple[float, float]:
     """Scale (fx, fy) down to magnitude ``limit`` if it is larger (plain floats: the batch
     engine compiles this function, with CPython's ``hypot`` for the module name ``hypot``)."""

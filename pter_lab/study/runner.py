@@ -381,7 +381,7 @@ def rows_digest(rows: Any) -> str:
 
 def _other_code(theirs: Sequence[str], mine: tuple[str, str]) -> str:
     """A worker's :func:`code_fingerprint` against this process's, as messages say it."""
-    return f"pter-lab {theirs[0]} with code {theirs[1]}; this command {mine[0]} with code {mine[1]}"
+    return f"{_code_text(theirs)}; this command {mine[0]} with code {mine[1]}"
 
 
 def _timed_chunk(trials: list[Trial], engine: str) -> tuple[list[dict], float, tuple[str, str]]:

@@ -42,7 +42,7 @@ from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
 from pter_lab.paths import load_path, workspace_problems
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
-from pter_lab.physics.hand import HandParams, HandScript, TargetKey, check_coupling_step
+from pter_lab.physics.hand import HandParams, HandScript, TargetKey, check_arm_step
 from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.scenario import Controller, Scenario, Start
 from pter_lab.session import Session
@@ -264,8 +264,7 @@ class Lab:
             return
         h = sc.hand
         try:
-            check_coupling_step((h.stiffness,) * 2, (h.damping,) * 2, sc.device.least_handle_mass(), sc.dt,
-                                sc.source, "hand")  # fmt: skip
+            check_arm_step(h, sc.device.least_handle_mass(), sc.dt, sc.source, "hand")
         except InputError as exc:
             after = " after the simulated user's run" if sc.user is not None else ""
             raise InputError(sc.source, "dt", f"{sc.dt:g} s", f"a step at which the lab's live hand "
