@@ -17,14 +17,17 @@ This prints, for h = 1, 0.5, 0.25, 0.125 ms:
   8 s, ``free`` and ``impedance`` + ``cone``, ideal sensors, the bundled device.
 
 Columns: human work, stopping, their sum, ΔKE, and stopping as a share of human work. A closed
-loop (the follower) moves differently at each h (it reacts to what it sees), so its figures
-also change with h beyond the books' first-order part. The README's and docs/energy.md's
+loop (the follower) differs at each h (its wander and motor noise draw one number a step, so
+another h is another realisation of them), so its figures also change with h beyond the books'
+first-order part; ``--cause`` shows it: under ``impedance`` + ``cone`` each trial's human work
+changes with h by up to ~3× with the people's wander on, within 3 % with it off. The README's and docs/energy.md's
 figures come from here; ``--study`` adds a small study (6 users × 2 paths × 4 laws at 1, 0.5,
 0.25 ms, ~2 min): mean human work and stopping per condition, and the change of the mean
 human work per halving of h.
 
     .venv/bin/python benchmarks/bench_human_work.py            # ~1 min
     .venv/bin/python benchmarks/bench_human_work.py --study
+    .venv/bin/python benchmarks/bench_human_work.py --cause    # ~4 min, 2 worker processes
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import tempfile
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from pter_lab.scenario import Scenario
@@ -87,27 +91,33 @@ def scenarios() -> None:
                       f"  {-stopping / human:14.1%}")  # fmt: skip
 
 
+def _study(folder: Path, dt: float, conditions: list[dict], users: int, seed: int, params: dict) -> list[dict]:
+    """The rows of a study of ``users`` followers × base_arc, square at step ``dt`` (ideal sensors)."""
+    name = f"s_{dt}_{users}_{seed}_{len(params)}"
+    f = folder / f"{name}.yaml"
+    f.write_text(yaml.safe_dump({
+        "version": 1, "name": name, "paths": [str(REPO / "paths" / p) for p in ("base_arc.yaml", "square.yaml")],
+        "users": users, "seed": seed, "population": {"model": "follower", "params": params}, "duration": 8.0,
+        "dt": dt, "sensors": "ideal", "conditions": conditions}), encoding="utf-8")  # fmt: skip
+    out = folder / f"o_{name}"
+    subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(f), "--engine", "batch", "--out", str(out),
+                    "--quiet", "--workers", "2"], check=True, stdout=subprocess.DEVNULL)  # fmt: skip
+    with open(out / "results.csv", newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
 def study() -> None:
     conditions = [{"law": "free"}, {"law": "damping"}, {"law": "impedance", "translator": "cone"}, {"law": "active"}]
     print("small study (6 users × base_arc, square; ideal sensors): mean human work / stopping (J) per condition")
     got: dict[str, list[tuple[float, float]]] = defaultdict(list)
     with tempfile.TemporaryDirectory() as tmp:
         for dt in STEPS[:3]:
-            f = Path(tmp) / f"s_{dt}.yaml"
-            f.write_text(yaml.safe_dump({
-                "version": 1, "name": f"dt {dt}", "paths": [str(REPO / "paths" / p) for p in ("base_arc.yaml",
-                "square.yaml")], "users": 6, "seed": 2026, "population": {"model": "follower"}, "duration": 8.0,
-                "dt": dt, "sensors": "ideal", "conditions": conditions}), encoding="utf-8")  # fmt: skip
-            out = Path(tmp) / f"o_{dt}"
-            subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(f), "--engine", "batch", "--out",
-                            str(out), "--quiet"], check=True, stdout=subprocess.DEVNULL)  # fmt: skip
             sums: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
-            with open(out / "results.csv", newline="", encoding="utf-8") as fh:
-                for r in csv.DictReader(fh):
-                    a = sums[r["condition"]]
-                    a[0] += float(r["energy_J.human_work"])
-                    a[1] += float(r["energy_J.stopping"])
-                    a[2] += 1
+            for r in _study(Path(tmp), dt, conditions, 6, 2026, {}):
+                a = sums[r["condition"]]
+                a[0] += float(r["energy_J.human_work"])
+                a[1] += float(r["energy_J.stopping"])
+                a[2] += 1
             for c, (h, s, n) in sums.items():
                 got[c].append((h / n, s / n))
     print("  condition        " + "".join(f"  h = {dt * 1e3:g} ms: human / stopping" for dt in STEPS[:3])
@@ -117,10 +127,46 @@ def study() -> None:
         print(f"  {c:16s} " + "".join(f"  {h:17.5f} / {s:9.5f}" for h, s in vals) + f"   {change}")
 
 
+CAUSES = (  # (label, users, population seed, fixed follower parameters)
+    ("population seed 2026", 30, 2026, {}),
+    ("population seed 7", 30, 7, {}),
+    ("seed 2026, no motor noise", 6, 2026, {"noise": 0.0}),
+    ("seed 2026, no wander", 6, 2026, {"wander": 0.0}),
+    ("seed 2026, no noise, no wander", 6, 2026, {"noise": 0.0, "wander": 0.0}),
+)
+
+
+def cause() -> None:
+    """Why the mean human work under impedance + cone moves with h: each trial's change from 1 to
+    0.25 ms, with and without the person's random streams (motor noise, wander)."""
+    from scipy import stats
+
+    print("impedance + cone, human work at h = 1 / 0.5 / 0.25 ms (followers × base_arc, square; ideal sensors);")
+    print("paired change from 1 to 0.25 ms per trial: mean with its 95 % bootstrap CI, Wilcoxon p, range of ratios")
+    cond = [{"law": "impedance", "translator": "cone"}]
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, users, seed, params in CAUSES:
+            work = [{(r["user"], r["path"]): float(r["energy_J.human_work"])
+                     for r in _study(Path(tmp), dt, cond, users, seed, params)} for dt in STEPS[:3]]  # fmt: skip
+            keys = sorted(work[0])
+            first, last = np.array([work[0][k] for k in keys]), np.array([work[2][k] for k in keys])
+            d = last - first
+            ci = stats.bootstrap((d,), np.mean, random_state=0).confidence_interval
+            means = " / ".join(f"{np.mean(list(w.values())):.4f}" for w in work)
+            ratio = last / first
+            print(f"  {label:31s} n = {len(d):3d}: means {means} J; change {d.mean():+.4f} J "
+                  f"[{ci.low:+.4f}, {ci.high:+.4f}], p = {stats.wilcoxon(d).pvalue:.3f}, "
+                  f"ratios {ratio.min():.2f}–{ratio.max():.2f}")  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--study", action="store_true", help="also a small study at three h (~2 min)")
+    ap.add_argument("--cause", action="store_true", help="only why impedance + cone's human work moves with h (~4 min)")
     a = ap.parse_args(argv)
+    if a.cause:
+        cause()
+        return 0
     scenarios()
     if a.study:
         study()
