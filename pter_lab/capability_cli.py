@@ -44,18 +44,12 @@ def add_parser(sub) -> None:
 def cmd_capability(args: argparse.Namespace) -> int:
     from pter_lab.physics import capability
     from pter_lab.physics.device import BUILT_IN_DEVICES
-    from pter_lab.report import PLOT_FORMATS
+    from pter_lab.report import check_plot_file
 
     if not 2 <= args.grid <= 400:
         raise InputError("command line", "--grid", str(args.grid), "an integer from 2 to 400")
     out = Path(args.out)
-    if out.suffix.lower() not in PLOT_FORMATS:
-        raise InputError("command line", "--out", repr(str(out)), "a file name ending in " + ", ".join(PLOT_FORMATS))
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise InputError("command line", "--out", str(out),
-                         "matplotlib installed (pip install 'pter-lab[plot]')") from None  # fmt: skip
+    check_plot_file(out, "--out")
     inputs = {} if args.device in BUILT_IN_DEVICES else {args.device: f"the device file {args.device}"}
     with Outputs(inputs) as written:
         written.reserve("--out", out)

@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
+import importlib.util
 from typing import Any
+
+from pter_lab.signals import signals_held
+
+
+def installed() -> bool:
+    """Whether matplotlib is installed (found, not imported)."""
+    return importlib.util.find_spec("matplotlib") is not None
 
 
 def pyplot() -> Any:
@@ -13,13 +21,16 @@ def pyplot() -> Any:
     a whole study had run) and ``$\\\\alpha$`` drew a Greek letter. pter-lab's own labels use
     Unicode (Δ, ², ⁻ᵀ), not math text.
 
-    Raises:
-        ImportError: matplotlib is not installed.
-    """
-    import matplotlib
+    The import holds Ctrl-C until it is done (:func:`~pter_lab.signals.signals_held`).
 
-    matplotlib.use("Agg")
-    matplotlib.rcParams["text.parse_math"] = False
-    import matplotlib.pyplot as plt
+    Raises:
+        ImportError: matplotlib is not installed (or does not import).
+    """
+    with signals_held():
+        import matplotlib
+
+        matplotlib.use("Agg")
+        matplotlib.rcParams["text.parse_math"] = False
+        import matplotlib.pyplot as plt
 
     return plt

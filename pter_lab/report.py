@@ -99,17 +99,16 @@ def title(m: dict) -> str:
     return f"{m['scenario']} — law {m['law']}" + (f" + translator {tr}" if tr else " (no translator)")
 
 
-def check_plot_file(file: str | Path) -> str:
-    """The format (``png``, ``pdf``, ``svg``) of a ``--plot`` file, checked before a run:
-    the ending must be one of :data:`PLOT_FORMATS` and matplotlib must be installed."""
+def check_plot_file(file: str | Path, flag: str = "--plot") -> str:
+    """The format (``png``, ``pdf``, ``svg``) of a figure file given by ``flag``, checked before
+    a run: the ending must be one of :data:`PLOT_FORMATS` and matplotlib must be installed."""
+    from pter_lab import plotting
+
     suffix = Path(file).suffix.lower()
     if suffix not in PLOT_FORMATS:
-        raise InputError("command line", "--plot", repr(str(file)), "a file name ending in " + ", ".join(PLOT_FORMATS))
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise InputError("command line", "--plot", str(file),
-                         "matplotlib installed (pip install 'pter-lab[plot]')") from None  # fmt: skip
+        raise InputError("command line", flag, repr(str(file)), "a file name ending in " + ", ".join(PLOT_FORMATS))
+    if not plotting.installed():
+        raise InputError("command line", flag, str(file), "matplotlib installed (pip install 'pter-lab[plot]')")
     return suffix[1:]
 
 

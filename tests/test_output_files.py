@@ -175,3 +175,58 @@ def test_an_output_through_a_link_writes_the_link_s_file_and_keeps_the_link(tmp_
     to_input.symlink_to(sc)
     before = sc.read_text()
     assert main(["run", str(sc), "--json", str(to_input)]) == 2 and sc.read_text() == before
+
+
+_FAKE_PYPLOT = '''"""A compiled extension's import that Ctrl-C lands in: it comes out as ImportError."""
+import os, signal, time
+
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.5)
+except KeyboardInterrupt:
+    raise ImportError("initialization failed") from KeyboardInterrupt()
+'''
+
+
+def test_a_ctrl_c_within_the_figures_import_stops_the_study_and_keeps_the_earlier_figures(tmp_path):
+    """A Ctrl-C that lands inside matplotlib's import (a compiled extension turns it into
+    ImportError) was taken for "matplotlib not installed": the run went on, removed the earlier
+    run's figures and said they were removed for want of matplotlib. The import now holds the
+    signal to its end: the study stops as on any Ctrl-C (exit 130, one line), and the earlier
+    figures stay. (Here a stand-in matplotlib whose pyplot sends itself SIGINT.)"""
+    import subprocess
+    import sys
+
+    fake = tmp_path / "fake" / "matplotlib"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("rcParams = {}\n\ndef use(backend):\n    pass\n", encoding="utf-8")
+    (fake / "pyplot.py").write_text(_FAKE_PYPLOT, encoding="utf-8")
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "ci.png").write_bytes(b"earlier figure")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path / "fake"), str(REPO)])}
+    r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--quiet"],
+                       env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 130, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
+    assert "interrupted by SIGINT" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert "not installed" not in r.stdout + r.stderr
+    assert (out / "ci.png").read_bytes() == b"earlier figure"
+
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_signals_held_deliver_the_first_signal_after_the_block(signame):
+    import signal
+    import time
+
+    from pter_lab.signals import Terminated, signals_held, sigterm_raises
+
+    signum = getattr(signal, signame)
+    done = []
+    with sigterm_raises(), pytest.raises(KeyboardInterrupt if signame == "SIGINT" else Terminated):
+        with signals_held():
+            os.kill(os.getpid(), signum)
+            time.sleep(0.05)  # a handler would have raised here
+            done.append("the block ran to its end")
+    assert done == ["the block ran to its end"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

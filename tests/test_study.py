@@ -107,6 +107,11 @@ def test_conditions_expand_translators_times_parameter_values():
          r"differ within their first 6 significant digits"),
         ({"sweep": {"law": "impedance", "grid": {"stiffness": [1000, 1000]}}},
          r"sweep.grid: found two conditions named 'sweep impedance\+cone stiffness=1000'"),
+        # −0 is 0 (it was a second candidate, "stiffness=-0", of the same value)
+        ({"sweep": {"law": "impedance", "grid": {"stiffness": [0.0, -0.0]}}},
+         r"sweep.grid: found two conditions named 'sweep impedance\+cone stiffness=0'"),
+        ({"conditions": [{"law": "impedance", "params": {"stiffness": [0.0, -0.0]}}]},
+         r"conditions\[0\].params: found two conditions named 'impedance\+cone stiffness=0'"),
         ({"sweep": {"law": "impedance", "grid": {"stiffness": [1000, 2000]}},
           "conditions": [{"law": "free"}, {"name": "sweep impedance+cone stiffness=1000", "law": "active"}]},
          r"sweep: found a candidate named 'sweep impedance\+cone stiffness=1000', the name of a condition"),
@@ -469,3 +474,14 @@ def test_workers_and_scheduler_together_are_bad_input(tmp_path, capsys):
     f.write_text(yaml.safe_dump(study_dict()), encoding="utf-8")
     assert main(["study", str(f), "--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"]) == 2
     assert "either --workers or --scheduler" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("out", ["", "  "])
+def test_an_empty_out_is_bad_input_not_the_default_folder(tmp_path, capsys, monkeypatch, out):
+    """`--out ''` (e.g. an unset shell variable) wrote to out/<study> in the current folder."""
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(study_dict()), encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    assert main(["study", str(f), "--out", out, "--quiet"]) == 2
+    assert f"--out: found {out!r}, expected the folder to write the results in" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

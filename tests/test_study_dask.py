@@ -92,6 +92,10 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, capsys):
     ("tls://127.0.0.1:9", None),  # another scheme: the Client decides
     ("tcp://127.0.0.1", None),  # no port (Dask's default): the Client decides
     ("tcp://127.0.0.1:99999", "not an address: Port out of range"),  # said at once (the Client waited 10 s)
+    # not host names (idna refuses them: they raised UnicodeError, a traceback and exit 1)
+    ("tcp://a..b:8786", "not a host name: 'a..b'"),
+    ("tcp://" + "a" * 64 + ".example:8786", "not a host name: 'aaaa"),
+    ("tcp://\udcff:8786", "not a host name: '\\udcff'"),  # a byte not UTF-8 on the command line
 ])  # fmt: skip
 def test_unreachable_tells_refused_ports_and_unknown_hosts(address, reason):
     from pter_lab.study.runner import _unreachable

@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 from pter_lab.cli import main
-from pter_lab.config import Fields
+from pter_lab.config import Fields, load_yaml
 from pter_lab.study.outputs import md_text, path_keys
 from pter_lab.study.run import run_study
 from pter_lab.study.spec import METRICS, StudySpec
+from pter_lab.study.trials import digest, freeze
 
 REPO = Path(__file__).resolve().parent.parent
 PATHS = REPO / "paths"
@@ -88,7 +89,9 @@ def test_out_may_not_be_the_rows_path_file_or_device_file(study, capsys, tmp_pat
     dev = tmp_path / "dev.yaml"
     shutil.copy(tmp / "pa.yaml", pa)
     shutil.copy(REPO / "pter_lab" / "data" / "pter.yaml", dev)
-    csv_file = _write(tmp_path / "r.csv", [dict(r, path_file=str(pa), device=str(dev)) for r in rows])
+    dev_digest = digest(freeze(load_yaml(dev)[0]))  # as a study on that device writes it
+    csv_file = _write(tmp_path / "r.csv", [dict(r, path_file=str(pa), device=str(dev), device_digest=dev_digest)
+                                           for r in rows])  # fmt: skip
     saved = pa.read_bytes(), dev.read_bytes()
     (tmp_path / "sub").mkdir()
     for out in (pa, os.path.join(str(tmp_path), "sub", "..", "pa.yaml"), dev):
@@ -148,6 +151,8 @@ def test_a_missing_column_is_named(study, capsys, tmp_path, column):
         ("user", "1.5", False, "expected an integer"),
         ("sensors", "bogus", False, "expected one of: realistic, ideal"),
         ("sensor_seed", "99999999999", False, "expected an integer <="),
+        ("phase", "x", False, "expected one of: main, train"),  # (it was taken as it was)
+        ("path_digest", "", False, "found an empty cell, expected the digest of the path file"),  # (skipped)
     ],
 )  # fmt: skip
 def test_a_bad_value_is_exit_2_naming_the_file_row_and_column(study, capsys, tmp_path, column, value, impedance,
@@ -230,6 +235,29 @@ def test_a_fifo_as_results_is_refused_without_waiting(tmp_path):
                         str(tmp_path / "x.yaml")], capture_output=True, text=True, timeout=60)  # fmt: skip
     assert p.returncode == 2 and "FIFO" in p.stderr and "Traceback" not in p.stderr
 
+
+
+def test_a_fifo_as_summary_beside_the_results_is_not_waited_on(study, tmp_path):
+    """`study export` reads the summary.json beside the results (which software made them), and a
+    study's default --out check reads the folder's: a FIFO there hung both; it is passed over."""
+    _, results, _ = study
+    d = tmp_path / "d"
+    d.mkdir()
+    shutil.copy(results, d / "results.csv")
+    os.mkfifo(d / "summary.json")
+    p = subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", "export", str(d / "results.csv"), "0",
+                        "--out", str(tmp_path / "x.yaml")], capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert p.returncode == 0 and (tmp_path / "x.yaml").is_file(), p.stderr
+    study_file = tmp_path / "tiny.yaml"
+    study_file.write_text("version: 1\nname: t\npaths: [%s]\nusers: 1\nduration: 0.01\nconditions: [{law: free}]\n"
+                          % (PATHS / "offset_circle.yaml"), encoding="utf-8")  # fmt: skip
+    default_out = tmp_path / "out" / "tiny"
+    default_out.mkdir(parents=True)
+    os.mkfifo(default_out / "summary.json")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}  # this checkout's code, run from another folder
+    p = subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(study_file), "--quiet"], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert p.returncode == 2 and "summary.json" in p.stderr and "Traceback" not in p.stderr, p.stderr
 
 # -- the report ------------------------------------------------------------------------------------------
 NAME = "<img src=x onerror=alert(1)> | pipe"

@@ -34,9 +34,11 @@ import numpy as np
 from pter_lab.batch import friction as bfriction
 from pter_lab.physics import friction as scalar
 from pter_lab.physics.dynamics import MAX_ELBOW_TURN, MAX_PASSES, PASS_TOL
+from pter_lab.signals import signals_held
 
-try:  # the `fast` extra
-    import numba
+try:  # the `fast` extra (a Ctrl-C within its import is held to its end, not taken for "not installed")
+    with signals_held():
+        import numba
 except ImportError:  # pragma: no cover - exercised where numba is not installed
     numba = None
 

@@ -95,6 +95,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     from pter_lab.study.runner import ClusterLost
     from pter_lab.study.spec import StudySpec
 
+    if args.out is not None and not args.out.strip():  # (an empty --out read as none: the default folder)
+        raise InputError("command line", "--out", repr(args.out), "the folder to write the results in")
     spec = StudySpec.from_yaml(args.study).with_overrides(users=args.users, duration=args.duration)
     out = Path(args.out) if args.out else Path("out") / Path(args.study).stem
     if not args.out:

@@ -28,10 +28,10 @@ import yaml
 from pter_lab.config import MAX_NAME_CHARS, MAX_SEED, check_string, load_yaml, plain_float, plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs, check_target, same_file
-from pter_lab.physics.device import BUILT_IN_DEVICES
+from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
 from pter_lab.study.outputs import iter_csv, read_summary
-from pter_lab.study.trials import ID_COLUMNS, Trial, digest, freeze
+from pter_lab.study.trials import ID_COLUMNS, PHASES, Trial, digest, freeze
 from pter_lab.users import PARAM_NAMES, FollowerParams
 
 OPTIONAL_COLUMNS: tuple[str, ...] = ("noise", "path_digest", "device_digest")
@@ -91,7 +91,12 @@ def _check_file_name(row: dict[str, str], key: str, source: str, what: str) -> s
 
 def _check_digest(row: dict[str, str], column: str, now: str, source: str, what: str, file: str) -> None:
     """The file a row ran on is unchanged (its contents' digest is the row's), else an
-    :class:`InputError`: a replay on a changed file would not be the trial."""
+    :class:`InputError`: a replay on a changed file would not be the trial. Where the column is
+    there its cell must be filled (an empty one skipped the check)."""
+    if row[column] == "":
+        raise InputError(source, _where(row.get("row", "?"), column), "an empty cell",
+                         f"the digest of the {what} file the study ran on (pter-lab study writes it in every row "
+                         f"whose {what} is a file)")  # fmt: skip
     if row[column] != now:
         raise InputError(source, _where(row.get("row", "?"), column), _cell(row[column]),
                          f"the digest of the {what} file {file} as it is now ({now}): it has changed since the "
@@ -126,9 +131,10 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
     device = row["device"]
     if device not in BUILT_IN_DEVICES:
         device = _check_file_name(row, "device", source, "device file")
-        if row.get("device_digest"):
+        if "device_digest" in row:  # (results written before the column have none: unchecked)
             try:
                 data, _ = load_yaml(device)
+                Device.load(device)  # a file that is no device is named as such before its digest
             except InputError as exc:
                 raise _file_error(exc, source, n, "device", device, "a device file") from None
             _check_digest(row, "device_digest", digest(freeze(data)), source, "device", device)
@@ -138,8 +144,10 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
     except InputError as exc:
         raise _file_error(exc, source, n, "path_file", pfile, "a path file") from None
     path_data = freeze(path.to_dict())
-    if row.get("path_digest"):
+    if "path_digest" in row:
         _check_digest(row, "path_digest", digest(path_data), source, "path", pfile)
+    if row.get("phase") not in PHASES:
+        raise InputError(source, _where(n, "phase"), _cell(row.get("phase", "")), "one of: " + ", ".join(PHASES))
     return Trial(_text(row, "phase", source), _num(row, "user", source, plain_int), user_seed, user, 0, pfile,
                  path_data, _text(row, "condition", source), check_string(row["law"], source,
                  _where(n, "law")), check_string(row["translator"], source, _where(n, "translator")) or None,

@@ -27,10 +27,10 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from pter_lab import plotting
 from pter_lab.config import open_regular, text_lines
 from pter_lab.errors import HIDDEN_CATEGORIES, InputError
 from pter_lab.physics.noise import DEFAULT_NOISE
-from pter_lab.plotting import pyplot
 from pter_lab.study.spec import METRICS
 from pter_lab.study.trials import ID_COLUMNS
 from pter_lab.users import PARAM_NAMES
@@ -132,11 +132,13 @@ def read_csv(file: str | Path) -> list[dict[str, str]]:
 
 def read_summary(folder: str | Path) -> dict:
     """The ``summary.json`` of a study's output folder, or ``{}`` when there is none that reads
-    as a JSON mapping (for what a later command checks against it: nothing is trusted)."""
+    as a JSON mapping (for what a later command checks against it: nothing is trusted). Only a
+    regular file is read (a FIFO there hung `study export` and a study's default ``--out`` check)."""
+    file = Path(folder) / "summary.json"
     try:
-        with open(Path(folder) / "summary.json", encoding="utf-8") as fh:
-            data = json.load(fh)
-    except (OSError, ValueError, RecursionError):
+        with open_regular(file, str(file), "a study's summary.json", MAX_RESULTS_BYTES) as fh:
+            data = json.loads(fh.read().decode("utf-8"))
+    except (InputError, OSError, ValueError, RecursionError):
         return {}
     return data if isinstance(data, dict) else {}
 
@@ -395,10 +397,9 @@ FIGURES: tuple[str, ...] = ("ci.png", "differences.png")
 def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:
     """:data:`FIGURES`: ``ci.png`` (means) and ``differences.png`` (paired differences), each to
     ``files[name]`` (PNG whatever its suffix); returns their names ([] without matplotlib)."""
-    try:
-        plt = pyplot()
-    except ImportError:
+    if not plotting.installed():
         return []
+    plt = plotting.pyplot()  # (a Ctrl-C in its import is held to its end, not taken for "not installed")
     conds = [c["name"] for c in summary["conditions"]]
     base = summary["baseline"]
     written = []

@@ -424,7 +424,7 @@ _ALL_EXIT = _AllExitFilter()
 def _unreachable(address: str) -> str | None:
     """Why a plain-TCP scheduler address (``tcp://host:port``, or ``host:port``) cannot be
     reached at all, found by one TCP connect: a refused port or an unknown host (or no address:
-    a port out of range). None when a
+    a port out of range, a host that is not a name). None when a
     connection opens, or when the address is something else (another scheme, no port, a host
     that does not answer at once): the Dask Client then decides, within its timeout."""
     import socket
@@ -445,6 +445,8 @@ def _unreachable(address: str) -> str | None:
         return f"connection refused: nothing listens at {host}:{port}"
     except socket.gaierror as exc:
         return f"unknown host {host!r}: {exc.strerror}"
+    except UnicodeError:  # not a host name (an empty or 64-letter label, a byte not UTF-8: idna refuses it)
+        return f"not a host name: {host!r}"
     except OSError:  # unreachable or slow: left to the Client's timeout
         return None
 

@@ -315,8 +315,8 @@ def _check_param(cls: Any, name: str, value: Any, source: str, field: str) -> fl
     decl = {p.name: p for p in cls.params}
     if name not in decl:
         raise InputError(source, field, "an unknown parameter", f"one of: {', '.join(decl) or 'none'} (law {cls.name})")
-    try:
-        return float(cls.validate({name: value}, source, "params")[name])
+    try:  # (+ 0.0: −0 is 0, so a grid of [0, -0] gives one value twice, refused, not two candidates)
+        return float(cls.validate({name: value}, source, "params")[name]) + 0.0
     except InputError as exc:
         raise InputError(source, field, exc.found, exc.expected) from None
 

@@ -33,6 +33,10 @@ ID_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
+PHASES: tuple[str, ...] = ("main", "train")
+"""A trial's phase: reported, or a sweep's training users'."""
+
+
 @dataclass(frozen=True)
 class Trial:
     """One user on one path under one condition."""
