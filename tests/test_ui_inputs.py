@@ -308,8 +308,14 @@ def test_a_signal_to_the_whole_process_group_stops_serve_without_a_restart(paths
         assert m is not None, "".join(lines)
         child = int(m.group(1))
         os.kill(child, signal.SIGTERM)  # the child alone: ignored, so it lives and is not restarted
+        # and its forkserver (its parent), which SIGTERM killed: the child's exit status went with
+        # it, read as a death (exit code 255), and the physics was restarted while serve shut down
+        forkserver = int(Path(f"/proc/{child}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        assert forkserver != proc.pid, "the physics process is not the forkserver's child"
+        os.kill(forkserver, signal.SIGTERM)
         time.sleep(1.0)
         os.kill(child, 0)
+        os.kill(forkserver, 0)  # (ProcessLookupError if it died)
         os.killpg(proc.pid, signal.SIGTERM)
         out, err = proc.communicate(timeout=30)
     finally:

@@ -432,6 +432,30 @@ def process_context():
     return _CTX
 
 
+def start_forkserver() -> None:
+    """Start the forkserver, if it is the context's and not running, with SIGTERM ignored.
+
+    The physics process ignores the process group's signals (see :func:`child_main`); its
+    forkserver ignores SIGINT but not SIGTERM, and a SIGTERM to the group (`timeout`, systemd,
+    docker) killed it. With it went the physics process's exit status, which then read as a
+    death (exit code 255), and the watcher restarted the physics while the server shut down.
+    SIG_IGN is inherited through the forkserver's exec; it still ends when the server does (its
+    pipe to the server closes)."""
+    if process_context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    try:
+        previous = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    except ValueError:  # not the main thread (a restart): the forkserver is running already
+        forkserver.ensure_running()
+        return
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 # -- the server side ---------------------------------------------------------------------------------------
 class PhysicsError(Exception):
     """An error reported by the physics process (its text; the exception stayed there)."""
@@ -556,6 +580,8 @@ class PhysicsProcess:
         rep_r, rep_w = ctx.Pipe(duplex=False)
         opts = {"batch": self.batch, "nice_boost": self.nice_boost, "process": in_process,
                 "realtime_priority": self.realtime_priority, "child": self._epoch}  # fmt: skip
+        if in_process:
+            start_forkserver()
         runner = ctx.Process if in_process else threading.Thread
         proc = runner(target=child_main, args=(cmd_r, rep_w, self.block.name, first, opts), name="pter-lab physics",
                       daemon=True)  # fmt: skip

@@ -46,8 +46,8 @@ MODEL_NOISE = 0.03
 """Model-error floor σ_a of the process noise (rad/s per √s): a velocity random walk of
 σ_a·√h per step (9.5e-4 rad/s per step at 1 kHz), on top of the force sensor's noise (about
 6e-4 rad/s per step). Chosen on the 7 guided drags (``benchmarks/bench_estimators.py
---sweep``): the velocity error σ is 0.0041 rad/s at σ_a = 0 and 0.01, 0.0044 at 0.03, 0.0066
-at 0.1, 0.014 at 0.3; 0.03 keeps a floor under the model's word for 7 % more noise."""
+--sweep``): the velocity error σ is 0.0028 rad/s at σ_a = 0 and 0.01, 0.0032 at 0.03, 0.0059
+at 0.1, 0.0136 at 0.3; 0.03 keeps a floor under the model's word for 14 % more noise."""
 RESET_INNOVATION = 40.0
 """Innovation (angle quanta) beyond which the estimate restarts from the measurement."""
 START_VELOCITY_SIGMA = 0.02
