@@ -161,3 +161,53 @@ def test_a_condition_named_with_math_text_gets_its_figures(tmp_path):
     summary = run_study(spec_of(d), tmp_path, progress=False)
     assert summary["figures"] == ["ci.png", "differences.png"]
     assert (tmp_path / "results.csv").is_file() and (tmp_path / "ci.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_wilcoxon_on_a_few_nonzero_counts_is_exact_not_the_normal_approximation():
+    """Passivity violations (a count) non-zero for 5 of 20 users: scipy's default dropped the
+    zeros and took the normal approximation on 5 values, p = 0.025; the exact test over the
+    5 values' sign patterns cannot go below 2/2⁵ = 0.0625 (and there it is)."""
+    import numpy as np
+    from scipy import stats
+
+    from pter_lab.study.stats import EXACT_SIGNS, SAMPLED_SIGNS, wilcoxon_p
+
+    d = np.zeros(20)
+    d[:5] = 1.0
+    assert stats.wilcoxon(d).pvalue < 0.03  # what the report printed
+    assert wilcoxon_p(d) == 0.0625
+    d[:5] = [1.0, 2.0, 2.0, 3.0, 1.0]  # ties too
+    assert wilcoxon_p(d) == 0.0625
+    rng = np.random.default_rng(4)
+    for _ in range(40):  # a few non-zero, with zeros and ties: never below the exact least p
+        n = int(rng.integers(1, EXACT_SIGNS + 1))
+        d = np.r_[np.zeros(int(rng.integers(1, 10))), rng.integers(-3, 4, n).astype(float)]
+        nz = int(np.count_nonzero(d))
+        if nz == 0:
+            assert wilcoxon_p(d) is None
+            continue
+        if nz == 1:
+            assert wilcoxon_p(d) == 1.0  # 2/2¹
+            continue
+        every = stats.wilcoxon(d[d != 0], method=stats.PermutationMethod(n_resamples=np.inf)).pvalue
+        assert wilcoxon_p(d) == every >= 2.0 / 2**nz
+    # 14–25 non-zero with ties: 9,999 drawn patterns, the same p on every call, near the exact one
+    d = np.r_[np.zeros(5), np.repeat([1.0, -1.0, 2.0, 3.0], [7, 2, 3, 2])]
+    exact = stats.wilcoxon(d[d != 0], method=stats.PermutationMethod(n_resamples=np.inf)).pvalue
+    p = wilcoxon_p(d)
+    assert p == wilcoxon_p(d.copy()) and abs(p - exact) < 4 * np.sqrt(exact * (1 - exact) / 9_999) + 1e-4
+    # continuous differences (no zeros, no ties), and many non-zero ones: scipy's own choice
+    x = rng.normal(0.3, 1.0, 30)
+    assert wilcoxon_p(x) == stats.wilcoxon(x).pvalue
+    y = np.r_[np.zeros(3), np.round(rng.normal(0.5, 1.0, SAMPLED_SIGNS + 5), 1)]
+    assert wilcoxon_p(y) == stats.wilcoxon(y).pvalue
+
+
+def test_a_small_real_value_is_not_shown_as_zero():
+    """The columns' fixed decimals showed a significant −1.07e-4 J difference as
+    "-0.000 [-0.000, -0.000]"; an exact 0 (no violations) still reads 0."""
+    from pter_lab.study.outputs import _f
+
+    assert _f(-1.07e-4, "+.3f") == "-0.00011" and _f(-3.0e-5, "+.3f") == "-3e-05" and _f(0.083, ".1f") == "0.1"
+    assert _f(0.04, "+.1f") == "+0.04" and _f(0.0, "+.1f") == "+0.0" and _f(0.0, ".1f") == "0.0"
+    assert _f(1.2345, ".2f") == "1.23" and _f(None, ".2f") == "—"

@@ -214,9 +214,14 @@ def per_path_metrics(rows: Sequence[dict], path_files: Sequence[str], conditions
 
 
 def _f(x: Any, spec: str) -> str:
+    """``x`` in the fixed decimals ``spec`` of its column; a non-zero value those show as 0 (a
+    small but real difference, e.g. −1.1e-4 J read "-0.000") in 2 significant digits."""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
-    return format(x, spec)
+    text = format(x, spec)
+    if x != 0 and float(text) == 0.0:
+        return format(x, ("+" if spec.startswith("+") else "") + ".2g")
+    return text
 
 
 _FMT = {"rms_error_mm": ".2f", "max_error_mm": ".2f", "human_work_J": ".3f", "progress_speed_m_s": ".4f",
@@ -295,13 +300,15 @@ def report_markdown(summary: dict) -> str:
     lines = [f"# Study: {md_text(s['name'])}", ""]
     lines.append(f"{s['users_reported']} held-out simulated users ({s['n_train']} other, training users picked the "
                  f"sweep's parameters)" if s["n_train"] else f"{s['users_reported']} simulated users")  # fmt: skip
-    lines[-1] += (f" × {len(conds)} conditions × {len(s['paths'])} paths ({', '.join(map(md_text, s['paths']))}), "
+    n_paths = len(s["paths"])
+    lines[-1] += (f" × {len(conds)} condition{'s' * (len(conds) != 1)} × {n_paths} path{'s' * (n_paths != 1)} "
+                  f"({', '.join(map(md_text, s['paths']))}), "
                   f"{s['duration']:g} s per trial at dt = {s['dt']:g} s, {md_text(s['sensors'])} sensors"
                   f"{_noise_note(s)}. Each user's value is its mean over the paths; means and paired "
                   f"differences with 95 % bootstrap CIs (BCa, "
                   f"{s['n_resamples']} resamples, over users); p: two-sided Wilcoxon signed-rank against "
                   f"{_code(base)}, Holm-corrected per metric across the other conditions that have a test "
-                  f"({_families_text(fams, len(conds) - 1)}).")  # fmt: skip
+                  f"({_families_text(fams, len(conds) - 1)}; not across the metrics).")  # fmt: skip
     lines += _few_users_lines(s["users_reported"], min(fams.values(), default=0))  # the fewest any metric counted
     lines += _fewer_users_lines(s, conds)
     lines += ["", "## Per condition: mean [95 % CI]", ""]
@@ -382,7 +389,10 @@ def _per_path_lines(s: dict, conds: list[str]) -> list[str]:
             lines.append(f"| {md_text(c)} | " + " | ".join(cells) + " |")
     gaps = [passivity_gap(s, p) for p in paths]
     if any(g is not None for g in gaps):
-        lines += ["", "## The passivity gap: best passive condition ÷ the `active` twin, RMS path error", ""]
+        lines += ["", "## The passivity gap: best passive condition ÷ the `active` twin, RMS path error", "",
+                  "The best passive condition of each path is picked on the users it is reported on (not held "
+                  "out), so its figure is the least of several means and leans low; its interval is in the "
+                  "per-path table above.", ""]
         lines += ["| path | best passive condition | its RMS (mm) | ÷ active |", "|---|---|---|---|"]
         for p, g in zip(paths, gaps):
             if g is not None:

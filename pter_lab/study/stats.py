@@ -11,7 +11,8 @@ same seeds, under two conditions).
   independent (one seed shared by every interval had moved them all the same way);
 - paired difference against the baseline: the per-user differences, their mean and its
   bootstrap CI (resampling users, i.e. pairs);
-- ``scipy.stats.wilcoxon`` signed-rank p-value of those differences (two-sided);
+- ``scipy.stats.wilcoxon`` signed-rank p-value of those differences (two-sided; zeros dropped;
+  with zeros or ties among few pairs, over their sign patterns: :func:`wilcoxon_p`);
 - Holm's step-down correction of those p-values across the conditions that have a test, per
   metric (:func:`holm`: scipy has none); a condition whose differences are all zero has none.
 
@@ -92,15 +93,40 @@ def _mean_ci(data: bytes, level: float) -> tuple[float, float | None, float | No
     return m, lo, hi
 
 
+EXACT_SIGNS = 13
+"""Up to this many non-zero differences with zeros or ties among them, the Wilcoxon p is exact
+(every sign pattern, 2¹³ = 8,192); up to :data:`SAMPLED_SIGNS`, from 9,999 sampled patterns."""
+SAMPLED_SIGNS = 25
+"""Above this many non-zero differences, scipy's normal approximation (with its tie correction)."""
+
+
 def wilcoxon_p(d: np.ndarray) -> float | None:
     """Two-sided Wilcoxon signed-rank p-value of paired differences; None when every
-    difference is 0 (no test possible)."""
+    difference is 0 (no test possible).
+
+    Zero differences are dropped (Wilcoxon's rule, scipy's default). Where there are zeros or
+    ties, scipy's default takes the normal approximation, on the non-zero differences alone:
+    on a few of them (a count such as passivity violations, non-zero for 5 of 20 users) it gave
+    p = 0.025 where the exact test's least p is 2/2⁵ = 0.0625. There, the null distribution is
+    the statistic's over sign patterns of the non-zero differences (``scipy.stats.PermutationMethod``;
+    ranks as they are, ties averaged): all of them up to :data:`EXACT_SIGNS`, 9,999 drawn (from a
+    generator seeded by the values, so a rerun gives the same p; a sampled p is at least
+    1/10,000) up to :data:`SAMPLED_SIGNS`. Without zeros or ties scipy's own choice stands
+    (exact up to 50 pairs)."""
     d = np.asarray(d, dtype=float)
     if len(d) == 0 or np.all(d == 0.0):
         return None
+    nonzero = d[d != 0.0]
+    uneven = len(nonzero) < len(d) or len(np.unique(np.abs(nonzero))) < len(nonzero)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        p = float(stats.wilcoxon(d).pvalue)
+        if uneven and len(nonzero) == 1:  # two sign patterns, one as extreme as the other
+            p = 1.0
+        elif uneven and len(nonzero) <= SAMPLED_SIGNS:
+            signs = stats.PermutationMethod(n_resamples=9_999, random_state=interval_rng(nonzero))
+            p = float(stats.wilcoxon(nonzero, method=signs).pvalue)  # 2ⁿ ≤ 9,999: every pattern, exact
+        else:
+            p = float(stats.wilcoxon(d).pvalue)
     return p if math.isfinite(p) else None
 
 
