@@ -19,21 +19,23 @@ This prints, for h = 1, 0.5, 0.25, 0.125 ms:
 Columns: human work, stopping, their sum, ΔKE, and stopping as a share of human work. A closed
 loop (the follower) differs at each h (its wander and motor noise draw one number a step, so
 another h is another realisation of them), so its figures also change with h beyond the books'
-first-order part; ``--cause`` shows it: under ``impedance`` + ``cone`` each trial's human work
-changes with h by up to ~3× with the people's wander on, within 3 % with it off. The README's and docs/energy.md's
+first-order part; ``--cause`` shows it: under ``impedance`` + ``cone`` a trial's human work
+changes from 1 to 0.25 ms by a ratio of 0.14–3.2 with the people's wander on, within 3 % with
+it off. The README's and docs/energy.md's
 figures come from here; ``--study`` adds a small study (6 users × 2 paths × 4 laws at 1, 0.5,
 0.25 ms, ~2 min): mean human work and stopping per condition, and the change of the mean
 human work per halving of h.
 
     .venv/bin/python benchmarks/bench_human_work.py            # ~1 min
     .venv/bin/python benchmarks/bench_human_work.py --study
-    .venv/bin/python benchmarks/bench_human_work.py --cause    # ~4 min, 2 worker processes
+    .venv/bin/python benchmarks/bench_human_work.py --cause    # ~4 min (2 worker processes with the dist extra)
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import importlib.util
 import subprocess
 import sys
 import tempfile
@@ -93,15 +95,16 @@ def scenarios() -> None:
 
 def _study(folder: Path, dt: float, conditions: list[dict], users: int, seed: int, params: dict) -> list[dict]:
     """The rows of a study of ``users`` followers × base_arc, square at step ``dt`` (ideal sensors)."""
-    name = f"s_{dt}_{users}_{seed}_{len(params)}"
+    name = f"s_{dt}_{users}_{seed}" + "".join(f"_{k}{v:g}" for k, v in sorted(params.items()))
     f = folder / f"{name}.yaml"
     f.write_text(yaml.safe_dump({
         "version": 1, "name": name, "paths": [str(REPO / "paths" / p) for p in ("base_arc.yaml", "square.yaml")],
         "users": users, "seed": seed, "population": {"model": "follower", "params": params}, "duration": 8.0,
         "dt": dt, "sensors": "ideal", "conditions": conditions}), encoding="utf-8")  # fmt: skip
     out = folder / f"o_{name}"
+    workers = ["--workers", "2"] if importlib.util.find_spec("distributed") else []  # (the dist extra)
     subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(f), "--engine", "batch", "--out", str(out),
-                    "--quiet", "--workers", "2"], check=True, stdout=subprocess.DEVNULL)  # fmt: skip
+                    "--quiet", *workers], check=True, stdout=subprocess.DEVNULL)  # fmt: skip
     with open(out / "results.csv", newline="", encoding="utf-8") as fh:
         return list(csv.DictReader(fh))
 

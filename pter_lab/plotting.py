@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
 from typing import Any
 
 from pter_lab.signals import signals_held
 
 
 def installed() -> bool:
-    """Whether matplotlib is installed (found, not imported)."""
-    return importlib.util.find_spec("matplotlib") is not None
+    """Whether matplotlib imports (installed, and not broken): :func:`pyplot` works."""
+    try:
+        pyplot()
+    except ImportError:
+        return False
+    return True
 
 
 def pyplot() -> Any:
@@ -24,13 +27,15 @@ def pyplot() -> Any:
     The import holds Ctrl-C until it is done (:func:`~pter_lab.signals.signals_held`).
 
     Raises:
-        ImportError: matplotlib is not installed (or does not import).
+        ImportError: matplotlib is not installed, or does not import.
     """
     with signals_held():
         import matplotlib
 
         matplotlib.use("Agg")
         matplotlib.rcParams["text.parse_math"] = False
+        import matplotlib.backends.backend_agg  # noqa: F401 - its compiled part, else loaded at the first figure
         import matplotlib.pyplot as plt
+        import matplotlib.tri  # noqa: F401 - the capability map's
 
     return plt

@@ -107,7 +107,7 @@ def check_plot_file(file: str | Path, flag: str = "--plot") -> str:
     suffix = Path(file).suffix.lower()
     if suffix not in PLOT_FORMATS:
         raise InputError("command line", flag, repr(str(file)), "a file name ending in " + ", ".join(PLOT_FORMATS))
-    if not plotting.installed():
+    if not plotting.installed():  # (imports it: a broken install is refused here, not after the run)
         raise InputError("command line", flag, str(file), "matplotlib installed (pip install 'pter-lab[plot]')")
     return suffix[1:]
 

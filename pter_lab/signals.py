@@ -5,8 +5,10 @@ and both signals held back over work that must not be cut half-way."""
 from __future__ import annotations
 
 import signal
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 
 class Terminated(BaseException):
@@ -38,22 +40,41 @@ def signals_held() -> Iterator[None]:
 
     For imports of compiled extensions (matplotlib, numba): a Ctrl-C that lands inside one comes
     out as an ``ImportError`` ("initialization failed"), which read as "not installed" and was
-    swallowed. Outside the main thread, signals are left alone."""
+    swallowed. The handlers are swapped with both signals blocked, so none is lost or leaves a
+    handler behind in between. Outside the main thread (where handlers cannot be set), and for
+    a signal whose handler was not set from Python, nothing is held."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     came: list[int] = []
 
     def hold(signum, frame):
         came.append(signum)
 
-    try:
-        previous = signal.signal(signal.SIGINT, hold)
-    except ValueError:  # not the main thread
-        yield
-        return
-    previous_term = signal.signal(signal.SIGTERM, hold)
+    both = {signal.SIGINT, signal.SIGTERM}
+    previous: dict[int, Any] = {}
+    with _blocked(both):
+        for sig in both:
+            if signal.getsignal(sig) is not None:  # (None: set from C, which Python cannot put back)
+                previous[sig] = signal.signal(sig, hold)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
-        signal.signal(signal.SIGTERM, previous_term)
+        with _blocked(both):  # a signal now waits for its own handler, put back
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
         if came:
             signal.raise_signal(came[0])
+
+
+@contextmanager
+def _blocked(signals: set[int]) -> Iterator[None]:
+    """``signals`` blocked in this thread while inside (where the platform can block them)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)

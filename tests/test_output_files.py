@@ -150,7 +150,8 @@ def test_a_study_that_draws_no_figures_commits_none_and_removes_old_ones(tmp_pat
     (out / "ci.png").write_bytes(b"earlier figure")
     monkeypatch.setattr(outputs, "write_figures", lambda summary, files: [])
     assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
-    assert "figures: none (matplotlib not installed); removed the earlier run's ci.png" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "figures: none (matplotlib not installed, or it does not import); removed the earlier run's ci.png" in said
     assert _listing(out) == ["chunks", "report.md", "results.csv", "summary.json"]
 
 
@@ -188,30 +189,60 @@ except KeyboardInterrupt:
 '''
 
 
+def _with_stand_in_matplotlib(tmp_path: Path, init: str, pyplot: str = "") -> dict:
+    """An environment whose matplotlib is the stand-in written under ``tmp_path``."""
+    fake = tmp_path / "fake" / "matplotlib"
+    (fake / "backends").mkdir(parents=True)
+    (fake / "__init__.py").write_text(init, encoding="utf-8")
+    (fake / "pyplot.py").write_text(pyplot, encoding="utf-8")
+    (fake / "tri.py").write_text("", encoding="utf-8")
+    (fake / "backends" / "__init__.py").write_text("", encoding="utf-8")
+    (fake / "backends" / "backend_agg.py").write_text("", encoding="utf-8")
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path / "fake"), str(REPO)])}
+
+
+def _study_with(env: dict, tmp_path: Path):
+    import subprocess
+    import sys
+
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "ci.png").write_bytes(b"earlier figure")
+    r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--quiet"],
+                       env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
+    return r, out
+
+
 def test_a_ctrl_c_within_the_figures_import_stops_the_study_and_keeps_the_earlier_figures(tmp_path):
     """A Ctrl-C that lands inside matplotlib's import (a compiled extension turns it into
     ImportError) was taken for "matplotlib not installed": the run went on, removed the earlier
     run's figures and said they were removed for want of matplotlib. The import now holds the
     signal to its end: the study stops as on any Ctrl-C (exit 130, one line), and the earlier
     figures stay. (Here a stand-in matplotlib whose pyplot sends itself SIGINT.)"""
-    import subprocess
-    import sys
-
-    fake = tmp_path / "fake" / "matplotlib"
-    fake.mkdir(parents=True)
-    (fake / "__init__.py").write_text("rcParams = {}\n\ndef use(backend):\n    pass\n", encoding="utf-8")
-    (fake / "pyplot.py").write_text(_FAKE_PYPLOT, encoding="utf-8")
-    f = write(tmp_path, tiny())
-    out = tmp_path / "o"
-    out.mkdir()
-    (out / "ci.png").write_bytes(b"earlier figure")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path / "fake"), str(REPO)])}
-    r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--quiet"],
-                       env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
+    env = _with_stand_in_matplotlib(tmp_path, "rcParams = {}\n\ndef use(backend):\n    pass\n", _FAKE_PYPLOT)
+    r, out = _study_with(env, tmp_path)
     assert r.returncode == 130, (r.returncode, r.stdout[-2000:], r.stderr[-2000:])
     assert "interrupted by SIGINT" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert "not installed" not in r.stdout + r.stderr
     assert (out / "ci.png").read_bytes() == b"earlier figure"
+
+
+def test_a_matplotlib_that_does_not_import_is_no_matplotlib(tmp_path):
+    """Installed but broken (e.g. built against another numpy): `run --plot` is refused before
+    the run, and a study writes its results without figures, as without matplotlib (it crashed
+    after the run, and the study lost its report)."""
+    import subprocess
+    import sys
+
+    env = _with_stand_in_matplotlib(tmp_path, "raise ImportError('built against another numpy')\n")
+    r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "run", str(_short_scenario(tmp_path)), "--plot",
+                        str(tmp_path / "p.png")], env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 2 and "--plot" in r.stderr and "matplotlib installed" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    r, out = _study_with(env, tmp_path)
+    assert r.returncode == 0 and "figures: none (matplotlib not installed, or it does not import)" in r.stdout, r.stderr
+    assert (out / "report.md").is_file() and not (out / "ci.png").exists()
 
 
 @pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
@@ -229,4 +260,28 @@ def test_signals_held_deliver_the_first_signal_after_the_block(signame):
             time.sleep(0.05)  # a handler would have raised here
             done.append("the block ran to its end")
     assert done == ["the block ran to its end"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_signals_held_outside_the_main_thread_leaves_signals_alone():
+    """There handlers cannot be set: nothing is held, and an error of the block carries no
+    unrelated context (it carried "signal only works in main thread")."""
+    import signal
+    import threading
+
+    from pter_lab.signals import signals_held
+
+    seen: list[BaseException] = []
+
+    def work():
+        try:
+            with signals_held():
+                raise RuntimeError("the block's own error")
+        except RuntimeError as exc:
+            seen.append(exc)
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join(10)
+    assert len(seen) == 1 and seen[0].__context__ is None
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -189,9 +189,10 @@ def test_a_device_file_that_only_some_rows_name_is_refused(study, capsys, tmp_pa
     shutil.copy(REPO / "pter_lab" / "data" / "pter.yaml", dev)
     changed = [dict(r) for r in rows]
     changed[1]["device"] = str(dev)
+    changed[1]["device_digest"] = digest(freeze(load_yaml(dev)[0]))  # as a study on that device writes it
     f = _write(tmp_path / "r.csv", changed)
     code, err = _export(capsys, f, 1, tmp_path / "x.yaml")
-    assert code == 2 and "row 1, column device" in err and "every row" in err
+    assert code == 2 and "row 1, column device: found" in err and "the one device every row" in err, err
 
 
 def test_a_bom_before_the_header_is_read(study, capsys, tmp_path):

@@ -211,3 +211,4 @@ def test_a_small_real_value_is_not_shown_as_zero():
     assert _f(-1.07e-4, "+.3f") == "-0.00011" and _f(-3.0e-5, "+.3f") == "-3e-05" and _f(0.083, ".1f") == "0.1"
     assert _f(0.04, "+.1f") == "+0.04" and _f(0.0, "+.1f") == "+0.0" and _f(0.0, ".1f") == "0.0"
     assert _f(1.2345, ".2f") == "1.23" and _f(None, ".2f") == "—"
+    assert _f(-9.3e-18, "+.3f") == "+0.000" and _f(-0.0, "+.3f") == "+0.000"  # round-off and −0 read 0

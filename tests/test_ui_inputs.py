@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import select
 import signal
 import socket
 import subprocess
@@ -326,6 +327,66 @@ def test_a_signal_to_the_whole_process_group_stops_serve_without_a_restart(paths
     assert proc.returncode == 0 and "Traceback" not in err, text
     assert "restarted" not in text and "the physics process" not in err and "stopping after" in out, text
 
+
+
+def _forkservers_of(pid: int) -> list[int]:
+    """The multiprocessing forkservers that are children of process ``pid``."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == pid and b"forkserver" in cmd:
+            found.append(int(d.name))
+    return found
+
+
+def _blocks_sigterm(pid: int) -> bool:
+    status = Path(f"/proc/{pid}/status").read_text()
+    blocked = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigBlk:")), 16)
+    ignored = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigIgn:")), 16)
+    bit = 1 << (signal.SIGTERM - 1)
+    return bool((blocked | ignored) & bit)
+
+
+def test_a_forkserver_started_again_after_a_restart_is_deaf_to_sigterm_too(paths_dir):
+    """A restart runs on the watcher thread; the forkserver it starts again (the first one
+    died) must keep SIGTERM out as the first one does, or the group's SIGTERM restarts the
+    physics during shutdown again."""
+    proc = subprocess.Popen([sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--law", "free",
+                             "--paths-dir", str(paths_dir)], cwd=REPO, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    lines: list[str] = []
+    try:
+        assert _read_until(proc, r"physics in process (\d+)", lines) is not None, "".join(lines)
+        first = _forkservers_of(proc.pid)
+        assert len(first) == 1 and _blocks_sigterm(first[0])
+        os.kill(first[0], signal.SIGKILL)  # its physics process then reads as dead: restarted
+        said: list[str] = []  # serve says so on stderr, within seconds
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not any("restarted" in x for x in said):
+            if select.select([proc.stderr], [], [], 0.5)[0]:
+                said.append(proc.stderr.readline())
+        assert any("restarted" in x for x in said), "".join(lines + said)
+        deadline = time.monotonic() + 20
+        again: list[int] = []
+        while time.monotonic() < deadline and not again:
+            again = [p for p in _forkservers_of(proc.pid) if p != first[0]]
+            time.sleep(0.1)
+        assert len(again) == 1 and _blocks_sigterm(again[0])
+        os.killpg(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    text = "".join(lines + said) + out + err
+    assert proc.returncode == 0 and "Traceback" not in err, text
+    assert text.count("restarted") == 1, text
 
 # -- shutdown keeps what was recorded ---------------------------------------------------------------
 def _record_a_while(lab, seconds: float = 0.3) -> None:

@@ -118,7 +118,7 @@ def cmd_study(args: argparse.Namespace) -> int:
               "command to resume", file=sys.stderr)  # fmt: skip
         return 143 if isinstance(exc, Terminated) else 130
     print((out / "report.md").read_text(encoding="utf-8"))
-    figs = ", ".join(summary.get("figures") or []) or "none (matplotlib not installed)"
+    figs = ", ".join(summary.get("figures") or []) or "none (matplotlib not installed, or it does not import)"
     if summary.get("figures_removed"):  # an earlier run's, which would show other results
         figs += f"; removed the earlier run's {', '.join(summary['figures_removed'])}"
     print(f"wrote {out}/results.csv, summary.json, report.md; figures: {figs}")

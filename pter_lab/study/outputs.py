@@ -213,13 +213,19 @@ def per_path_metrics(rows: Sequence[dict], path_files: Sequence[str], conditions
     }  # fmt: skip
 
 
+SHOWN_AS_ZERO = 1e-9
+"""Below this (in a column's unit: mm, J, m/s, steps) a value is round-off and reads 0."""
+
+
 def _f(x: Any, spec: str) -> str:
-    """``x`` in the fixed decimals ``spec`` of its column; a non-zero value those show as 0 (a
-    small but real difference, e.g. −1.1e-4 J read "-0.000") in 2 significant digits."""
+    """``x`` in the fixed decimals ``spec`` of its column; a value those show as 0 but that is
+    not round-off (|x| ≥ :data:`SHOWN_AS_ZERO`; a small but real difference, e.g. −1.1e-4 J
+    read "-0.000") in 2 significant digits; −0 reads 0."""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
+    x = x + 0.0 if abs(x) >= SHOWN_AS_ZERO else 0.0
     text = format(x, spec)
-    if x != 0 and float(text) == 0.0:
+    if x != 0.0 and float(text) == 0.0:
         return format(x, ("+" if spec.startswith("+") else "") + ".2g")
     return text
 
@@ -407,9 +413,10 @@ FIGURES: tuple[str, ...] = ("ci.png", "differences.png")
 def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:
     """:data:`FIGURES`: ``ci.png`` (means) and ``differences.png`` (paired differences), each to
     ``files[name]`` (PNG whatever its suffix); returns their names ([] without matplotlib)."""
-    if not plotting.installed():
+    try:  # (a Ctrl-C within its import is held to its end: an ImportError here is no matplotlib)
+        plt = plotting.pyplot()
+    except ImportError:
         return []
-    plt = plotting.pyplot()  # (a Ctrl-C in its import is held to its end, not taken for "not installed")
     conds = [c["name"] for c in summary["conditions"]]
     base = summary["baseline"]
     written = []

@@ -433,27 +433,28 @@ def process_context():
 
 
 def start_forkserver() -> None:
-    """Start the forkserver, if it is the context's and not running, with SIGTERM ignored.
+    """Start the forkserver, if it is the context's and not running, with SIGTERM blocked.
 
     The physics process ignores the process group's signals (see :func:`child_main`); its
     forkserver ignores SIGINT but not SIGTERM, and a SIGTERM to the group (`timeout`, systemd,
     docker) killed it. With it went the physics process's exit status, which then read as a
     death (exit code 255), and the watcher restarted the physics while the server shut down.
-    SIG_IGN is inherited through the forkserver's exec; it still ends when the server does (its
-    pipe to the server closes)."""
+    The calling thread's signal mask is inherited through the forkserver's fork and exec, so it
+    never receives SIGTERM; this process's SIGTERM goes to its other threads meanwhile (a
+    restart runs on the watcher thread), none is lost. The forkserver still ends when the
+    server does (its pipe to the server closes)."""
     if process_context().get_start_method() != "forkserver":
         return
     from multiprocessing import forkserver
 
-    try:
-        previous = signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    except ValueError:  # not the main thread (a restart): the forkserver is running already
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - forkserver platforms have it
         forkserver.ensure_running()
         return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
     try:
         forkserver.ensure_running()
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 # -- the server side ---------------------------------------------------------------------------------------
