@@ -296,13 +296,24 @@ def test_serve_on_a_busy_port_says_which_port_it_took(paths_dir):
         assert proc.returncode == 0 and "Traceback" not in err
 
 
+def _serve_in_its_own_group(paths_dir) -> subprocess.Popen:
+    """`pter-lab serve` in a new session (its own process group, to be signalled whole)."""
+    return subprocess.Popen([sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--law", "free",
+                             "--paths-dir", str(paths_dir)], cwd=REPO, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+
+
 def test_a_signal_to_the_whole_process_group_stops_serve_without_a_restart(paths_dir):
     # Ctrl-C at a terminal, `timeout`, systemd and docker signal the process group: the physics
     # process ignores it and the server stops it (it died first, and was restarted while the
     # server shut down, 2 times in 9 with `predictive`)
-    proc = subprocess.Popen([sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--law", "free",
-                             "--paths-dir", str(paths_dir)], cwd=REPO, env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    proc = _serve_in_its_own_group(paths_dir)
     lines: list[str] = []
     try:
         m = _read_until(proc, r"physics in process (\d+)", lines)
@@ -320,9 +331,7 @@ def test_a_signal_to_the_whole_process_group_stops_serve_without_a_restart(paths
         os.killpg(proc.pid, signal.SIGTERM)
         out, err = proc.communicate(timeout=30)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
+        _kill_group(proc)
     text = "".join(lines) + out + err
     assert proc.returncode == 0 and "Traceback" not in err, text
     assert "restarted" not in text and "the physics process" not in err and "stopping after" in out, text
@@ -357,9 +366,7 @@ def test_a_forkserver_started_again_after_a_restart_is_deaf_to_sigterm_too(paths
     """A restart runs on the watcher thread; the forkserver it starts again (the first one
     died) must keep SIGTERM out as the first one does, or the group's SIGTERM restarts the
     physics during shutdown again."""
-    proc = subprocess.Popen([sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--law", "free",
-                             "--paths-dir", str(paths_dir)], cwd=REPO, env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    proc = _serve_in_its_own_group(paths_dir)
     lines: list[str] = []
     try:
         assert _read_until(proc, r"physics in process (\d+)", lines) is not None, "".join(lines)
@@ -381,12 +388,11 @@ def test_a_forkserver_started_again_after_a_restart_is_deaf_to_sigterm_too(paths
         os.killpg(proc.pid, signal.SIGTERM)
         out, err = proc.communicate(timeout=30)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
+        _kill_group(proc)
     text = "".join(lines + said) + out + err
     assert proc.returncode == 0 and "Traceback" not in err, text
     assert text.count("restarted") == 1, text
+
 
 # -- shutdown keeps what was recorded ---------------------------------------------------------------
 def _record_a_while(lab, seconds: float = 0.3) -> None:
