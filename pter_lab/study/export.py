@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from pter_lab.config import MAX_NAME_CHARS, MAX_SEED, check_string, load_yaml, plain_float, plain_int
+from pter_lab.config import MAX_NAME_CHARS, MAX_SEED, Fields, check_string, load_yaml, plain_float, plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs, check_target, same_file
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
@@ -132,12 +132,13 @@ def trial_from_row(row: dict[str, str], source: str) -> Trial:
     if device not in BUILT_IN_DEVICES:
         device = _check_file_name(row, "device", source, "device file")
         if "device_digest" in row:  # (results written before the column have none: unchecked)
-            try:
-                data, _ = load_yaml(device)
-                Device.load(device)  # a file that is no device is named as such before its digest
+            try:  # read once: its digest, and its check as a device (a file that is none is named so first)
+                data, read_from = load_yaml(device)
+                now = digest(freeze(data))
+                Device.from_fields(Fields(data, read_from))
             except InputError as exc:
                 raise _file_error(exc, source, n, "device", device, "a device file") from None
-            _check_digest(row, "device_digest", digest(freeze(data)), source, "device", device)
+            _check_digest(row, "device_digest", now, source, "device", device)
     pfile = _check_file_name(row, "path_file", source, "path file")
     try:
         path = load_path(pfile)
