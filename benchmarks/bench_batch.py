@@ -10,8 +10,8 @@ at 1 ms = 16 M session-steps; ``--quick``: 0.5 s) run by ``pter-lab study --engi
 --workers 2`` (wall time, a ``LocalCluster`` of 2 worker processes).
 
 The physics step runs on the compiled kernel when numba is installed (the ``fast`` extra);
-``--engine numpy`` measures the numpy step instead (``PTER_LAB_COMPILED=0``, also in the
-study's worker processes).
+``--engine numpy`` (the default under ``PTER_LAB_COMPILED=0``) measures the numpy step instead
+(``PTER_LAB_COMPILED=0``, also in the study's worker processes).
 
     .venv/bin/python benchmarks/bench_batch.py            # everything (~20 min on 2 cores)
     .venv/bin/python benchmarks/bench_batch.py --quick    # N up to 10,000, fewer steps
@@ -486,9 +486,10 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", help="the N of the rate tables (default 1 … 100,000)")
     ap.add_argument("--noise", choices=NOISE_GENERATORS, default=DEFAULT_NOISE,
                     help="the members' sensor-noise generator (the memory section measures both)")
-    default = "compiled" if compiled_step.AVAILABLE else "numpy"
+    default = "compiled" if compiled_step.enabled() else "numpy"  # (PTER_LAB_COMPILED=0 in the environment: numpy)
     ap.add_argument("--engine", choices=("compiled", "numpy"), default=default,
-                    help="the batched physics step: the numba kernel (default when numba is installed) or numpy")
+                    help="the batched physics step: the numba kernel (default when numba is installed and "
+                         "PTER_LAB_COMPILED is not 0) or numpy")
     args = ap.parse_args()
     global NOISE
     NOISE = args.noise

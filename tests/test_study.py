@@ -22,6 +22,7 @@ from pter_lab.errors import InputError
 from pter_lab.scenario import Scenario
 from pter_lab.session import Session
 from pter_lab.study import stats
+from pter_lab.study.outputs import FEW_USERS, report_markdown
 from pter_lab.study.run import run_study
 from pter_lab.study.runner import chunks, make_trials
 from pter_lab.study.spec import METRICS, StudySpec
@@ -395,6 +396,9 @@ def test_sweep_picks_on_training_users_and_reports_held_out_users(tmp_path):
     assert s["sweep"]["best"] == best
     assert {r["condition"] for r in main_rows} == {"free", best}
     assert s["metrics"]["rms_error_mm"]["overall"][best]["n_users"] == 3
+    report = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "**A pick on few users (n = 2).** The candidates' means above are over 2 training users" in report
+    assert "A pick on few users" not in report_markdown({**s, "n_train": FEW_USERS})
 
 
 def test_bundled_study_compares_every_passive_law_and_the_twin_and_runs_small(tmp_path):

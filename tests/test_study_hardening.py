@@ -629,6 +629,31 @@ def test_the_default_out_folder_is_not_another_study_s(tmp_path, capsys, monkeyp
     assert (tmp_path / "out" / "x" / "results.csv").read_bytes() == before
     assert run([str(first), "--quiet"], capsys)[0] == 0  # the same study: resumed
     assert run([str(tmp_path / "b" / "x.yaml"), "--quiet", "--out", str(tmp_path / "other")], capsys)[0] == 0
+    assert run([str(tmp_path / "b" / "x.yaml"), "--quiet", "--replace"], capsys)[0] == 0  # asked for
+    summary = json.loads((tmp_path / "out" / "x" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["source_path"] == os.path.realpath(tmp_path / "b" / "x.yaml")
+
+
+def test_an_out_folder_of_another_study_is_refused_unless_replace(tmp_path, capsys):
+    """A typed --out that names another study's folder (its summary.json names another study
+    file) is refused before any work, its results kept byte for byte; --replace replaces them
+    with this study's (which then resumes there without it)."""
+    a = write(tmp_path, tiny(), "a.yaml")
+    b = write(tmp_path, tiny(users=3), "b.yaml")
+    o = tmp_path / "o"
+    assert run([str(a), "--out", str(o), "--quiet"], capsys)[0] == 0
+    before = {n: (o / n).read_bytes() for n in ("results.csv", "summary.json", "report.md")}
+    chunks = sorted(p.name for p in (o / "chunks").iterdir())
+    bad([str(b), "--out", str(o), "--quiet"], capsys, f"--out: found {o}, which holds the results of",
+        str(a), "a folder for this study (or --replace")
+    assert {n: (o / n).read_bytes() for n in before} == before
+    assert sorted(p.name for p in (o / "chunks").iterdir()) == chunks
+    assert run([str(b), "--out", str(o), "--quiet", "--replace"], capsys)[0] == 0
+    summary = json.loads((o / "summary.json").read_text(encoding="utf-8"))
+    assert summary["source_path"] == os.path.realpath(b) and summary["users"] == 3
+    assert run([str(b), "--out", str(o), "--quiet"], capsys)[0] == 0  # its own folder now: resumes
+    assert run([str(a), "--out", str(o), "--quiet", "--replace"], capsys)[0] == 0  # a's chunks reused
+    assert (o / "results.csv").read_bytes() == before["results.csv"]
 
 
 def test_export_says_when_the_study_ran_on_other_code(clean, tmp_path, capsys, monkeypatch):

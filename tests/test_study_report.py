@@ -212,3 +212,33 @@ def test_a_small_real_value_is_not_shown_as_zero():
     assert _f(0.04, "+.1f") == "+0.04" and _f(0.0, "+.1f") == "+0.0" and _f(0.0, ".1f") == "0.0"
     assert _f(1.2345, ".2f") == "1.23" and _f(None, ".2f") == "—"
     assert _f(-9.3e-18, "+.3f") == "+0.000" and _f(-0.0, "+.3f") == "+0.000"  # round-off and −0 read 0
+
+
+def test_paired_tool_means_both_conditions_over_the_users_that_have_both(ran, tmp_path, capsys):
+    """A user without a finite value in B is left out of A's mean too: the two means are over
+    the same users as their difference (the difference of the printed means is the printed
+    mean difference); a condition given twice is refused."""
+    _, rows, _ = ran
+    tool = _tool("paired")
+    edited = [dict(r) for r in rows]
+    gone = next(r for r in edited if r["phase"] == "main" and r["condition"] == "damping" and r["user"] != "0")
+    gone["path_error_m.rms"] = ""
+    f = tmp_path / "results.csv"
+    with open(f, "w", newline="") as fh:
+        w = csv.DictWriter(fh, list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(edited)
+    assert tool.main([str(f), "damping", "free"]) == 0
+    out = capsys.readouterr().out
+    users = sorted({r["user"] for r in rows if r["phase"] == "main"} - {gone["user"]})
+
+    def mean_of(cond):
+        mine = [r for r in rows if r["phase"] == "main" and r["condition"] == cond]
+        per = [np.mean([1e3 * float(r["path_error_m.rms"]) for r in mine if r["user"] == u]) for u in users]
+        return float(np.mean(per))
+
+    assert f"{len(users)} users with both" in out
+    assert f"damping: {mean_of('damping'):.4g}   free: {mean_of('free'):.4g}" in out
+    assert f"damping − free: {mean_of('damping') - mean_of('free'):.4g} [" in out
+    assert tool.main([str(f), "free", "free"]) == 2
+    assert "given twice" in capsys.readouterr().err

@@ -54,8 +54,13 @@ def main(argv: list[str] | None = None) -> int:
         if name not in found:
             print(f"{a.results}: no condition {name!r} (found: {', '.join(found) or 'none'})", file=sys.stderr)
             return 2
+    if a.a == a.b:
+        print(f"{a.results}: condition {a.a!r} given twice (expected two conditions to compare)", file=sys.stderr)
+        return 2
     col, scale, label = METRICS[a.metric]
-    both = stats.compare(stats.per_user(rows, col, scale), [a.b, a.a], a.b)
+    values = stats.per_user(rows, col, scale)
+    common = set(values.get(a.a, {})) & set(values.get(a.b, {}))  # both means over the same users, as the difference
+    both = stats.compare({c: {u: values[c][u] for u in common} for c in (a.a, a.b) if c in values}, [a.b, a.a], a.b)
     out, base = both[a.a], both[a.b]
 
     def f(x: float | None) -> str:

@@ -15,7 +15,7 @@ MAX_WORKERS = 256
 """Most worker processes of ``--workers`` (a LocalCluster on this machine)."""
 
 USAGE = """pter-lab study STUDY.yaml [--out DIR] [--workers N | --scheduler ADDRESS] [--users N] [--duration S]
-                       [--engine scalar|batch] [--quiet]
+                       [--engine scalar|batch] [--replace] [--quiet]
        pter-lab study export RESULTS_CSV ROW --out SCENARIO.yaml"""
 
 
@@ -66,19 +66,29 @@ def add_parser(sub) -> None:
                    help="run each chunk trial by trial on the scalar session (default, the reference) or as one "
                         "batch session (the same rows: to the bit with numba, the fast extra; to 1e-9 "
                         "relative without)")  # fmt: skip
+    s.add_argument("--replace", action="store_true",
+                   help="replace the results of another study in the output folder (a folder whose summary.json names "
+                        "another study file; refused without this)")  # fmt: skip
     s.add_argument("--quiet", action="store_true", help="no progress output")
     s.set_defaults(func=cmd_study)
 
 
-def _check_default_out(out: Path, source: str) -> None:
-    """The default ``out/<stem>`` holds no other study's results (two study files of one name
-    in two folders would overwrite each other's): else an :class:`InputError` asking for ``--out``."""
+def _check_out(out: Path, source: str, given: bool) -> None:
+    """``out`` holds no other study's results (its ``summary.json`` names another study file):
+    else an :class:`InputError` asking for another folder (or ``--replace``). The default
+    ``out/<stem>`` is shared by study files of one name in two folders; a typed ``--out`` can
+    name another study's folder by mistake. Either would overwrite results that took hours."""
     from pter_lab.study.outputs import read_summary
 
     theirs = read_summary(out).get("source_path")  # resolved when written (a `source` is as typed)
-    if isinstance(theirs, str) and theirs != os.path.realpath(source):
-        raise InputError("command line", "--out", f"nothing, so {out}, which holds the results of {theirs[:300]!r}",
-                         "an --out folder for this study (the default is the study file's name)")  # fmt: skip
+    if not isinstance(theirs, str) or theirs == os.path.realpath(source):
+        return
+    if given:
+        raise InputError("command line", "--out", f"{out}, which holds the results of {theirs[:300]!r}",
+                         "a folder for this study (or --replace, to replace those results "
+                         "with this study's)")  # fmt: skip
+    raise InputError("command line", "--out", f"nothing, so {out}, which holds the results of {theirs[:300]!r}",
+                     "an --out folder for this study (the default is the study file's name; or --replace)")  # fmt: skip
 
 
 def cmd_study(args: argparse.Namespace) -> int:
@@ -99,8 +109,8 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise InputError("command line", "--out", repr(args.out), "the folder to write the results in")
     spec = StudySpec.from_yaml(args.study).with_overrides(users=args.users, duration=args.duration)
     out = Path(args.out) if args.out else Path("out") / Path(args.study).stem
-    if not args.out:
-        _check_default_out(out, spec.source)
+    if not args.replace:
+        _check_out(out, spec.source, given=bool(args.out))
     try:
         summary = run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                             engine=args.engine)  # fmt: skip

@@ -350,6 +350,12 @@ def report_markdown(summary: dict) -> str:
             lines.append(f"| {md_text(name)}{mark} | {_f(v, '.4g')} |")
         lines.append("")
         lines.append(f"The picked candidate's figures above come from the {s['users_reported']} held-out users only.")
+        if s["n_train"] < FEW_USERS:
+            lines += ["", f"**A pick on few users (n = {s['n_train']}).** The candidates' means above are over "
+                      f"{s['n_train']} training user{'s' * (s['n_train'] != 1)}: which candidate is lowest can be "
+                      "chance (the held-out figures stay honest either way). For a pick that rests on more, raise "
+                      f"the sweep's `train_fraction` or the study's `users` ({FEW_USERS} training users or "
+                      "more)."]  # fmt: skip
     where = md_text(s["timing"]["where"])
     trials, reused = s["timing"]["trials_run"], s["timing"]["chunks_reused"]
     lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {where} ({trials} trial{'s' * (trials != 1)} run, "
