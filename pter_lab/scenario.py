@@ -34,14 +34,18 @@ naming this file and the field.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import weakref
+from collections.abc import Iterator
+from contextvars import ContextVar
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from pter_lab.config import MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml, show
+from pter_lab.config import BOUNDS, MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml, show
 from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey, check_arm_step
@@ -109,14 +113,13 @@ class Scenario:
 
     @classmethod
     def from_fields(cls, f: Fields) -> Scenario:
-        from pter_lab.control import law_class
         from pter_lab.paths import load_path
         from pter_lab.paths.check import workspace_lines
 
         f.only("version", "name", "device", "path", "controller", "duration", "dt", "sensors", "seed", "noise", "start",
                "hand", "user")  # fmt: skip
         f.version()
-        name = f.name("name", Path(f.source).stem[:100], blank="a name with visible text (or no `name:`: the file's)")
+        name = f.name("name", Path(f.source).stem[:100], blank=_NAME_EXPECTED)
         device_spec = f.string("device", "default")
         if device_spec not in BUILT_IN_DEVICES:
             f.file("device")  # a missing file is named as this file's `device:` field
@@ -130,40 +133,56 @@ class Scenario:
             lines = workspace_lines(path, device, str(pfile))  # (the path as read once)
             if lines:
                 raise f.error("path", path_spec, "a path inside the device workspace: " + "; ".join(lines))
-        c = f.sub("controller", {"law": "free"})
-        c.only("law", "translator", "params")
-        law = c.string("law")
-        cls_law = law_class(law, f.source, c.where("law"))
-        translator = c.string("translator", None) if c.has("translator") else None
-        if translator is not None:
-            from pter_lab.control.translators import TRANSLATORS
-
-            if translator not in TRANSLATORS:
-                raise c.error("translator", translator, "one of: " + ", ".join(TRANSLATORS))
-            if not cls_law.uses_translator:
-                raise c.error("translator", translator, f"no translator: law {law!r} takes none")
-        params = cls_law.validate(c.raw("params", {}), f.source, c.where("params"))
-        c.done()
-        duration = f.number("duration", within="duration")
-        dt = f.number("dt", 0.001, within="dt")
-        if dt > duration:
-            raise f.error("dt", dt, f"a step no longer than the duration ({duration:g} s)")
-        steps = round(duration / dt)
-        if steps > MAX_STEPS:
-            raise InputError(f.source, "dt", f"{dt:g} s for a duration of {duration:g} s ({steps} steps)",
-                             f"at most {MAX_STEPS} steps per run (round(duration / dt))")  # fmt: skip
-        sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
-        seed = f.integer("seed", 0, within="seed")
-        noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
+        controller, duration, dt, sensors_ideal, seed, noise = _settings(f)
         start = _start(f, device)
-        hand, script = _hand(f, duration)
-        user = _user(f, path, script, dt)
-        arm, where = (hand, "hand") if user is None else (user.params, "user.params")
-        if user is not None or script.targets:  # a hand with no targets holds nothing: its spring never acts
-            check_arm_step(arm, device.least_handle_mass(), dt, f.source, where)
+        hand, script, user = _person(f, device, path, dt)
         f.done()
-        return cls(name, device, path, Controller(law, translator, params), duration, dt, sensors == "ideal",
-                   seed, start, hand, script, f.source, device_spec, path_spec, user, noise)  # fmt: skip
+        _remember(script)
+        with checked_inputs():  # every value was just checked as its field
+            return cls(name, device, path, controller, duration, dt, sensors_ideal, seed, start, hand, script,
+                       f.source, device_spec, path_spec, user, noise)  # fmt: skip
+
+    def __post_init__(self) -> None:
+        """A scenario built in Python (``Scenario(...)``, ``dataclasses.replace(sc, seed=-1)``,
+        :meth:`with_controller`) meets a scenario file's rules: each value is checked as its
+        field in a file is (on the mapping :meth:`to_dict` would write; the start pose in
+        radians), and the first that breaks one is an :class:`~pter_lab.errors.InputError` from
+        ``Scenario built in Python (from <source>)``. The device and path objects are taken as
+        they are (their files were checked where they were read); the path's workspace is not
+        checked again, nor a hand script already checked (scripts are frozen)."""
+        if _TRUSTED.get():
+            return
+        src = f"Scenario built in Python (from {self.source})"
+        _check_types(src, device=self.device, controller=self.controller, start=self.start, hand=self.hand,
+                     script=self.script)  # fmt: skip
+        if not isinstance(self.sensors_ideal, bool):
+            raise InputError(src, "sensors_ideal", show(self.sensors_ideal), "True or False")
+        if self.user is not None and not isinstance(self.user, UserSpec):
+            raise InputError(src, "user", f"a {type(self.user).__name__}", "None or a pter_lab.users.UserSpec")
+        c = self.controller
+        data: dict[str, Any] = {
+            "name": self.name, "controller": {"law": c.law, **({"translator": c.translator} if c.translator else {}),
+                                              "params": c.params},
+            "duration": self.duration, "dt": self.dt, "sensors": "ideal" if self.sensors_ideal else "realistic",
+            "seed": self.seed, "noise": self.noise,
+        }  # fmt: skip
+        known = _known(self.script)
+        try:
+            if self.user is None:
+                data["hand"] = hand_dict(self.hand, HandScript() if known else self.script)
+            else:
+                data["user"] = self.user.to_dict()
+        except (TypeError, ValueError, AttributeError) as exc:  # e.g. a target that is not two numbers
+            raise InputError(src, "hand" if self.user is None else "user", f"values that do not form a scenario's "
+                             f"`hand:` or `user:` ({exc})", "the types of HandParams, HandScript and "
+                             "UserSpec") from None  # fmt: skip
+        f = Fields(data, src)
+        f.name("name", blank=_NAME_EXPECTED)
+        dt = _settings(f)[2]
+        _check_start(self.start, self.device, src)
+        _person(f, self.device, self.path, dt, script=self.script if known else None)
+        f.done()
+        _remember(self.script)
 
     def with_controller(self, law: str | None = None, translator: str | None = None) -> Scenario:
         """The same scenario under another law and/or translator. When the law changes, the
@@ -171,10 +190,14 @@ class Scenario:
         the others dropped."""
         from pter_lab.control import law_class
 
+        if law is None and translator is None:
+            return self
         c = self.controller
         if law is not None and law != c.law:
-            names = {p.name for p in law_class(law).params}
-            c = Controller(law, c.translator, {k: v for k, v in c.params.items() if k in names})
+            cls = law_class(law)
+            names = {p.name for p in cls.params}
+            c = Controller(law, c.translator if cls.uses_translator else None,
+                           {k: v for k, v in c.params.items() if k in names})  # fmt: skip
         if translator is not None:
             c = Controller(c.law, translator, c.params)
         return replace(self, controller=c)
@@ -200,32 +223,167 @@ class Scenario:
             "joints_deg": [math.degrees(a) for a in self.start.theta],
             "joint_velocity_deg_s": [math.degrees(w) for w in self.start.omega],
         }
-        hand: dict[str, Any] = {
-            "stiffness": self.hand.stiffness,
-            "damping": self.hand.damping,
-            "max_force": self.hand.max_force,
-        }
-        if self.script.targets:
-            hand["targets"] = [{"t": k.t, "at": list(k.at)} for k in self.script.targets]
-        if self.script.forces:
-            forces = []
-            for sf in self.script.forces:
-                item: dict[str, Any] = {"from": sf.start, "to": sf.stop}
-                if sf.constant is not None:
-                    item["constant"] = list(sf.constant)
-                else:
-                    item["push_toward"] = list(sf.push_toward or (0.0, 0.0))
-                    item["magnitude"] = sf.magnitude
-                forces.append(item)
-            hand["forces"] = forces
         if self.user is None:  # a simulated user's arm is its own (user.params)
-            out["hand"] = hand
+            out["hand"] = hand_dict(self.hand, self.script)
         else:
             out["user"] = self.user.to_dict()
         return out
 
     def save(self, file: str | Path) -> None:
         Path(file).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
+
+
+def hand_dict(hand: HandParams, script: HandScript) -> dict[str, Any]:
+    """A scenario file's ``hand:`` mapping of ``hand`` and ``script``."""
+    out: dict[str, Any] = {"stiffness": hand.stiffness, "damping": hand.damping, "max_force": hand.max_force}
+    if script.targets:
+        out["targets"] = [{"t": k.t, "at": list(k.at)} for k in script.targets]
+    if script.forces:
+        forces = []
+        for sf in script.forces:
+            item: dict[str, Any] = {"from": sf.start, "to": sf.stop}
+            if sf.constant is not None:
+                item["constant"] = list(sf.constant)
+            else:
+                item["push_toward"] = list(sf.push_toward or (0.0, 0.0))
+                item["magnitude"] = sf.magnitude
+            forces.append(item)
+        out["forces"] = forces
+    return out
+
+
+def check_session_inputs(source: str, device: Any, dt: Any, seed: Any, noise: Any, sensors_ideal: Any, start: Any,
+                         hand: Any, script: Any) -> None:  # fmt: skip
+    """What :class:`~pter_lab.session.Session` (and each member of a batch) takes directly, by
+    a scenario file's rules: ``dt``, ``seed``, ``noise``, the sensors flag, the start pose
+    (rad, rad/s), the hand's coupling and script, and the hand's step limit on ``device``.
+    Raises an :class:`~pter_lab.errors.InputError` from ``source`` naming the argument."""
+    if _TRUSTED.get():
+        return
+    _check_types(source, device=device, start=start, hand=hand, script=script)
+    if not isinstance(sensors_ideal, bool):
+        raise InputError(source, "sensors_ideal", show(sensors_ideal), "True or False")
+    known = _known(script)
+    try:
+        data = {"dt": dt, "seed": seed, "noise": noise, "hand": hand_dict(hand, HandScript() if known else script)}
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise InputError(source, "hand", f"a hand or script that does not form a scenario's `hand:` ({exc})",
+                         "the types of HandParams and HandScript") from None  # fmt: skip
+    f = Fields(data, source)
+    dt = f.number("dt", within="dt")
+    f.integer("seed", within="seed")
+    f.string("noise", choices=NOISE_GENERATORS)
+    _check_start(start, device, source)
+    hand, _ = _hand(f)
+    if script.targets:
+        check_arm_step(hand, device.least_handle_mass(), dt, source, "hand")
+    f.done()
+    _remember(script)
+
+
+def _check_types(source: str, **values: Any) -> None:
+    kinds = {"device": Device, "controller": Controller, "start": Start, "hand": HandParams, "script": HandScript}
+    for key, value in values.items():
+        kind = kinds[key]
+        if not isinstance(value, kind):
+            raise InputError(source, key, f"a {type(value).__name__}", f"a {kind.__module__}.{kind.__name__}")
+
+
+_NAME_EXPECTED = "a name with visible text (or no `name:`: the file's)"
+
+_TRUSTED: ContextVar[bool] = ContextVar("scenario_inputs_checked", default=False)
+"""True while a scenario (or session) is built of values that were just checked."""
+
+
+@contextlib.contextmanager
+def checked_inputs() -> Iterator[None]:
+    """Inside, :class:`Scenario` and :func:`check_session_inputs` take their values as checked
+    (what :meth:`Scenario.from_fields` has just read, a checked scenario's own values)."""
+    token = _TRUSTED.set(True)
+    try:
+        yield
+    finally:
+        _TRUSTED.reset(token)
+
+
+_CHECKED_SCRIPTS: weakref.WeakValueDictionary[int, HandScript] = weakref.WeakValueDictionary()
+"""Hand scripts already checked, by id (frozen: a script checked once stays valid; a
+thousand ``replace(sc, seed=i)`` check its hundreds of targets once)."""
+
+
+def _known(script: HandScript) -> bool:
+    return _CHECKED_SCRIPTS.get(id(script)) is script
+
+
+def _remember(script: HandScript) -> None:
+    _CHECKED_SCRIPTS[id(script)] = script
+
+
+def _settings(f: Fields) -> tuple[Controller, float, float, bool, int, str]:
+    """``controller``, ``duration``, ``dt``, ``sensors``, ``seed``, ``noise``: checked and read."""
+    from pter_lab.control import law_class
+
+    c = f.sub("controller", {"law": "free"})
+    c.only("law", "translator", "params")
+    law = c.string("law")
+    cls_law = law_class(law, f.source, c.where("law"))
+    translator = c.string("translator", None) if c.has("translator") else None
+    if translator is not None:
+        from pter_lab.control.translators import TRANSLATORS
+
+        if translator not in TRANSLATORS:
+            raise c.error("translator", translator, "one of: " + ", ".join(TRANSLATORS))
+        if not cls_law.uses_translator:
+            raise c.error("translator", translator, f"no translator: law {law!r} takes none")
+    params = cls_law.validate(c.raw("params", {}), f.source, c.where("params"))
+    c.done()
+    duration = f.number("duration", within="duration")
+    dt = f.number("dt", 0.001, within="dt")
+    if dt > duration:
+        raise f.error("dt", dt, f"a step no longer than the duration ({duration:g} s)")
+    steps = round(duration / dt)
+    if steps > MAX_STEPS:
+        raise InputError(f.source, "dt", f"{dt:g} s for a duration of {duration:g} s ({steps} steps)",
+                         f"at most {MAX_STEPS} steps per run (round(duration / dt))")  # fmt: skip
+    sensors = f.string("sensors", "realistic", choices=("realistic", "ideal"))
+    seed = f.integer("seed", 0, within="seed")
+    noise = f.string("noise", DEFAULT_NOISE, choices=NOISE_GENERATORS)
+    return Controller(law, translator, params), duration, dt, sensors == "ideal", seed, noise
+
+
+def _person(f: Fields, device: Device, path: Any, dt: float,
+            script: HandScript | None = None) -> tuple[HandParams, HandScript, UserSpec | None]:  # fmt: skip
+    """``hand`` and ``user``: checked and read, with the arm's step limit on this device
+    (``script``: a script already checked, in place of ``hand``'s targets and forces)."""
+    hand, read = _hand(f)
+    script = read if script is None else script
+    user = _user(f, path, script, dt)
+    arm, where = (hand, "hand") if user is None else (user.params, "user.params")
+    if user is not None or script.targets:  # a hand with no targets holds nothing: its spring never acts
+        check_arm_step(arm, device.least_handle_mass(), dt, f.source, where)
+    return hand, script, user
+
+
+def _check_start(start: Start, device: Device, source: str) -> None:
+    """A built scenario's start pose (rad, rad/s) by the rules of a file's `start:`."""
+    shown = [show(v) for v in (*start.theta, *start.omega)]
+    try:
+        theta = tuple(float(a) for a in start.theta)
+        omega = tuple(float(w) for w in start.omega)
+        ok = len(theta) == 2 == len(omega) and all(math.isfinite(v) for v in (*theta, *omega))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError(source, "start", f"theta={shown[:2]}, omega={shown[2:]}",
+                         "two finite joint angles (rad) and two finite joint velocities (rad/s)")  # fmt: skip
+    if device.limits is not None and (problem := device.limits.problem(*theta)) is not None:
+        raise InputError(source, "start.theta", show(theta), f"a pose within the joint limits ({problem})")
+    if device.is_singular(*theta):
+        raise InputError(source, "start.theta", show(theta),
+                         f"a pose whose elbow angle θ2 − θ1 is not 0° or 180° ({Device.SINGULAR})")  # fmt: skip
+    bound = BOUNDS["angular_velocity"][0]  # (deg/s) a file's value w reads as radians(w): compared as that
+    if not all(math.radians(bound.low) <= w <= math.radians(bound.high) for w in omega):
+        raise InputError(source, "start.omega", show(omega), f"joint velocities in {bound.describe()} (as rad/s)")
 
 
 def _start(f: Fields, device: Device) -> Start:
@@ -274,7 +432,7 @@ def _user(f: Fields, path: Any, script: HandScript, dt: float) -> UserSpec | Non
     return spec
 
 
-def _hand(f: Fields, duration: float) -> tuple[HandParams, HandScript]:
+def _hand(f: Fields) -> tuple[HandParams, HandScript]:
     h = f.sub("hand", {})
     h.only("stiffness", "damping", "max_force", "targets", "forces")
     params = HandParams(

@@ -14,6 +14,7 @@ import queue
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+from pter_lab.config import show
 from pter_lab.control import Law, Observation, make_law
 from pter_lab.control.base import ControlOutput
 from pter_lab.paths.base import Nearest, progress_step
@@ -24,7 +25,7 @@ from pter_lab.physics.hand import HandParams, HandScript, TargetSmoother
 from pter_lab.physics.ledger import EnergyLedger
 from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.physics.sensors import Reading, Sensors
-from pter_lab.scenario import Scenario, Start
+from pter_lab.scenario import Scenario, Start, check_session_inputs, checked_inputs
 
 # One row per step, after the step. omega1/omega2 are the step velocity (θ_{k+1} − θ_k)/h, the
 # velocity that moved the angles (exactly 0 for a stuck brake), not the integrator's node
@@ -172,16 +173,20 @@ class Session:
         name: str = "session",
         user: Any = None,
     ) -> None:
+        if start is None and isinstance(device, Device):
+            start = Start(device.inverse_kinematics(0.0, 0.40))
+        hand, script = hand or HandParams(), script or HandScript()
+        check_session_inputs(f"Session {show(name, 60)}", device, dt, seed, noise, sensors_ideal, start, hand, script)
         self.device = device
         self.path = path
         self.law = law
         self.dt = dt
-        self.hand = hand or HandParams()
-        self.script = script or HandScript()
+        self.hand = hand
+        self.script = script
         self.sensors_ideal = sensors_ideal
         self.seed = seed
         self.noise = noise
-        self.start = start or Start(device.inverse_kinematics(0.0, 0.40))
+        self.start = start
         self.stops = stops
         self.record = record
         self.name = name
@@ -197,9 +202,10 @@ class Session:
         sc = sc.with_controller(law, translator)
         c = sc.controller
         lw = make_law(c.law, sc.device, sc.path, c.params, c.translator, sc.dt, source=sc.source)
-        return cls(sc.device, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script, sensors_ideal=sc.sensors_ideal,
-                   seed=sc.seed, noise=sc.noise, start=sc.start, record=record, name=sc.name,
-                   user=sc.user.build() if sc.user is not None else None)  # fmt: skip
+        with checked_inputs():  # a Scenario's values are checked when it is built
+            return cls(sc.device, sc.path, lw, dt=sc.dt, hand=sc.hand, script=sc.script,
+                       sensors_ideal=sc.sensors_ideal, seed=sc.seed, noise=sc.noise, start=sc.start, record=record,
+                       name=sc.name, user=sc.user.build() if sc.user is not None else None)  # fmt: skip
 
     # -- state ----------------------------------------------------------------------------
     def reset(self) -> None:

@@ -245,7 +245,7 @@ def test_the_pter_lab_run_reproduction_holds_the_handle_with_balanced_torques():
         caps = rng.uniform(0.2, 3.0, 4)
         params = dict(zip(("brake1", "brake2", "clutch_direct", "clutch_inverting"), caps))
         ang = rng.uniform(0, 2 * math.pi)
-        push = ScriptedForce(0.0, math.inf, constant=(8.0 * math.cos(ang), 8.0 * math.sin(ang)))
+        push = ScriptedForce(0.0, 1.0, constant=(8.0 * math.cos(ang), 8.0 * math.sin(ang)))  # (2 steps)
         law = make_law("manual", dev, None, params, None, 0.001)
         s = Session(dev, None, law, dt=0.001, script=HandScript(forces=(push,)), sensors_ideal=True, seed=trial)
         s.state = s.state._replace(coil=tuple(float(c) for c in caps))

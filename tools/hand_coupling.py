@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pter_lab.config import Fields  # noqa: E402
 from pter_lab.physics.hand import HandParams  # noqa: E402
-from pter_lab.scenario import Scenario  # noqa: E402
+from pter_lab.scenario import Scenario, checked_inputs  # noqa: E402
 from pter_lab.session import Session  # noqa: E402
 
 ACCEPTED = [(400.0, 6.0, 0.001), (1e5, 100.0, 0.001), (2.4e5, 240.0, 0.001), (1000.0, 10.0, 0.01), (600.0, 4.0, 0.005),
@@ -51,7 +51,8 @@ def pull_books(stiffness: float, damping: float, dt: float, reach: float = 0.01,
             "start": {"handle": [0.0, 0.4]},  # a weak hand any dt accepts, replaced below
             "hand": {"stiffness": 1.0, "damping": 1.0, "targets": [{"t": 0.0, "at": [reach, 0.4]}]}}  # fmt: skip
     sc = Scenario.from_fields(Fields(text, "pull.yaml"))
-    sc = dataclasses.replace(sc, hand=HandParams(stiffness, damping, 1e4))  # past the file's checks
+    with checked_inputs():  # past the file's (and the Python API's) checks: the refused couplings too
+        sc = dataclasses.replace(sc, hand=HandParams(stiffness, damping, 1e4))
     s = Session.from_scenario(sc)
     for _ in range(sc.steps):
         s.step()

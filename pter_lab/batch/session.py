@@ -39,7 +39,7 @@ from pter_lab.physics.device import Device
 from pter_lab.physics.hand import HandParams, HandScript
 from pter_lab.physics.ledger import EnergyLedger
 from pter_lab.physics.noise import DEFAULT_NOISE
-from pter_lab.scenario import Scenario, Start
+from pter_lab.scenario import Scenario, Start, check_session_inputs, checked_inputs
 
 
 class BatchReading(NamedTuple):
@@ -224,7 +224,6 @@ class BatchSession:
         self.scripts = tuple(s or HandScript() for s in (scripts or [None] * n))
         ideal = np.broadcast_to(np.asarray(sensors_ideal, dtype=bool), (n,)).copy()
         self.sensors_ideal = ideal
-        self.seeds = tuple(int(s) for s in (seeds if seeds is not None else [0] * n))
         if isinstance(noise, str):  # one generator for every member
             noise = (noise,) * n
         self.noise = None if noise is None or set(noise) == {DEFAULT_NOISE} else tuple(noise)
@@ -234,6 +233,14 @@ class BatchSession:
         self.starts = tuple(
             s or Start(d.inverse_kinematics(0.0, 0.40)) for s, d in zip(starts or [None] * n, self.devices)
         )
+        seeds = seeds if seeds is not None else [0] * n
+        if len(seeds) != n:
+            raise ValueError(f"{len(seeds)} seeds for {n} members")
+        for i in range(n):  # each member as a scalar Session checks its inputs (not when from_scenarios)
+            check_session_inputs(f"BatchSession member {i}", self.devices[i], dt, seeds[i],
+                                 noise[i] if noise is not None else DEFAULT_NOISE, bool(ideal[i]), self.starts[i],
+                                 self.hands[i], self.scripts[i])  # fmt: skip
+        self.seeds = tuple(int(s) for s in seeds)
         self.stops = stops
         self.names = tuple(names or ["session"] * n)
         self.device = BatchDevice.from_devices(self.devices, dt, reuse=getattr(law, "device_stack", None))
@@ -275,10 +282,11 @@ class BatchSession:
         paths = [sc.path for sc in scs]
         translators = [sc.controller.translator for sc in scs]  # make_batch_law's default for None
         lw = make_batch_law(name, devices, paths, params, translators, dt, len(scs), source=scs[0].source)
-        return cls(devices, paths, lw, dt=dt, hands=[sc.hand for sc in scs], scripts=[sc.script for sc in scs],
-                   sensors_ideal=[sc.sensors_ideal for sc in scs], seeds=[sc.seed for sc in scs],
-                   noise=[sc.noise for sc in scs], starts=[sc.start for sc in scs], names=[sc.name for sc in scs],
-                   users=_users(scs))  # fmt: skip
+        with checked_inputs():  # each Scenario's values are checked when it is built
+            return cls(devices, paths, lw, dt=dt, hands=[sc.hand for sc in scs], scripts=[sc.script for sc in scs],
+                       sensors_ideal=[sc.sensors_ideal for sc in scs], seeds=[sc.seed for sc in scs],
+                       noise=[sc.noise for sc in scs], starts=[sc.start for sc in scs],
+                       names=[sc.name for sc in scs], users=_users(scs))  # fmt: skip
 
     # -- state ----------------------------------------------------------------------------
     def reset(self) -> None:

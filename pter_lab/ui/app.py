@@ -44,7 +44,7 @@ from pter_lab.paths import load_path, workspace_problems
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, TargetKey, check_arm_step
 from pter_lab.physics.noise import DEFAULT_NOISE
-from pter_lab.scenario import Controller, Scenario, Start
+from pter_lab.scenario import Controller, Scenario, Start, checked_inputs
 from pter_lab.session import Session
 from pter_lab.ui import files
 from pter_lab.ui.camera import PlanarCamera
@@ -438,14 +438,15 @@ class Lab:
         if spec not in BUILT_IN_DEVICES:
             spec = files.relative_to_file(Path(spec), folder / "x.yaml")
         uses_tr = law_class(rec.law).uses_translator
-        sc = Scenario(
-            name=name, device=s.device, path=rec.path,
-            controller=Controller(rec.law, rec.translator if uses_tr else None, dict(rec.params)),
-            duration=rec.end_t, dt=s.dt, sensors_ideal=s.sensors_ideal, seed=s.seed, noise=s.noise,
-            start=Start(_clamp_start(s.device, rec.start_theta), rec.start_omega), hand=s.hand,
-            script=HandScript(tuple(TargetKey(t, at) for t, at in rec.samples)),
-            device_spec=spec, path_spec=path_spec,
-        )  # fmt: skip
+        with checked_inputs():  # checked as the file it writes, read back below (an error names that file)
+            sc = Scenario(
+                name=name, device=s.device, path=rec.path,
+                controller=Controller(rec.law, rec.translator if uses_tr else None, dict(rec.params)),
+                duration=rec.end_t, dt=s.dt, sensors_ideal=s.sensors_ideal, seed=s.seed, noise=s.noise,
+                start=Start(_clamp_start(s.device, rec.start_theta), rec.start_omega), hand=s.hand,
+                script=HandScript(tuple(TargetKey(t, at) for t, at in rec.samples)),
+                device_spec=spec, path_spec=path_spec,
+            )  # fmt: skip
         header = (f"Recorded in the pter-lab browser lab ({time.strftime('%Y-%m-%d %H:%M:%S')}): a live drag, "
                   f"hand targets sampled at 50 Hz.\nReplay: pter-lab run <this file>\n")  # fmt: skip
         text = "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(sc.to_dict(), sort_keys=False)

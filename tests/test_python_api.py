@@ -1,0 +1,144 @@
+"""The Python API checks what it is given as the files do: a Scenario built in Python
+(``Scenario(...)``, ``dataclasses.replace``), a Session and a BatchSession built directly."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pter_lab.batch.control import make_batch_law
+from pter_lab.batch.session import BatchSession
+from pter_lab.control import make_law
+from pter_lab.errors import InputError
+from pter_lab.physics.hand import HandParams, HandScript, TargetKey
+from pter_lab.scenario import Controller, Scenario, Start
+from pter_lab.session import Session
+from pter_lab.users import UserSpec
+
+REPO = Path(__file__).resolve().parents[1]
+SQUARE = Scenario.from_yaml(REPO / "scenarios" / "guided_square.yaml")
+
+BAD = [  # (changes, field named, words of what was expected)
+    ({"seed": -1}, "seed", "an integer >= 0"),
+    ({"seed": 2.5}, "seed", "an integer"),
+    ({"seed": 2**40}, "seed", "<= 4294967295"),
+    ({"seed": True}, "seed", "an integer"),
+    ({"dt": math.nan}, "dt", "a finite number"),
+    ({"dt": 0.0}, "dt", ">= 1e-05"),
+    ({"dt": 1.0}, "dt", "<= 0.05"),
+    ({"dt": 0.01, "duration": 0.005}, "dt", "a step no longer than the duration"),
+    ({"duration": math.inf}, "duration", "a finite number"),
+    ({"duration": 1e9}, "duration", "<= 3600"),
+    ({"duration": 3000.0, "dt": 1e-5}, "dt", "at most"),
+    ({"noise": "xx"}, "noise", "one of: mt19937, philox"),
+    ({"name": ""}, "name", "a name with visible text"),
+    ({"name": "a\nb"}, "name", ""),
+    ({"sensors_ideal": 1}, "sensors_ideal", "True or False"),
+    ({"start": Start((math.nan, 1.0))}, "start", "two finite joint angles"),
+    ({"start": Start((0.5, 2.0), (math.inf, 0.0))}, "start", "two finite joint angles"),
+    ({"start": Start((1.0, 1.0))}, "start.theta", "within the joint limits"),
+    ({"start": Start((3.0, 5.0))}, "start.theta", "within the joint limits"),
+    ({"start": Start((0.5, 2.0), (700.0, 0.0))}, "start.omega", "joint velocities in [-36000, 36000] deg/s"),
+    ({"start": (0.5, 2.0)}, "start", "a pter_lab.scenario.Start"),
+    ({"hand": HandParams(stiffness=-1.0)}, "hand.stiffness", ">= 0"),
+    ({"hand": HandParams(damping=math.nan)}, "hand.damping", "a finite number"),
+    ({"hand": HandParams(stiffness=1e6)}, "hand.damping", "damping >= stiffness·dt"),  # the step limit
+    ({"script": HandScript((TargetKey(0.0, (0.0, 0.4)), TargetKey(0.0, (0.1, 0.4))))}, "hand.targets[1].t",
+     "a time later than the previous key"),
+    ({"script": HandScript((TargetKey(0.0, (math.nan, 0.4)),))}, "hand.targets[0].at[0]", "finite"),
+    ({"controller": Controller("nope")}, "controller.law", "one of"),
+    ({"controller": Controller("impedance", "wrong")}, "controller.translator", "one of"),
+    ({"controller": Controller("damping", "cone")}, "controller.translator", "no translator"),
+    ({"controller": Controller("impedance", "cone", {"stiffness": -5.0})}, "controller.params.stiffness", ""),
+    ({"controller": Controller("impedance", "cone", {"stifness": 5.0})}, "controller.params.stifness", ""),
+    ({"user": UserSpec(seed=-3)}, "user.seed", ""),
+    ({"device": "default"}, "device", "a pter_lab.physics.device.Device"),
+]
+
+
+@pytest.mark.parametrize(("changes", "field", "expected"), BAD, ids=[repr(c)[:60] for c, _, _ in BAD])
+def test_a_scenario_built_in_python_is_checked_as_its_file_is(changes, field, expected):
+    with pytest.raises(InputError) as err:
+        replace(SQUARE, **changes)
+    text = str(err.value)
+    assert text.startswith(f"Scenario built in Python (from {SQUARE.source}): ")
+    assert f": {field}: found " in text and expected in text, text
+
+
+def test_a_checked_scenario_stays_what_it_was():
+    """Numbers of numpy's types are numbers; a replace of nothing, the law switches and every
+    bundled scenario (and one of each built-in device) build again unchanged."""
+    same = replace(SQUARE, seed=np.int64(3), dt=np.float64(0.002), duration=np.float32(2.0))
+    assert same.seed == 3 and same.dt == 0.002
+    for f in sorted((REPO / "scenarios").glob("*.yaml")):
+        sc = Scenario.from_yaml(f)
+        assert replace(sc) == sc
+    # a law without a translator drops the scenario's (it was kept, and a file refuses it)
+    assert SQUARE.with_controller("damping").controller.translator is None
+    assert SQUARE.with_controller("damping").with_controller("impedance").controller.translator is None
+    assert SQUARE.with_controller() is SQUARE
+
+
+def test_a_follower_scenario_built_in_python_needs_a_path_and_no_script():
+    follower = replace(SQUARE, script=HandScript(), user=UserSpec(seed=4))
+    assert follower.user.seed == 4
+    with pytest.raises(InputError, match=r"user: found .*expected a `path:` for the follower"):
+        replace(follower, path=None)
+    with pytest.raises(InputError, match=r"either `user:` or `hand.targets`"):
+        replace(follower, script=SQUARE.script)
+
+
+def test_a_session_built_directly_is_checked_and_runs_when_valid():
+    dev, path = SQUARE.device, SQUARE.path
+    law = make_law("impedance", dev, path, {}, "cone", 0.001)
+    s = Session(dev, path, law, seed=3, script=SQUARE.script)
+    s.step()
+    for kw, field in (({"dt": -0.001}, "dt"), ({"seed": -2}, "seed"), ({"noise": "x"}, "noise"),
+                      ({"start": Start((0.5, 0.5))}, "start.theta"), ({"hand": HandParams(max_force=-1.0)},
+                      "hand.max_force"), ({"sensors_ideal": "yes"}, "sensors_ideal")):  # fmt: skip
+        with pytest.raises(InputError, match=rf"^Session 'session': {re.escape(field)}: found "):
+            Session(dev, path, law, **kw)
+
+
+def test_a_batch_built_directly_names_the_member_whose_input_is_bad():
+    dev, path = SQUARE.device, SQUARE.path
+    devices, paths = [dev] * 3, [path] * 3
+    law = make_batch_law("damping", devices, paths, {}, [None] * 3, 0.001, 3)
+    BatchSession(devices, paths, law, seeds=[1, 2, 3]).step()
+    with pytest.raises(InputError, match=r"^BatchSession member 2: seed: found 2.5"):
+        BatchSession(devices, paths, law, seeds=[1, 2, 2.5])
+    with pytest.raises(InputError, match=r"^BatchSession member 1: start.theta: found"):
+        BatchSession(devices, paths, law, starts=[None, Start((0.5, 0.5)), None])
+    with pytest.raises(InputError, match=r"^BatchSession member 0: dt: found nan"):
+        BatchSession(devices, paths, law, dt=math.nan)
+    with pytest.raises(ValueError, match="2 seeds for 3 members"):
+        BatchSession(devices, paths, law, seeds=[1, 2])
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.one_of(st.integers(-2**33, 2**33), st.integers(0, 2**32 - 1), st.floats()),
+       dt=st.one_of(st.floats(), st.floats(1e-5, 0.05)), duration=st.one_of(st.floats(), st.floats(0.0, 60.0)))
+def test_a_built_scenario_is_refused_or_is_one_its_file_would_load_as(tmp_path_factory, seed, dt, duration):
+    """Any seed, dt and duration: refused with an InputError, or accepted and then the file
+    that ``to_dict`` writes loads back to the same values (the file's rules and the built
+    scenario's are one)."""
+    try:
+        sc = replace(SQUARE, seed=seed, dt=dt, duration=duration)
+    except InputError as err:
+        assert str(err).startswith(f"Scenario built in Python (from {SQUARE.source}): ")
+        return
+    f = tmp_path_factory.mktemp("api") / "s.yaml"
+    sc_dict = sc.to_dict()
+    sc_dict["path"] = str(REPO / "paths" / "square.yaml")
+    import yaml
+
+    f.write_text(yaml.safe_dump(sc_dict), encoding="utf-8")
+    back = Scenario.from_yaml(f)
+    assert (back.seed, back.dt, back.duration) == (sc.seed, sc.dt, sc.duration)
