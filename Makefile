@@ -45,7 +45,7 @@ bench-all: bench  ## every benchmark (about an hour on 2 cores)
 	$(PY) benchmarks/bench_serve.py --no-browser
 	$(PY) benchmarks/bench_serve.py
 
-study: $(STAMP)  ## the bundled study, all 240 users, on the batch engine, 2 local worker processes (~5.5 min here: see README)
+study: $(STAMP)  ## the bundled study, all 240 users, on the batch engine, 2 local worker processes (~5 min here: see README)
 	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --workers 2 --engine batch --out out/passive_laws
 
 study-quick: $(STAMP)  ## the bundled study with 12 users (2 training, 10 reported), a quick look

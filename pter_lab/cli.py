@@ -23,7 +23,7 @@ from pathlib import Path
 
 from pter_lab import __version__
 from pter_lab.bundled import bundled
-from pter_lab.config import plain_int
+from pter_lab.config import Fields, plain_int
 from pter_lab.errors import InputError
 from pter_lab.output_files import Outputs
 from pter_lab.signals import Terminated, sigterm_raises
@@ -98,9 +98,11 @@ def _step_error():
 
 
 def run_scenario(file: str, law: str | None = None, translator: str | None = None, *, record: bool = False,
-                 progress: bool = False, options: dict[str, float] | None = None):  # fmt: skip
+                 progress: bool = False, options: dict[str, float] | None = None,
+                 parsed: tuple | None = None):  # fmt: skip
     """Load and run a scenario headless; returns (session, metrics). ``options`` override the
-    controller's params (``--estimator``, ``--lag-compensation``: options of every law that reads the sensed state).
+    controller's params (``--estimator``, ``--lag-compensation``: options of every law that reads the sensed state);
+    ``parsed``: the file's ``(data, source)`` as already read (:func:`pter_lab.config.load_yaml`).
 
     Raises:
         InputError: a bad scenario, law or translator (also a translator for a law that
@@ -111,7 +113,7 @@ def run_scenario(file: str, law: str | None = None, translator: str | None = Non
     from pter_lab.session import Session
 
     _check_names(law, translator)
-    sc = Scenario.from_yaml(file)
+    sc = Scenario.from_fields(Fields(*parsed)) if parsed is not None else Scenario.from_yaml(file)
     _check_translator_for(law or sc.controller.law, translator)
     _check_options_for(law or sc.controller.law, options or {})
     if options:
@@ -146,31 +148,36 @@ class _Interrupted(BaseException):
         self.total = total
 
 
-def _inputs_of(scenarios) -> tuple[str, ...]:
-    """The scenario files and the path and device files they name: no output may overwrite one."""
+def _inputs_of(scenarios) -> tuple[tuple[str, ...], dict[str, tuple]]:
+    """The scenario files and the path and device files they name (no output may overwrite
+    one), and each scenario file's ``(data, source)`` as read, so that the run checks and runs
+    what was read here rather than reading it again (a 2 MB file took twice its load)."""
     from pter_lab.config import load_yaml, resolve
     from pter_lab.physics.device import BUILT_IN_DEVICES
 
     out = []
+    parsed = {}
     for f in scenarios:
         out.append(str(f))
         try:
             data, source = load_yaml(f)
         except InputError:
             continue  # the run reports it when it loads the file
+        parsed[str(f)] = (data, source)
         if isinstance(data, dict):
             for key in ("path", "device"):
                 v = data.get(key)
                 if isinstance(v, str) and v not in BUILT_IN_DEVICES:
                     out.append(str(resolve(v, source)))
-    return tuple(out)
+    return tuple(out), parsed
 
 
 def cmd_run(args) -> int:
     from pter_lab import report
 
     _check_names(args.law, args.translator)
-    with Outputs(_inputs_of((args.scenario,))) as out:
+    inputs, parsed = _inputs_of((args.scenario,))
+    with Outputs(inputs) as out:
         out.reserve("--json", args.json)
         out.reserve("--trace", args.trace)
         fmt = report.check_plot_file(args.plot) if args.plot else None
@@ -181,7 +188,7 @@ def cmd_run(args) -> int:
         if args.lag_compensation is not None:
             options["lag_compensation"] = float(args.lag_compensation == "on")
         session, m = run_scenario(args.scenario, args.law, args.translator, record=bool(args.trace or args.plot),
-                                  progress=True, options=options)  # fmt: skip
+                                  progress=True, options=options, parsed=parsed.get(str(args.scenario)))  # fmt: skip
         try:
             if args.json:
                 out.write("--json", _write_json(m))
@@ -229,10 +236,11 @@ def cmd_compare(args) -> int:
         running.append(label)
         return Progress(label, total)
 
-    with Outputs(_inputs_of(args.scenarios)) as out:
+    inputs, parsed = _inputs_of(args.scenarios)
+    with Outputs(inputs) as out:
         out.reserve("--json", args.json)
         try:
-            rows = compare(args.scenarios, laws, translators, progress=progress)
+            rows = compare(args.scenarios, laws, translators, progress=progress, parsed=parsed)
         except _step_error() as exc:
             where = running[-1] if running else "a run"
             raise _Stop(1, f"simulation failed in {where}: {exc}; {NOTHING_WRITTEN}") from None

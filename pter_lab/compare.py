@@ -7,6 +7,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from pter_lab.config import Fields
 from pter_lab.errors import InputError
 from pter_lab.report import Progress, advance
 from pter_lab.scenario import Scenario
@@ -23,6 +24,7 @@ def compare(
     translators: list[str] | None = None,
     *,
     progress: ProgressFactory | bool | None = None,
+    parsed: dict[str, tuple] | None = None,
 ) -> list[dict]:
     """Run every scenario under every law (and, for laws with a translator, every translator).
 
@@ -30,7 +32,8 @@ def compare(
     that takes one uses the scenario's (else ``cone``).
 
     ``progress`` makes a progress callback per run (``True``: :class:`~pter_lab.report.Progress`
-    on stderr).
+    on stderr). ``parsed``: ``{file: (data, source)}`` of files already read
+    (:func:`pter_lab.config.load_yaml`), checked and run as read.
 
     Returns one row per run: the metrics JSON of the run plus ``file``.
 
@@ -40,7 +43,9 @@ def compare(
     """
     from pter_lab.control import LAWS, law_class
 
-    loaded = [(f, Scenario.from_yaml(f)) for f in scenarios]
+    parsed = parsed or {}
+    loaded = [(f, Scenario.from_fields(Fields(*parsed[str(f)])) if str(f) in parsed else Scenario.from_yaml(f))
+              for f in scenarios]  # fmt: skip
     plan = []
     for file, sc in loaded:
         for law in laws or [sc.controller.law]:
@@ -50,7 +55,8 @@ def compare(
     if translators and not any(LAWS[law].uses_translator for _, _, law, _ in plan):
         names = sorted({law for _, _, law, _ in plan})
         raise InputError("command line", "--translators", ",".join(translators),
-                         f"no --translators: law {', '.join(names)} takes none")  # fmt: skip
+                         f"no --translators: {'laws' if len(names) > 1 else 'law'} {', '.join(names)} take"
+                         f"{'' if len(names) > 1 else 's'} none")  # fmt: skip
     if progress is True:
         progress = Progress
     rows = []

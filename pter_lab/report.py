@@ -127,10 +127,14 @@ def summary(m: dict) -> str:
             f"progress {m['progress_m']:.3f} m"
         )
     diss = sum(e["dissipated"].values())
+    # a run that starts moving: its initial kinetic energy is in the balance (residual = ΔKE − works)
+    kinetic = (f"kinetic {e['kinetic_final']:.4f} J" if not e["kinetic_initial"]
+               else f"kinetic {e['kinetic_initial']:.4f} → {e['kinetic_final']:.4f} J")  # fmt: skip
+    impact = f", impact correction {e['impact_correction']:.2e} J" if e["impact_correction"] else ""
     lines.append(
         f"  energy       human {e['human_work']:+.4f} J, motors {e['motor_work']:+.4f} J, dissipated {diss:+.4f} J "
-        f"(+ stopping {e['stopping']:+.4f}, stops {e['joint_stops']:+.4f}), kinetic {e['kinetic_final']:.4f} J, "
-        f"residual {e['residual']:+.2e} J"
+        f"(+ stopping {e['stopping']:+.4f}, stops {e['joint_stops']:+.4f}), {kinetic}, "
+        f"residual {e['residual']:+.2e} J{impact}"
     )
     p = m["passivity"]
     lines.append(f"  passivity    {p['violations']} violations, max actuator power {p['max_actuator_power_W']:+.2e} W")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -348,3 +349,45 @@ def test_compare_runs_each_scenario_once(capsys):
     f = REPO / "scenarios" / "free_drag.yaml"
     assert main(["compare", str(f), str(REPO / "scenarios" / ".." / "scenarios" / "free_drag.yaml")]) == 2
     assert "SCENARIO: found" in capsys.readouterr().err
+
+
+def test_the_summary_of_a_run_that_starts_moving_balances_its_books(tmp_path, capsys):
+    """A run that starts with kinetic energy (and stop impacts on the coupled device) prints
+    where its energy went: kinetic start → end, and the impact correction; the printed works
+    add up to the printed ΔKE to the printed digits."""
+    f = tmp_path / "coast.yaml"
+    f.write_text("version: 1\nname: coast\nduration: 0.4\nsensors: ideal\nstart: {joints_deg: [66.4435, 113.5565], "
+                 "joint_velocity_deg_s: [572.96, -572.96]}\n", encoding="utf-8")  # fmt: skip
+    assert main(["run", str(f), "--json", str(tmp_path / "m.json")]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.strip().startswith("energy"))
+    e = json.loads((tmp_path / "m.json").read_text())["energy_J"]
+    assert e["kinetic_initial"] > 4.0 and e["impact_correction"] > 0.0
+    assert f"kinetic {e['kinetic_initial']:.4f} → {e['kinetic_final']:.4f} J" in line
+    assert f"impact correction {e['impact_correction']:.2e} J" in line
+    nums = [float(x) for x in re.findall(r"[-+]?\d+\.\d+(?:e[-+]\d+)?", line)]
+    human, motors, diss, stopping, stops, k0, k1 = nums[:7]
+    assert abs((k1 - k0) - (human + motors + diss + stopping + stops)) < 3e-4  # 5 printed roundings of 5e-5
+
+
+def test_run_and_compare_read_each_scenario_file_once(tmp_path, monkeypatch, capsys):
+    """The file whose path and device files the outputs must not overwrite is the file run:
+    read once (it was read twice, and a 2 MB file of targets took twice its load)."""
+    import pter_lab.config as config
+    import pter_lab.scenario as scenario
+
+    reads: list[str] = []
+    real = config.load_yaml
+
+    def counted(path, *a, **kw):
+        reads.append(Path(path).name)
+        return real(path, *a, **kw)
+
+    monkeypatch.setattr(config, "load_yaml", counted)
+    monkeypatch.setattr(scenario, "load_yaml", counted)
+    sc = short_scenario(tmp_path)
+    assert main(["run", str(sc), "--json", str(tmp_path / "m.json")]) == 0
+    assert reads.count(sc.name) == 1
+    reads.clear()
+    assert main(["compare", str(sc), "--laws", "free,damping"]) == 0
+    assert reads.count(sc.name) == 1
+    capsys.readouterr()

@@ -524,7 +524,9 @@ def test_a_scenario_translator_for_a_law_that_takes_none_is_an_error(tmp_path, c
 def test_compare_translators_for_laws_that_take_none(tmp_path, capsys):
     sc = write(tmp_path, scenario_text())
     err = run_err(capsys, "compare", str(sc), "--laws", "free,lock", "--translators", "cone")
-    assert "--translators" in err and "takes none" in err
+    assert "--translators" in err and "expected no --translators: laws free, lock take none" in err
+    err = run_err(capsys, "compare", str(sc), "--laws", "free", "--translators", "cone")
+    assert "expected no --translators: law free takes none" in err
 
 
 def test_outputs_keep_the_permissions_of_a_plain_file(tmp_path):

@@ -257,10 +257,10 @@ def _few_users_lines(n: int, k: int) -> list[str]:
              f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
              f"{verdict}."]  # fmt: skip
     if n < FEW_USERS:
-        lines[-1] += (f" A BCa interval over {n} values is rough: its ends can move by per cents with differences "
-                      "in the rows as small as round-off (such as the batch engine's on numpy, without numba, against "
-                      "the scalar's: ~1e-13; compiled it gives the scalar's bits). For tests and "
-                      f"intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
+        lines[-1] += (f" A BCa interval over {n} value{'s' * (n != 1)} is rough: its ends can move by per cents "
+                      "with differences in the rows as small as round-off (such as the batch engine's on numpy, "
+                      "without numba, against the scalar's: ~1e-13; compiled it gives the scalar's bits). For tests "
+                      f"and intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
     else:
         lines[-1] += " For tests that can reach 0.05, run more users or compare fewer conditions."
     return lines
@@ -304,8 +304,9 @@ def report_markdown(summary: dict) -> str:
     base = s["baseline"]
     fams = _families(s, base)
     lines = [f"# Study: {md_text(s['name'])}", ""]
-    lines.append(f"{s['users_reported']} held-out simulated users ({s['n_train']} other, training users picked the "
-                 f"sweep's parameters)" if s["n_train"] else f"{s['users_reported']} simulated users")  # fmt: skip
+    users = f"{s['users_reported']} held-out simulated user{'s' * (s['users_reported'] != 1)}"
+    lines.append(f"{users} ({s['n_train']} other, training user{'s' * (s['n_train'] != 1)} picked the sweep's "
+                 f"parameters)" if s["n_train"] else users.replace("held-out ", ""))  # fmt: skip
     n_paths = len(s["paths"])
     lines[-1] += (f" × {len(conds)} condition{'s' * (len(conds) != 1)} × {n_paths} path{'s' * (n_paths != 1)} "
                   f"({', '.join(map(md_text, s['paths']))}), "
