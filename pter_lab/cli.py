@@ -116,13 +116,14 @@ def run_scenario(file: str, law: str | None = None, translator: str | None = Non
     sc = Scenario.from_fields(Fields(*parsed)) if parsed is not None else Scenario.from_yaml(file)
     _check_translator_for(law or sc.controller.law, translator)
     _check_options_for(law or sc.controller.law, options or {})
+    sc = sc.with_controller(law, translator)  # then the options, which are the run's law's
     if options:
         from dataclasses import replace
 
         sc = replace(sc, controller=replace(sc.controller, params={**sc.controller.params, **options}))
     if record:
         sc.check_recordable()
-    session = Session.from_scenario(sc, law=law, translator=translator, record=record)
+    session = Session.from_scenario(sc, record=record)
     steps = sc.steps
     cb = Progress(Path(file).name, steps) if progress else None
     t0 = time.perf_counter()

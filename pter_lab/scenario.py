@@ -43,9 +43,21 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
-from pter_lab.config import BOUNDS, MAX_FORCES, MAX_RECORDED_STEPS, MAX_STEPS, MAX_TARGETS, Fields, load_yaml, show
+from pter_lab.config import (
+    BOUNDS,
+    MAX_FORCES,
+    MAX_RECORDED_STEPS,
+    MAX_STEPS,
+    MAX_TARGETS,
+    Bound,
+    Fields,
+    check_vector,
+    load_yaml,
+    show,
+)
 from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey, check_arm_step
@@ -146,61 +158,33 @@ class Scenario:
         """A scenario built in Python (``Scenario(...)``, ``dataclasses.replace(sc, seed=-1)``,
         :meth:`with_controller`) meets a scenario file's rules: each value is checked as its
         field in a file is (on the mapping :meth:`to_dict` would write; the start pose in
-        radians), and the first that breaks one is an :class:`~pter_lab.errors.InputError` from
-        ``Scenario built in Python (from <source>)``. The device and path objects are taken as
-        they are (their files were checked where they were read); the path's workspace is not
-        checked again, nor a hand script already checked (scripts are frozen)."""
+        radians), the first that breaks one is an :class:`~pter_lab.errors.InputError` from
+        ``Scenario built in Python (from <source>)``, and the scenario keeps the values as read
+        (plain floats and ints, tuples: a numpy seed is an int, a list inside a script is not
+        the script's). The device and path objects are taken as they are (their files were
+        checked where they were read); the path's workspace is not checked again."""
         if _TRUSTED.get():
             return
-        src = f"Scenario built in Python (from {self.source})"
-        _check_types(src, device=self.device, controller=self.controller, start=self.start, hand=self.hand,
-                     script=self.script)  # fmt: skip
-        if not isinstance(self.sensors_ideal, bool):
-            raise InputError(src, "sensors_ideal", show(self.sensors_ideal), "True or False")
-        if self.user is not None and not isinstance(self.user, UserSpec):
-            raise InputError(src, "user", f"a {type(self.user).__name__}", "None or a pter_lab.users.UserSpec")
-        c = self.controller
-        data: dict[str, Any] = {
-            "name": self.name, "controller": {"law": c.law, **({"translator": c.translator} if c.translator else {}),
-                                              "params": c.params},
-            "duration": self.duration, "dt": self.dt, "sensors": "ideal" if self.sensors_ideal else "realistic",
-            "seed": self.seed, "noise": self.noise,
-        }  # fmt: skip
-        known = _known(self.script)
-        try:
-            if self.user is None:
-                data["hand"] = hand_dict(self.hand, HandScript() if known else self.script)
-            else:
-                data["user"] = self.user.to_dict()
-        except (TypeError, ValueError, AttributeError) as exc:  # e.g. a target that is not two numbers
-            raise InputError(src, "hand" if self.user is None else "user", f"values that do not form a scenario's "
-                             f"`hand:` or `user:` ({exc})", "the types of HandParams, HandScript and "
-                             "UserSpec") from None  # fmt: skip
-        f = Fields(data, src)
-        f.name("name", blank=_NAME_EXPECTED)
-        dt = _settings(f)[2]
-        _check_start(self.start, self.device, src)
-        _person(f, self.device, self.path, dt, script=self.script if known else None)
-        f.done()
-        _remember(self.script)
+        for key, value in _check_built(self).items():
+            object.__setattr__(self, key, value)
 
     def with_controller(self, law: str | None = None, translator: str | None = None) -> Scenario:
         """The same scenario under another law and/or translator. When the law changes, the
         params the new law also declares are kept (``impedance`` → ``active`` keeps its gains),
-        the others dropped."""
+        the others dropped; a law that takes no translator has none (a translator given with
+        it, or the scenario's, is dropped: the command line refuses ``--translator`` there
+        itself)."""
         from pter_lab.control import law_class
 
-        if law is None and translator is None:
-            return self
         c = self.controller
         if law is not None and law != c.law:
-            cls = law_class(law)
-            names = {p.name for p in cls.params}
-            c = Controller(law, c.translator if cls.uses_translator else None,
-                           {k: v for k, v in c.params.items() if k in names})  # fmt: skip
+            names = {p.name for p in law_class(law).params}
+            c = Controller(law, c.translator, {k: v for k, v in c.params.items() if k in names})
         if translator is not None:
             c = Controller(c.law, translator, c.params)
-        return replace(self, controller=c)
+        if c.translator is not None and not law_class(c.law).uses_translator:
+            c = Controller(c.law, None, c.params)
+        return self if c == self.controller else replace(self, controller=c)
 
     def to_dict(self) -> dict:
         """A mapping that :meth:`from_fields` reads back (paths relative to the file's folder)."""
@@ -244,25 +228,86 @@ def hand_dict(hand: HandParams, script: HandScript) -> dict[str, Any]:
             item: dict[str, Any] = {"from": sf.start, "to": sf.stop}
             if sf.constant is not None:
                 item["constant"] = list(sf.constant)
-            else:
-                item["push_toward"] = list(sf.push_toward or (0.0, 0.0))
+            if sf.push_toward is not None:  # (neither, or both: refused as a file's would be)
+                item["push_toward"] = list(sf.push_toward)
                 item["magnitude"] = sf.magnitude
             forces.append(item)
         out["forces"] = forces
     return out
 
 
+def _check_built(sc: Scenario) -> dict[str, Any]:
+    """The checked values of a scenario built in Python, as :meth:`Scenario.from_fields` would
+    have read them from its file (see :meth:`Scenario.__post_init__`)."""
+    from pter_lab.paths.base import Path as GeometricPath
+
+    src = f"Scenario built in Python (from {show(sc.source, 200) if not isinstance(sc.source, str) else sc.source})"
+    _check_types(src, device=sc.device, controller=sc.controller, start=sc.start, hand=sc.hand, script=sc.script)
+    for key, value, kinds, expected in (
+        ("user", sc.user, (type(None), UserSpec), "None or a pter_lab.users.UserSpec"),
+        ("path", sc.path, (type(None), GeometricPath), "None or a pter_lab.paths path (load_path, path_from_dict)"),
+        ("source", sc.source, (str,), "a str (where the scenario came from)"),
+        ("device_spec", sc.device_spec, (str,), "a str (how its file names the device)"),
+        ("path_spec", sc.path_spec, (type(None), str), "None or a str (how its file names the path)"),
+    ):
+        if not isinstance(value, kinds):
+            raise InputError(src, key, f"a {type(value).__name__}", expected)
+    c = sc.controller
+    data: dict[str, Any] = {
+        "name": sc.name, "controller": {"law": c.law, **({"translator": c.translator} if c.translator else {}),
+                                        "params": c.params},
+        "duration": sc.duration, "dt": sc.dt, "sensors": _sensors_flag(sc.sensors_ideal, src), "seed": sc.seed,
+        "noise": sc.noise,
+    }  # fmt: skip
+    known = _known(sc.script)
+    try:
+        hand = hand_dict(sc.hand, HandScript() if known else sc.script)
+        if sc.user is None:
+            data["hand"] = hand
+        else:  # a simulated user's arm is its own: the scenario's hand numbers are checked alone
+            data["user"] = sc.user.to_dict()
+            if sc.script.targets or sc.script.forces:
+                data["hand"] = {k: v for k, v in hand.items() if k in ("targets", "forces")}
+    except (TypeError, ValueError, AttributeError) as exc:  # e.g. a target that is not two numbers
+        raise InputError(src, "hand" if sc.user is None else "user", f"values that do not form a scenario's "
+                         f"`hand:` or `user:` ({exc})", "the types of HandParams, HandScript and "
+                         "UserSpec") from None  # fmt: skip
+    f = Fields(data, src)
+    name = f.name("name", blank=_NAME_EXPECTED)
+    controller, duration, dt, sensors_ideal, seed, noise = _settings(f)
+    start = _check_start(sc.start, sc.device, src)
+    hand, script, user = _person(f, sc.device, sc.path, dt, script=sc.script if known else None)
+    f.done()
+    if user is not None:
+        hand = _hand(Fields({"hand": {k: v for k, v in hand_dict(sc.hand, HandScript()).items()}}, src))[0]
+    _remember(script)
+    return {"name": name, "controller": controller, "duration": duration, "dt": dt, "sensors_ideal": sensors_ideal,
+            "seed": seed, "noise": noise, "start": start, "hand": hand, "script": script, "user": user}  # fmt: skip
+
+
+def _sensors_flag(value: Any, source: str) -> str:
+    """A ``sensors_ideal`` flag (Python's or numpy's bool) as a file's ``sensors:``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(source, "sensors_ideal", show(value), "True or False")
+    return "ideal" if value else "realistic"
+
+
+SessionInputs = tuple[float, int, str, bool, Start, HandParams, HandScript]
+"""``dt, seed, noise, sensors_ideal, start, hand, script`` as :func:`check_session_inputs` read them."""
+
+
 def check_session_inputs(source: str, device: Any, dt: Any, seed: Any, noise: Any, sensors_ideal: Any, start: Any,
-                         hand: Any, script: Any) -> None:  # fmt: skip
+                         hand: Any, script: Any) -> SessionInputs:  # fmt: skip
     """What :class:`~pter_lab.session.Session` (and each member of a batch) takes directly, by
     a scenario file's rules: ``dt``, ``seed``, ``noise``, the sensors flag, the start pose
     (rad, rad/s), the hand's coupling and script, and the hand's step limit on ``device``.
-    Raises an :class:`~pter_lab.errors.InputError` from ``source`` naming the argument."""
+    Returns them as read (``dt, seed, noise, sensors_ideal, start, hand, script``: plain
+    numbers, tuples); raises an :class:`~pter_lab.errors.InputError` from ``source`` naming
+    the argument. Inside :func:`checked_inputs`, returns them as given."""
     if _TRUSTED.get():
-        return
+        return dt, seed, noise, sensors_ideal, start, hand, script
     _check_types(source, device=device, start=start, hand=hand, script=script)
-    if not isinstance(sensors_ideal, bool):
-        raise InputError(source, "sensors_ideal", show(sensors_ideal), "True or False")
+    ideal = _sensors_flag(sensors_ideal, source) == "ideal"
     known = _known(script)
     try:
         data = {"dt": dt, "seed": seed, "noise": noise, "hand": hand_dict(hand, HandScript() if known else script)}
@@ -271,14 +316,16 @@ def check_session_inputs(source: str, device: Any, dt: Any, seed: Any, noise: An
                          "the types of HandParams and HandScript") from None  # fmt: skip
     f = Fields(data, source)
     dt = f.number("dt", within="dt")
-    f.integer("seed", within="seed")
-    f.string("noise", choices=NOISE_GENERATORS)
-    _check_start(start, device, source)
-    hand, _ = _hand(f)
+    seed = f.integer("seed", within="seed")
+    noise = f.string("noise", choices=NOISE_GENERATORS)
+    start = _check_start(start, device, source)
+    hand, read = _hand(f)
+    script = script if known else read
     if script.targets:
         check_arm_step(hand, device.least_handle_mass(), dt, source, "hand")
     f.done()
     _remember(script)
+    return dt, seed, noise, ideal, start, hand, script
 
 
 def _check_types(source: str, **values: Any) -> None:
@@ -307,8 +354,10 @@ def checked_inputs() -> Iterator[None]:
 
 
 _CHECKED_SCRIPTS: weakref.WeakValueDictionary[int, HandScript] = weakref.WeakValueDictionary()
-"""Hand scripts already checked, by id (frozen: a script checked once stays valid; a
-thousand ``replace(sc, seed=i)`` check its hundreds of targets once)."""
+"""Hand scripts checked and built as read (tuples of floats all through, frozen: one stays
+valid), by id: a thousand ``replace(sc, seed=i)`` check its hundreds of targets once. A
+script given in Python is not one of them (it may hold lists that change later): its copy as
+read is what a scenario or session keeps."""
 
 
 def _known(script: HandScript) -> bool:
@@ -364,26 +413,25 @@ def _person(f: Fields, device: Device, path: Any, dt: float,
     return hand, script, user
 
 
-def _check_start(start: Start, device: Device, source: str) -> None:
-    """A built scenario's start pose (rad, rad/s) by the rules of a file's `start:`."""
-    shown = [show(v) for v in (*start.theta, *start.omega)]
-    try:
-        theta = tuple(float(a) for a in start.theta)
-        omega = tuple(float(w) for w in start.omega)
-        ok = len(theta) == 2 == len(omega) and all(math.isfinite(v) for v in (*theta, *omega))
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise InputError(source, "start", f"theta={shown[:2]}, omega={shown[2:]}",
-                         "two finite joint angles (rad) and two finite joint velocities (rad/s)")  # fmt: skip
+def _check_start(start: Start, device: Device, source: str) -> Start:
+    """A built scenario's start pose (rad, rad/s) by the rules of a file's `start:`; returns it
+    as read (tuples of floats)."""
+    shown = f"theta={show(start.theta, 80)}, omega={show(start.omega, 80)}"
+    pairs = isinstance(start.theta, (tuple, list)) and isinstance(start.omega, (tuple, list))
+    if not pairs or len(start.theta) != 2 or len(start.omega) != 2:
+        raise InputError(source, "start", shown, "two joint angles (rad) and two joint velocities (rad/s)")
+    # a file's values (deg, deg/s) read as radians(x): each range is compared as that
+    angle, rate = BOUNDS["angle"][0], BOUNDS["angular_velocity"][0]
+    in_rad = [Bound(math.radians(b.low), math.radians(b.high), f"{unit} (a file's {b.describe()})")
+              for b, unit in ((angle, "rad"), (rate, "rad/s"))]  # fmt: skip
+    theta = check_vector(list(start.theta), source, "start.theta", within=in_rad[0])
+    omega = check_vector(list(start.omega), source, "start.omega", within=in_rad[1])
     if device.limits is not None and (problem := device.limits.problem(*theta)) is not None:
         raise InputError(source, "start.theta", show(theta), f"a pose within the joint limits ({problem})")
     if device.is_singular(*theta):
         raise InputError(source, "start.theta", show(theta),
                          f"a pose whose elbow angle θ2 − θ1 is not 0° or 180° ({Device.SINGULAR})")  # fmt: skip
-    bound = BOUNDS["angular_velocity"][0]  # (deg/s) a file's value w reads as radians(w): compared as that
-    if not all(math.radians(bound.low) <= w <= math.radians(bound.high) for w in omega):
-        raise InputError(source, "start.omega", show(omega), f"joint velocities in {bound.describe()} (as rad/s)")
+    return Start(theta, omega)
 
 
 def _start(f: Fields, device: Device) -> Start:

@@ -176,7 +176,8 @@ class Session:
         if start is None and isinstance(device, Device):
             start = Start(device.inverse_kinematics(0.0, 0.40))
         hand, script = hand or HandParams(), script or HandScript()
-        check_session_inputs(f"Session {show(name, 60)}", device, dt, seed, noise, sensors_ideal, start, hand, script)
+        dt, seed, noise, sensors_ideal, start, hand, script = check_session_inputs(
+            f"Session {show(name, 60)}", device, dt, seed, noise, sensors_ideal, start, hand, script)  # as read
         self.device = device
         self.path = path
         self.law = law

@@ -17,7 +17,7 @@ from pter_lab.batch.control import make_batch_law
 from pter_lab.batch.session import BatchSession
 from pter_lab.control import make_law
 from pter_lab.errors import InputError
-from pter_lab.physics.hand import HandParams, HandScript, TargetKey
+from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey
 from pter_lab.scenario import Controller, Scenario, Start
 from pter_lab.session import Session
 from pter_lab.users import UserSpec
@@ -41,11 +41,15 @@ BAD = [  # (changes, field named, words of what was expected)
     ({"name": ""}, "name", "a name with visible text"),
     ({"name": "a\nb"}, "name", ""),
     ({"sensors_ideal": 1}, "sensors_ideal", "True or False"),
-    ({"start": Start((math.nan, 1.0))}, "start", "two finite joint angles"),
-    ({"start": Start((0.5, 2.0), (math.inf, 0.0))}, "start", "two finite joint angles"),
+    ({"start": Start((math.nan, 1.0))}, "start.theta[0]", "a finite number"),
+    ({"start": Start((0.5, 2.0), (math.inf, 0.0))}, "start.omega[0]", "a finite number"),
+    ({"start": Start(("0.45", "2.19"))}, "start.theta[0]", "a number"),
+    ({"start": Start((0.5, 2.0), (True, False))}, "start.omega[0]", "a number"),
+    ({"start": Start((0.5,))}, "start", "two joint angles (rad) and two joint velocities"),
     ({"start": Start((1.0, 1.0))}, "start.theta", "within the joint limits"),
     ({"start": Start((3.0, 5.0))}, "start.theta", "within the joint limits"),
-    ({"start": Start((0.5, 2.0), (700.0, 0.0))}, "start.omega", "joint velocities in [-36000, 36000] deg/s"),
+    ({"start": Start((0.5, 2.0), (700.0, 0.0))}, "start.omega[0]", "<= 628.319 (in [-628.319, 628.319] rad/s (a "
+     "file's [-36000, 36000] deg/s))"),
     ({"start": (0.5, 2.0)}, "start", "a pter_lab.scenario.Start"),
     ({"hand": HandParams(stiffness=-1.0)}, "hand.stiffness", ">= 0"),
     ({"hand": HandParams(damping=math.nan)}, "hand.damping", "a finite number"),
@@ -60,6 +64,13 @@ BAD = [  # (changes, field named, words of what was expected)
     ({"controller": Controller("impedance", "cone", {"stifness": 5.0})}, "controller.params.stifness", ""),
     ({"user": UserSpec(seed=-3)}, "user.seed", ""),
     ({"device": "default"}, "device", "a pter_lab.physics.device.Device"),
+    ({"path": "paths/square.yaml"}, "path", "None or a pter_lab.paths path"),
+    ({"source": 3}, "source", "a str"),
+    ({"script": HandScript((), (ScriptedForce(0.0, 1.0),))}, "hand.forces[0]", "exactly one of `constant` or"),
+    ({"script": HandScript(forces=(ScriptedForce(0.0, 1.0, constant=(1.0, 0.0), push_toward=(0.0, 0.4)),))},
+     "hand.forces[0]", "exactly one of `constant` or"),
+    ({"user": UserSpec(seed=4), "script": HandScript(), "hand": HandParams(stiffness=-1e9)}, "hand.stiffness",
+     ">= 0"),
 ]
 
 
@@ -68,7 +79,8 @@ def test_a_scenario_built_in_python_is_checked_as_its_file_is(changes, field, ex
     with pytest.raises(InputError) as err:
         replace(SQUARE, **changes)
     text = str(err.value)
-    assert text.startswith(f"Scenario built in Python (from {SQUARE.source}): ")
+    source = changes.get("source", SQUARE.source)
+    assert text.startswith(f"Scenario built in Python (from {source}): "), text
     assert f": {field}: found " in text and expected in text, text
 
 
@@ -142,3 +154,54 @@ def test_a_built_scenario_is_refused_or_is_one_its_file_would_load_as(tmp_path_f
     f.write_text(yaml.safe_dump(sc_dict), encoding="utf-8")
     back = Scenario.from_yaml(f)
     assert (back.seed, back.dt, back.duration) == (sc.seed, sc.dt, sc.duration)
+
+
+def test_a_built_scenario_keeps_its_values_as_read():
+    """numpy's numbers become Python's (a Session seeds its noise with the seed, a file is
+    written of it); a script of lists is copied into tuples, so changing a list later changes
+    nothing the scenario holds, and the next scenario built of it is checked again."""
+    sc = replace(SQUARE, seed=np.int64(3), dt=np.float64(0.002), start=Start((np.float64(SQUARE.start.theta[0]),
+                                                                                SQUARE.start.theta[1])))  # fmt: skip
+    assert type(sc.seed) is int and type(sc.dt) is float and type(sc.start.theta[0]) is float
+    Session.from_scenario(sc).step()
+    Session(sc.device, sc.path, make_law("free", sc.device, sc.path), seed=np.int64(5)).step()
+    import yaml
+
+    assert yaml.safe_load(yaml.safe_dump(sc.to_dict()))["seed"] == 3  # (what save writes)
+    at = [0.0, 0.4]
+    script = HandScript((TargetKey(0.0, at), TargetKey(1.0, (0.1, 0.4))))
+    built = replace(SQUARE, script=script)
+    at[0] = math.nan
+    assert built.script.targets[0].at == (0.0, 0.4) and isinstance(built.script.targets[0].at, tuple)
+    with pytest.raises(InputError, match=r"hand.targets\[0\].at\[0\]: found nan"):
+        replace(SQUARE, script=script, seed=1)
+
+
+def test_a_start_beyond_a_files_angles_is_refused_on_a_device_without_limits():
+    free = replace(SQUARE.device, limits=None)
+    with pytest.raises(InputError, match=r"start.theta\[0\]: found .*expected a number <= 12.5664"):
+        replace(SQUARE, device=free, start=Start((math.radians(5000), math.radians(5090))))
+
+
+def test_the_law_a_run_switches_to_takes_the_options_and_a_law_without_translator_drops_it(tmp_path, capsys):
+    from pter_lab.cli import main
+
+    assert main(["run", str(REPO / "scenarios" / "free_drag.yaml"), "--law", "impedance", "--estimator", "kalman",
+                 "--json", str(tmp_path / "m.json")]) == 0  # fmt: skip
+    capsys.readouterr()
+    s = Session.from_scenario(SQUARE, law="damping", translator="cone")  # the browser's restart passes its dropdown
+    assert type(s.law).__name__ == "Damping"
+    b = BatchSession.from_scenarios([SQUARE, SQUARE], law="damping", translator="cone")
+    assert b.n == 2
+
+
+def test_a_batch_refuses_a_flag_that_is_not_a_bool_and_lists_of_the_wrong_length():
+    dev, path = SQUARE.device, SQUARE.path
+    devices, paths = [dev] * 2, [path] * 2
+    law = make_batch_law("damping", devices, paths, {}, [None] * 2, 0.001, 2)
+    with pytest.raises(InputError, match=r"^BatchSession member 0: sensors_ideal: found 'no', expected True or False"):
+        BatchSession(devices, paths, law, sensors_ideal="no")
+    assert BatchSession(devices, paths, law, sensors_ideal=[np.True_, False]).sensors_ideal.tolist() == [True, False]
+    for key in ("starts", "hands", "scripts"):
+        with pytest.raises(ValueError, match=f"1 {key} for 2 members"):
+            BatchSession(devices, paths, law, **{key: [None]})

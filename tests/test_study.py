@@ -399,6 +399,7 @@ def test_sweep_picks_on_training_users_and_reports_held_out_users(tmp_path):
     report = (tmp_path / "report.md").read_text(encoding="utf-8")
     assert "**A pick on few users (n = 2).** The candidates' means above are over 2 training users" in report
     assert "A pick on few users" not in report_markdown({**s, "n_train": FEW_USERS})
+    assert "on 1 training user (mean" in report_markdown({**s, "n_train": 1})
 
 
 def test_bundled_study_compares_every_passive_law_and_the_twin_and_runs_small(tmp_path):

@@ -656,6 +656,32 @@ def test_an_out_folder_of_another_study_is_refused_unless_replace(tmp_path, caps
     assert (o / "results.csv").read_bytes() == before["results.csv"]
 
 
+def test_results_no_summary_names_are_not_replaced_but_an_interrupted_folder_is_free(tmp_path, capsys):
+    """A folder with a results.csv whose summary.json is missing, corrupt or not a mapping is
+    refused (whose results they are cannot be told), unless --replace; a folder holding only
+    chunks (a study stopped before its outputs) is taken, its chunks kept."""
+    a = write(tmp_path, tiny(), "a.yaml")
+    b = write(tmp_path, tiny(users=3), "b.yaml")
+    o = tmp_path / "o"
+    assert run([str(a), "--out", str(o), "--quiet"], capsys)[0] == 0
+    before = (o / "results.csv").read_bytes()
+    for damage in ("{", "[1, 2]", '{"source_path": 5}', None):
+        if damage is None:
+            (o / "summary.json").unlink()
+        else:
+            (o / "summary.json").write_text(damage, encoding="utf-8")
+        bad([str(b), "--out", str(o), "--quiet"], capsys, f"--out: found {o}, which holds a results.csv but no "
+            "summary.json that names its study", "or --replace")  # fmt: skip
+        assert (o / "results.csv").read_bytes() == before
+    assert run([str(b), "--out", str(o), "--quiet", "--replace"], capsys)[0] == 0
+    for name in ("results.csv", "summary.json", "report.md"):
+        (o / name).unlink()
+    chunks = sorted(p.name for p in (o / "chunks").iterdir())
+    assert run([str(a), "--out", str(o), "--quiet"], capsys)[0] == 0  # only chunks: free, and they stay
+    assert set(chunks) <= {p.name for p in (o / "chunks").iterdir()}
+    assert (o / "results.csv").read_bytes() == before
+
+
 def test_export_says_when_the_study_ran_on_other_code(clean, tmp_path, capsys, monkeypatch):
     """A row replays exactly with the code that computed it (summary.json's `software`): an
     export from another code's study is written, and stderr says the replay may differ."""

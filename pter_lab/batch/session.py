@@ -219,31 +219,32 @@ class BatchSession:
         self.devices = tuple(devices)
         self.paths = tuple(paths)
         self.law = law
-        self.dt = dt
-        self.hands = tuple(h or HandParams() for h in (hands or [None] * n))
-        self.scripts = tuple(s or HandScript() for s in (scripts or [None] * n))
-        ideal = np.broadcast_to(np.asarray(sensors_ideal, dtype=bool), (n,)).copy()
-        self.sensors_ideal = ideal
-        if isinstance(noise, str):  # one generator for every member
-            noise = (noise,) * n
-        self.noise = None if noise is None or set(noise) == {DEFAULT_NOISE} else tuple(noise)
+        one = not isinstance(sensors_ideal, (list, tuple, np.ndarray))  # one flag for all, or N
+        per = {
+            "hands": hands or [None] * n, "scripts": scripts or [None] * n, "starts": starts or [None] * n,
+            "seeds": seeds if seeds is not None else [0] * n,
+            "noise": (noise,) * n if isinstance(noise, str) else noise if noise is not None else [DEFAULT_NOISE] * n,
+            "sensors_ideal": [sensors_ideal] * n if one else sensors_ideal,
+        }  # fmt: skip
+        for key, values in per.items():
+            if len(values) != n:
+                raise ValueError(f"{len(values)} {key} for {n} members")
+        members = []
+        for i, d in enumerate(self.devices):  # each member as a scalar Session checks its inputs
+            start = per["starts"][i] or (Start(d.inverse_kinematics(0.0, 0.40)) if isinstance(d, Device) else None)
+            members.append(check_session_inputs(
+                f"BatchSession member {i}", d, dt, per["seeds"][i], per["noise"][i], per["sensors_ideal"][i], start,
+                per["hands"][i] or HandParams(), per["scripts"][i] or HandScript()))  # fmt: skip
+        dts, seeds_read, noise_read, ideal_read, starts_read, hands_read, scripts_read = list(zip(*members)) or [()] * 7
+        self.dt = dts[0] if n else dt  # as read (one dt for all)
+        self.hands, self.scripts, self.starts = tuple(hands_read), tuple(scripts_read), tuple(starts_read)
+        self.sensors_ideal = np.array(ideal_read, dtype=bool)
+        self.seeds = tuple(int(s) for s in seeds_read)
+        self.noise = None if set(noise_read) <= {DEFAULT_NOISE} else tuple(noise_read)
         """The members' sensor-noise generators (None: the default for all)."""
-        if noise is not None and len(noise) != n:
-            raise ValueError(f"{len(noise)} noise generators for {n} members")
-        self.starts = tuple(
-            s or Start(d.inverse_kinematics(0.0, 0.40)) for s, d in zip(starts or [None] * n, self.devices)
-        )
-        seeds = seeds if seeds is not None else [0] * n
-        if len(seeds) != n:
-            raise ValueError(f"{len(seeds)} seeds for {n} members")
-        for i in range(n):  # each member as a scalar Session checks its inputs (not when from_scenarios)
-            check_session_inputs(f"BatchSession member {i}", self.devices[i], dt, seeds[i],
-                                 noise[i] if noise is not None else DEFAULT_NOISE, bool(ideal[i]), self.starts[i],
-                                 self.hands[i], self.scripts[i])  # fmt: skip
-        self.seeds = tuple(int(s) for s in seeds)
         self.stops = stops
         self.names = tuple(names or ["session"] * n)
-        self.device = BatchDevice.from_devices(self.devices, dt, reuse=getattr(law, "device_stack", None))
+        self.device = BatchDevice.from_devices(self.devices, self.dt, reuse=getattr(law, "device_stack", None))
         self.hand = BatchHand(self.hands, self.scripts)
         self.users = users
         self.reset()

@@ -81,13 +81,21 @@ def _check_out(out: Path, source: str, given: bool) -> None:
     from pter_lab.study.outputs import read_summary
 
     theirs = read_summary(out).get("source_path")  # resolved when written (a `source` is as typed)
-    if not isinstance(theirs, str) or theirs == os.path.realpath(source):
+    if theirs == os.path.realpath(source):
         return
+    if isinstance(theirs, str):
+        what = f"the results of {theirs[:300]!r}"
+    else:  # results that no readable summary names: not replaced either
+        held = [n for n in ("results.csv", "report.md") if os.path.lexists(out / n)]
+        if not held:  # nothing, or only chunks (an interrupted study's: they stay, reused by their trials)
+            return
+        what = (f"a {held[0]} but no summary.json that names its study (missing, unreadable, or from before "
+                "summaries named their study file)")
     if given:
-        raise InputError("command line", "--out", f"{out}, which holds the results of {theirs[:300]!r}",
-                         "a folder for this study (or --replace, to replace those results "
-                         "with this study's)")  # fmt: skip
-    raise InputError("command line", "--out", f"nothing, so {out}, which holds the results of {theirs[:300]!r}",
+        raise InputError("command line", "--out", f"{out}, which holds {what}",
+                         "a folder for this study (or --replace, to replace those results with this "
+                         "study's)")  # fmt: skip
+    raise InputError("command line", "--out", f"nothing, so {out}, which holds {what}",
                      "an --out folder for this study (the default is the study file's name; or --replace)")  # fmt: skip
 
 

@@ -292,7 +292,7 @@ def _families(s: dict, base: str) -> dict[str, int]:
 def _families_text(fams: dict[str, int], others: int) -> str:
     """:func:`_families` in words."""
     if all(f == others for f in fams.values()):
-        return f"all {others} other conditions"
+        return "the 1 other condition" if others == 1 else f"all {others} other conditions"
     parts = [f"{METRICS[m][2]}: {f}" for m, f in fams.items() if f != others]
     return (f"{others} other conditions; fewer where a condition's differences are all zero (no test, —): "
             + "; ".join(parts))
@@ -344,7 +344,8 @@ def report_markdown(summary: dict) -> str:
     if s.get("sweep"):
         sw = s["sweep"]
         objective = md_text(sw["objective"])
-        lines += ["", f"## Sweep: {objective} on {s['n_train']} training users (mean; lower is better)", ""]
+        plural = "s" * (s["n_train"] != 1)
+        lines += ["", f"## Sweep: {objective} on {s['n_train']} training user{plural} (mean; lower is better)", ""]
         lines += ["| candidate | mean |", "|---|---|"]
         for name, v in sorted(sw["training_means"].items(), key=lambda kv: kv[1]):
             mark = " **(picked)**" if name == sw["best"] else ""

@@ -122,7 +122,7 @@ def test_ideal_sensors_every_bundled_scenario_same_trajectory_and_metrics(law, t
 
 @pytest.mark.parametrize(
     "law, translator, params",
-    [("impedance", "cone", None), ("damping", None, None), ("manual", None, MANUAL)],
+    [("impedance", "cone", None), ("damping", "cone", None), ("manual", None, MANUAL)],
 )
 def test_realistic_sensors_first_half_second_agree(law, translator, params):
     """Each member draws its own seeded noise stream; until the first quantisation flip the
