@@ -440,8 +440,11 @@ def check_geometric(tau, directions, c_max):
     if viol > 1e-8:
         assert not r.region_found
         assert status == 2
-    if status == 0 and viol == 0.0:
-        assert r.region_found
+    if status == 0 and viol == 0.0 and not r.region_found:
+        # HiGHS takes a torque within its feasibility tolerance of Z as in Z; the exact test does
+        # not (tau = (1e-15, 4.5e-5) with brake 2 alone: no τ1 but 0 is reachable)
+        gap = float(np.hypot(*(nearest_lsq(tau, directions, c_max) - np.asarray(tau, float))))
+        assert gap <= 1e-9 * sc, f"linprog finds {tau} in Z, geometric does not, {gap / sc:.2e} of the scale off"
     if r.region_found:
         # the point of least total capacity (the LP optimum)
         assert status == 0
@@ -570,3 +573,9 @@ def test_cone_reaches_at_least_as_often():
     print(f"reachable out of {n}: {counts}")
     assert counts["cone"] >= counts["geometric"] and counts["cone"] >= counts["naive"]
     assert counts["naive"] < counts["cone"]
+
+
+def test_a_torque_linprog_cannot_tell_from_z_is_judged_exactly():
+    """Found by the property test above: HiGHS's tolerance takes τ1 = 1e-15 as 0."""
+    r = check_geometric((1e-15, 4.5249039029536676e-05), (-1.0, -1.0, -1.0, -1.0), (0.0, 1.0, 0.0, 0.0))
+    assert not r.region_found and r.tau_achieved == (0.0, 4.5249039029536676e-05)

@@ -86,10 +86,9 @@ def _check_out(out: Path, source: str, given: bool) -> None:
     if isinstance(theirs, str):
         what = f"the results of {theirs[:300]!r}"
     else:  # results that no readable summary names: not replaced either
-        held = [n for n in ("results.csv", "report.md") if os.path.lexists(out / n)]
-        if not held:  # nothing, or only chunks (an interrupted study's: they stay, reused by their trials)
-            return
-        what = (f"a {held[0]} but no summary.json that names its study (missing, unreadable, or from before "
+        if not os.path.isfile(out / "results.csv"):  # nothing, or only chunks (an interrupted study's: they
+            return  # stay, reused by their trials), or something no study writes (named as such later)
+        what = ("a results.csv but no summary.json that names its study (missing, unreadable, or from before "
                 "summaries named their study file)")
     if given:
         raise InputError("command line", "--out", f"{out}, which holds {what}",
