@@ -551,6 +551,7 @@ def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_ST
     line without control characters (names are shown in the terminal and the browser)."""
     if not isinstance(value, str):
         raise InputError(source, field, show(value), "a string")
+    value = str.__str__(value)  # the characters themselves (a str subclass, e.g. numpy's, may show others)
     try:
         value.encode("utf-8")
     except UnicodeEncodeError:

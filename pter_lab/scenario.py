@@ -35,13 +35,14 @@ naming this file and the field.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import weakref
 from collections.abc import Iterator
 from contextvars import ContextVar
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
@@ -50,10 +51,12 @@ from pter_lab.config import (
     BOUNDS,
     MAX_FORCES,
     MAX_RECORDED_STEPS,
+    MAX_SEED,
     MAX_STEPS,
     MAX_TARGETS,
     Bound,
     Fields,
+    check_integer,
     check_vector,
     load_yaml,
     show,
@@ -62,7 +65,8 @@ from pter_lab.errors import InputError
 from pter_lab.physics.device import BUILT_IN_DEVICES, Device
 from pter_lab.physics.hand import HandParams, HandScript, ScriptedForce, TargetKey, check_arm_step
 from pter_lab.physics.noise import DEFAULT_NOISE, NOISE_GENERATORS
-from pter_lab.users import UserSpec, check_correction_step
+from pter_lab.users import FollowerParams, UserSpec, check_correction_step
+from pter_lab.users.population import check_follower_params
 
 
 @dataclass(frozen=True)
@@ -292,29 +296,41 @@ def _sensors_flag(value: Any, source: str) -> str:
     return "ideal" if value else "realistic"
 
 
-SessionInputs = tuple[float, int, str, bool, Start, HandParams, HandScript]
-"""``dt, seed, noise, sensors_ideal, start, hand, script`` as :func:`check_session_inputs` read them."""
+class SessionInputs(NamedTuple):
+    """What :func:`check_session_inputs` read."""
+
+    name: str
+    dt: float
+    seed: int
+    noise: str
+    sensors_ideal: bool
+    start: Start
+    hand: HandParams
+    script: HandScript
 
 
-def check_session_inputs(source: str, device: Any, dt: Any, seed: Any, noise: Any, sensors_ideal: Any, start: Any,
-                         hand: Any, script: Any) -> SessionInputs:  # fmt: skip
+def check_session_inputs(source: str, device: Any, *, name: Any, dt: Any, seed: Any, noise: Any, sensors_ideal: Any,
+                         start: Any, hand: Any, script: Any, follower: Any = None) -> SessionInputs:  # fmt: skip
     """What :class:`~pter_lab.session.Session` (and each member of a batch) takes directly, by
-    a scenario file's rules: ``dt``, ``seed``, ``noise``, the sensors flag, the start pose
-    (rad, rad/s), the hand's coupling and script, and the hand's step limit on ``device``.
-    Returns them as read (``dt, seed, noise, sensors_ideal, start, hand, script``: plain
-    numbers, tuples); raises an :class:`~pter_lab.errors.InputError` from ``source`` naming
-    the argument. Inside :func:`checked_inputs`, returns them as given."""
+    a scenario file's rules: the name, ``dt``, ``seed``, ``noise``, the sensors flag, the start
+    pose (rad, rad/s), the hand's coupling and script, the hand's step limit on ``device``,
+    and a simulated follower's ``(params, seed)`` if it has one (:func:`check_follower`).
+    Returns them as read (plain numbers and strings, tuples); raises an
+    :class:`~pter_lab.errors.InputError` from ``source`` naming the argument. Inside
+    :func:`checked_inputs`, returns them as given."""
     if _TRUSTED.get():
-        return dt, seed, noise, sensors_ideal, start, hand, script
+        return SessionInputs(name, dt, seed, noise, sensors_ideal, start, hand, script)
     _check_types(source, device=device, start=start, hand=hand, script=script)
     ideal = _sensors_flag(sensors_ideal, source) == "ideal"
     known = _known(script)
     try:
-        data = {"dt": dt, "seed": seed, "noise": noise, "hand": hand_dict(hand, HandScript() if known else script)}
+        data = {"name": name, "dt": dt, "seed": seed, "noise": noise,
+                "hand": hand_dict(hand, HandScript() if known else script)}  # fmt: skip
     except (TypeError, ValueError, AttributeError) as exc:
         raise InputError(source, "hand", f"a hand or script that does not form a scenario's `hand:` ({exc})",
                          "the types of HandParams and HandScript") from None  # fmt: skip
     f = Fields(data, source)
+    name = f.name("name", blank="a name with visible text")
     dt = f.number("dt", within="dt")
     seed = f.integer("seed", within="seed")
     noise = f.string("noise", choices=NOISE_GENERATORS)
@@ -324,8 +340,22 @@ def check_session_inputs(source: str, device: Any, dt: Any, seed: Any, noise: An
     if script.targets:
         check_arm_step(hand, device.least_handle_mass(), dt, source, "hand")
     f.done()
+    if follower is not None:
+        check_follower(*follower, device, dt, source)
     _remember(script)
-    return dt, seed, noise, ideal, start, hand, script
+    return SessionInputs(name, dt, seed, noise, ideal, start, hand, script)
+
+
+def check_follower(params: Any, seed: Any, device: Device, dt: float, source: str, field: str = "user") -> None:
+    """A simulated follower given in Python (``Follower(params, seed)``, a batch's
+    ``BatchFollowers``) by a scenario's ``user:`` rules: its parameters within their ranges,
+    its seed, its correction time constant against ``dt``, its arm's step limit on ``device``."""
+    if not isinstance(params, FollowerParams):
+        raise InputError(source, f"{field}.params", f"a {type(params).__name__}", "a pter_lab.users.FollowerParams")
+    check_follower_params(dataclasses.asdict(params), source, f"{field}.params")
+    check_integer(seed, source, f"{field}.seed", minimum=0, maximum=MAX_SEED)
+    check_correction_step(params.correction_tau, dt, source, f"{field}.params.correction_tau")
+    check_arm_step(params, device.least_handle_mass(), dt, source, f"{field}.params")
 
 
 def _check_types(source: str, **values: Any) -> None:
@@ -417,7 +447,7 @@ def _check_start(start: Start, device: Device, source: str) -> Start:
     """A built scenario's start pose (rad, rad/s) by the rules of a file's `start:`; returns it
     as read (tuples of floats)."""
     shown = f"theta={show(start.theta, 80)}, omega={show(start.omega, 80)}"
-    pairs = isinstance(start.theta, (tuple, list)) and isinstance(start.omega, (tuple, list))
+    pairs = isinstance(start.theta, (tuple, list, np.ndarray)) and isinstance(start.omega, (tuple, list, np.ndarray))
     if not pairs or len(start.theta) != 2 or len(start.omega) != 2:
         raise InputError(source, "start", shown, "two joint angles (rad) and two joint velocities (rad/s)")
     # a file's values (deg, deg/s) read as radians(x): each range is compared as that

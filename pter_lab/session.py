@@ -26,6 +26,7 @@ from pter_lab.physics.ledger import EnergyLedger
 from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.physics.sensors import Reading, Sensors
 from pter_lab.scenario import Scenario, Start, check_session_inputs, checked_inputs
+from pter_lab.users.follower import Follower
 
 # One row per step, after the step. omega1/omega2 are the step velocity (θ_{k+1} − θ_k)/h, the
 # velocity that moved the angles (exactly 0 for a stuck brake), not the integrator's node
@@ -176,8 +177,10 @@ class Session:
         if start is None and isinstance(device, Device):
             start = Start(device.inverse_kinematics(0.0, 0.40))
         hand, script = hand or HandParams(), script or HandScript()
-        dt, seed, noise, sensors_ideal, start, hand, script = check_session_inputs(
-            f"Session {show(name, 60)}", device, dt, seed, noise, sensors_ideal, start, hand, script)  # as read
+        name, dt, seed, noise, sensors_ideal, start, hand, script = check_session_inputs(
+            f"Session {show(name, 60)}", device, name=name, dt=dt, seed=seed, noise=noise,
+            sensors_ideal=sensors_ideal, start=start, hand=hand, script=script,
+            follower=(user.params, user.seed) if isinstance(user, Follower) else None)  # as read
         self.device = device
         self.path = path
         self.law = law

@@ -205,3 +205,62 @@ def test_a_batch_refuses_a_flag_that_is_not_a_bool_and_lists_of_the_wrong_length
     for key in ("starts", "hands", "scripts"):
         with pytest.raises(ValueError, match=f"1 {key} for 2 members"):
             BatchSession(devices, paths, law, **{key: [None]})
+
+
+def test_a_follower_given_directly_is_checked_as_a_scenarios_user():
+    """`Session(user=Follower(...))` and `BatchSession(users=BatchFollowers(...))` take a
+    follower's parameters, seed, correction time and arm by a scenario's `user:` rules."""
+    from pter_lab.batch.users import BatchFollowers
+    from pter_lab.users import Follower, FollowerParams
+
+    dev, path = SQUARE.device, SQUARE.path
+    law = make_law("free", dev, path)
+    Session(dev, path, law, user=Follower(FollowerParams(), 3)).step()
+    for bad, field in (({"stiffness": 1e6}, "user.params.stiffness"), ({"delay": -0.5}, "user.params.delay"),
+                       ({"speed": math.nan}, "user.params.speed"), ({"correction_tau": 1e-4},
+                       "user.params.correction_tau")):  # fmt: skip
+        with pytest.raises(InputError, match=rf"^Session 'session': {re.escape(field)}: found "):
+            Session(dev, path, law, user=Follower(FollowerParams(**bad), 3))
+    with pytest.raises(InputError, match=r"user.seed: found -1"):
+        Session(dev, path, law, user=_follower_with_seed(-1))
+    blaw = make_batch_law("free", [dev] * 2, [path] * 2, {}, [None] * 2, 0.001, 2)
+    with pytest.raises(InputError, match=r"^BatchSession member 1: user.params.stiffness: found 1000000"):
+        BatchSession([dev] * 2, [path] * 2, blaw, users=BatchFollowers([FollowerParams(), FollowerParams(
+            stiffness=1e6)], [0, 1]))  # fmt: skip
+
+
+def _follower_with_seed(seed):
+    from pter_lab.users import Follower, FollowerParams
+
+    f = Follower(FollowerParams(), 0)
+    f.seed = seed  # (its constructor takes int(seed) as given)
+    return f
+
+
+def test_names_and_flags_of_a_session_and_a_batch_are_checked_and_kept_as_plain_text():
+    dev, path = SQUARE.device, SQUARE.path
+    law = make_law("free", dev, path)
+    with pytest.raises(InputError, match=r"^Session 'a\\x1bb': name: found 'a\\x1bb'"):
+        Session(dev, path, law, name="a\x1bb")
+
+    class Hidden(str):
+        def __iter__(self):
+            return iter("fine")
+
+    with pytest.raises(InputError, match=r"control or format character U\+001B"):
+        replace(SQUARE, name=Hidden("evil\x1b[2J"))
+    assert type(replace(SQUARE, name=np.str_("numpy name")).name) is str
+    assert type(Session(dev, path, law, noise=np.str_("philox")).noise) is str
+    blaw = make_batch_law("free", [dev] * 2, [path] * 2, {}, [None] * 2, 0.001, 2)
+    with pytest.raises(ValueError, match="1 names for 2 members"):
+        BatchSession([dev] * 2, [path] * 2, blaw, names=["a"])
+    with pytest.raises(InputError, match=r"^BatchSession member 1: name: found"):
+        BatchSession([dev] * 2, [path] * 2, blaw, names=["a", "\x1b[2J"])
+    with pytest.raises(InputError, match=r"^BatchSession: stops: found 'no', expected True or False"):
+        BatchSession([dev] * 2, [path] * 2, blaw, stops="no")
+
+
+def test_a_start_of_numpy_arrays_is_a_start():
+    sc = replace(SQUARE, start=Start(np.radians([30.0, 120.0]), np.zeros(2)))
+    assert sc.start == Start((math.radians(30.0), math.radians(120.0)), (0.0, 0.0))
+    assert all(type(v) is float for v in (*sc.start.theta, *sc.start.omega))

@@ -66,6 +66,18 @@ def corners(directions, c_max) -> np.ndarray:
     return np.array(pts)
 
 
+def depth_in_z(tau, directions, c_max) -> float:
+    """How far ``tau`` lies inside the zonogon Z, from its nearest edge (0 outside it or on a
+    Z with no inside: a segment or a point); by the convex hull of its corners."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(corners(directions, c_max))
+    except (QhullError, ValueError):  # fewer than 3 corners, or all on one line
+        return 0.0
+    return max(0.0, -float(np.max(hull.equations[:, :2] @ np.asarray(tau, float) + hull.equations[:, 2])))
+
+
 def nearest_lsq(tau, directions, c_max) -> np.ndarray:
     """Nearest point of the zonogon by scipy's bounded least squares (BVLS)."""
     act = active(directions, c_max)
@@ -442,9 +454,10 @@ def check_geometric(tau, directions, c_max):
         assert status == 2
     if status == 0 and viol == 0.0 and not r.region_found:
         # HiGHS takes a torque within its feasibility tolerance of Z as in Z; the exact test does
-        # not (tau = (1e-15, 4.5e-5) with brake 2 alone: no τ1 but 0 is reachable)
-        gap = float(np.hypot(*(nearest_lsq(tau, directions, c_max) - np.asarray(tau, float))))
-        assert gap <= 1e-9 * sc, f"linprog finds {tau} in Z, geometric does not, {gap / sc:.2e} of the scale off"
+        # not (tau = (1e-15, 4.5e-5) with brake 2 alone: no τ1 but 0 is reachable). Only a torque
+        # that near Z's edge (or a Z with no inside) may part them: deeper inside, a miss is a bug
+        depth = depth_in_z(tau, directions, c_max)
+        assert depth <= 1e-9 * sc, f"geometric finds no region for {tau}, {depth / sc:.2e} of the scale inside Z"
     if r.region_found:
         # the point of least total capacity (the LP optimum)
         assert status == 0
@@ -579,3 +592,13 @@ def test_a_torque_linprog_cannot_tell_from_z_is_judged_exactly():
     """Found by the property test above: HiGHS's tolerance takes τ1 = 1e-15 as 0."""
     r = check_geometric((1e-15, 4.5249039029536676e-05), (-1.0, -1.0, -1.0, -1.0), (0.0, 1.0, 0.0, 0.0))
     assert not r.region_found and r.tau_achieved == (0.0, 4.5249039029536676e-05)
+
+
+def test_the_depth_inside_z_is_the_distance_to_its_nearest_edge():
+    """The reference the linprog check leans on: on brakes 1 and 2 alone Z is the box [0, 1]²
+    (for negative slip directions), and a segment when only one acts."""
+    box = ((-1.0, -1.0, 0.0, 0.0), (1.0, 1.0, 0.0, 0.0))
+    assert depth_in_z((0.3, 0.5), *box) == pytest.approx(0.3, abs=1e-12)
+    assert depth_in_z((0.9, 0.5), *box) == pytest.approx(0.1, abs=1e-12)
+    assert depth_in_z((1.5, 0.5), *box) == 0.0
+    assert depth_in_z((0.0, 0.5), (-1.0, -1.0, -1.0, -1.0), (0.0, 1.0, 0.0, 0.0)) == 0.0

@@ -34,6 +34,9 @@ from pter_lab.batch.hand import BatchHand
 from pter_lab.batch.ledger import BatchLedger
 from pter_lab.batch.pymath import hypot_array
 from pter_lab.batch.sensors import BatchSensors
+from pter_lab.batch.users import BatchFollowers
+from pter_lab.config import show
+from pter_lab.errors import InputError
 from pter_lab.paths.base import BRANCH_JUMP
 from pter_lab.physics.device import Device
 from pter_lab.physics.hand import HandParams, HandScript
@@ -220,30 +223,40 @@ class BatchSession:
         self.paths = tuple(paths)
         self.law = law
         one = not isinstance(sensors_ideal, (list, tuple, np.ndarray))  # one flag for all, or N
+
+        def each(values: Any, default: Any) -> Any:
+            return values if values is not None else [default] * n
+
         per = {
-            "hands": hands or [None] * n, "scripts": scripts or [None] * n, "starts": starts or [None] * n,
-            "seeds": seeds if seeds is not None else [0] * n,
-            "noise": (noise,) * n if isinstance(noise, str) else noise if noise is not None else [DEFAULT_NOISE] * n,
-            "sensors_ideal": [sensors_ideal] * n if one else sensors_ideal,
+            "hands": each(hands, None), "scripts": each(scripts, None), "starts": each(starts, None),
+            "seeds": each(seeds, 0), "noise": (noise,) * n if isinstance(noise, str) else each(noise, DEFAULT_NOISE),
+            "sensors_ideal": [sensors_ideal] * n if one else sensors_ideal, "names": each(names, "session"),
         }  # fmt: skip
         for key, values in per.items():
             if len(values) != n:
                 raise ValueError(f"{len(values)} {key} for {n} members")
+        if not isinstance(stops, (bool, np.bool_)):
+            raise InputError("BatchSession", "stops", show(stops), "True or False")
+        followers = users if isinstance(users, BatchFollowers) else None
+        if followers is not None and followers.n != n:
+            raise ValueError(f"{followers.n} followers for {n} members")
         members = []
         for i, d in enumerate(self.devices):  # each member as a scalar Session checks its inputs
             start = per["starts"][i] or (Start(d.inverse_kinematics(0.0, 0.40)) if isinstance(d, Device) else None)
             members.append(check_session_inputs(
-                f"BatchSession member {i}", d, dt, per["seeds"][i], per["noise"][i], per["sensors_ideal"][i], start,
-                per["hands"][i] or HandParams(), per["scripts"][i] or HandScript()))  # fmt: skip
-        dts, seeds_read, noise_read, ideal_read, starts_read, hands_read, scripts_read = list(zip(*members)) or [()] * 7
+                f"BatchSession member {i}", d, name=per["names"][i], dt=dt, seed=per["seeds"][i],
+                noise=per["noise"][i], sensors_ideal=per["sensors_ideal"][i], start=start,
+                hand=per["hands"][i] or HandParams(), script=per["scripts"][i] or HandScript(),
+                follower=None if followers is None else (followers.params[i], followers.seeds[i])))  # fmt: skip
+        read = [tuple(column) for column in zip(*members)] or [()] * 8
+        names_read, dts, seeds_read, noise_read, ideal_read, starts_read, hands_read, scripts_read = read
         self.dt = dts[0] if n else dt  # as read (one dt for all)
-        self.hands, self.scripts, self.starts = tuple(hands_read), tuple(scripts_read), tuple(starts_read)
+        self.hands, self.scripts, self.starts, self.names = hands_read, scripts_read, starts_read, names_read
         self.sensors_ideal = np.array(ideal_read, dtype=bool)
         self.seeds = tuple(int(s) for s in seeds_read)
         self.noise = None if set(noise_read) <= {DEFAULT_NOISE} else tuple(noise_read)
         """The members' sensor-noise generators (None: the default for all)."""
-        self.stops = stops
-        self.names = tuple(names or ["session"] * n)
+        self.stops = bool(stops)
         self.device = BatchDevice.from_devices(self.devices, self.dt, reuse=getattr(law, "device_stack", None))
         self.hand = BatchHand(self.hands, self.scripts)
         self.users = users
@@ -423,8 +436,6 @@ def _users(scenarios: Sequence[Scenario]) -> Any:
         return None
     if any(u is None or u.model != "follower" for u in specs):
         raise ValueError("a batch with simulated users needs a follower for every member")
-    from pter_lab.batch.users import BatchFollowers
-
     return BatchFollowers([u.params for u in specs], [u.seed for u in specs])
 
 
