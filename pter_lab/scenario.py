@@ -170,7 +170,8 @@ class Scenario:
         if _TRUSTED.get():
             return
         for key, value in _check_built(self).items():
-            object.__setattr__(self, key, value)
+            if _as_read(value, getattr(self, key)) is value:
+                object.__setattr__(self, key, value)
 
     def with_controller(self, law: str | None = None, translator: str | None = None) -> Scenario:
         """The same scenario under another law and/or translator. When the law changes, the
@@ -289,6 +290,14 @@ def _check_built(sc: Scenario) -> dict[str, Any]:
             "seed": seed, "noise": noise, "start": start, "hand": hand, "script": script, "user": user}  # fmt: skip
 
 
+def _as_read(read: Any, given: Any) -> Any:
+    """``given`` when it is already the value as read (same type, same repr: floats as floats,
+    tuples as tuples), else ``read``: a thousand ``replace(sc, seed=i)`` keep sharing their
+    start, hand and controller objects (~290 B a batch member, which each holding its own
+    copy took past the 2 KB aim)."""
+    return given if type(read) is type(given) and repr(read) == repr(given) else read
+
+
 def _sensors_flag(value: Any, source: str) -> str:
     """A ``sensors_ideal`` flag (Python's or numpy's bool) as a file's ``sensors:``."""
     if not isinstance(value, (bool, np.bool_)):
@@ -321,6 +330,7 @@ def check_session_inputs(source: str, device: Any, *, name: Any, dt: Any, seed: 
     if _TRUSTED.get():
         return SessionInputs(name, dt, seed, noise, sensors_ideal, start, hand, script)
     _check_types(source, device=device, start=start, hand=hand, script=script)
+    given_start, given_hand = start, hand
     ideal = _sensors_flag(sensors_ideal, source) == "ideal"
     known = _known(script)
     try:
@@ -343,7 +353,7 @@ def check_session_inputs(source: str, device: Any, *, name: Any, dt: Any, seed: 
     if follower is not None:
         check_follower(*follower, device, dt, source)
     _remember(script)
-    return SessionInputs(name, dt, seed, noise, ideal, start, hand, script)
+    return SessionInputs(name, dt, seed, noise, ideal, _as_read(start, given_start), _as_read(hand, given_hand), script)
 
 
 def check_follower(params: Any, seed: Any, device: Device, dt: float, source: str, field: str = "user") -> None:

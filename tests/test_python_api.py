@@ -264,3 +264,17 @@ def test_a_start_of_numpy_arrays_is_a_start():
     sc = replace(SQUARE, start=Start(np.radians([30.0, 120.0]), np.zeros(2)))
     assert sc.start == Start((math.radians(30.0), math.radians(120.0)), (0.0, 0.0))
     assert all(type(v) is float for v in (*sc.start.theta, *sc.start.omega))
+
+
+def test_a_replace_keeps_sharing_the_parts_that_were_already_as_read():
+    """`replace(sc, seed=i)` a thousand times shares one start, hand, controller and script
+    (each member holding its own copies took a batch member ~290 B past the 2 KB aim); a part
+    that was not as read (numpy numbers, lists) is replaced by its copy."""
+    a = replace(SQUARE, seed=3)
+    assert all(getattr(a, k) is getattr(SQUARE, k) for k in ("start", "hand", "controller", "script"))
+    b = replace(SQUARE, start=Start((np.float64(SQUARE.start.theta[0]), SQUARE.start.theta[1])))
+    assert b.start == SQUARE.start and b.start is not SQUARE.start and type(b.start.theta[0]) is float
+    dev, path = SQUARE.device, SQUARE.path
+    law = make_batch_law("free", [dev] * 3, [path] * 3, {}, [None] * 3, 0.001, 3)
+    batch = BatchSession([dev] * 3, [path] * 3, law, starts=[SQUARE.start] * 3, hands=[SQUARE.hand] * 3)
+    assert all(s is SQUARE.start for s in batch.starts) and all(h is SQUARE.hand for h in batch.hands)
