@@ -284,7 +284,7 @@ def _check_built(sc: Scenario) -> dict[str, Any]:
     hand, script, user = _person(f, sc.device, sc.path, dt, script=sc.script if known else None)
     f.done()
     if user is not None:
-        hand = _hand(Fields({"hand": {k: v for k, v in hand_dict(sc.hand, HandScript()).items()}}, src))[0]
+        hand = _hand(Fields({"hand": hand_dict(sc.hand, HandScript())}, src))[0]
     _remember(script)
     return {"name": name, "controller": controller, "duration": duration, "dt": dt, "sensors_ideal": sensors_ideal,
             "seed": seed, "noise": noise, "start": start, "hand": hand, "script": script, "user": user}  # fmt: skip
@@ -324,9 +324,13 @@ def check_session_inputs(source: str, device: Any, *, name: Any, dt: Any, seed: 
     a scenario file's rules: the name, ``dt``, ``seed``, ``noise``, the sensors flag, the start
     pose (rad, rad/s), the hand's coupling and script, the hand's step limit on ``device``,
     and a simulated follower's ``(params, seed)`` if it has one (:func:`check_follower`).
-    Returns them as read (plain numbers and strings, tuples); raises an
+    Returns them as read (plain numbers and strings, tuples; None for ``start``, ``hand``,
+    ``script``: the handle at (0, 0.40) m at rest, :class:`HandParams`, no script); raises an
     :class:`~pter_lab.errors.InputError` from ``source`` naming the argument. Inside
-    :func:`checked_inputs`, returns them as given."""
+    :func:`checked_inputs`, returns them as given (the defaults put in)."""
+    if start is None and isinstance(device, Device):
+        start = Start(device.inverse_kinematics(0.0, 0.40))
+    hand, script = hand or HandParams(), script or HandScript()
     if _TRUSTED.get():
         return SessionInputs(name, dt, seed, noise, sensors_ideal, start, hand, script)
     _check_types(source, device=device, start=start, hand=hand, script=script)

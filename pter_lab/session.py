@@ -174,9 +174,6 @@ class Session:
         name: str = "session",
         user: Any = None,
     ) -> None:
-        if start is None and isinstance(device, Device):
-            start = Start(device.inverse_kinematics(0.0, 0.40))
-        hand, script = hand or HandParams(), script or HandScript()
         name, dt, seed, noise, sensors_ideal, start, hand, script = check_session_inputs(
             f"Session {show(name, 60)}", device, name=name, dt=dt, seed=seed, noise=noise,
             sensors_ideal=sensors_ideal, start=start, hand=hand, script=script,

@@ -242,11 +242,10 @@ class BatchSession:
             raise ValueError(f"{followers.n} followers for {n} members")
         members = []
         for i, d in enumerate(self.devices):  # each member as a scalar Session checks its inputs
-            start = per["starts"][i] or (Start(d.inverse_kinematics(0.0, 0.40)) if isinstance(d, Device) else None)
             members.append(check_session_inputs(
                 f"BatchSession member {i}", d, name=per["names"][i], dt=dt, seed=per["seeds"][i],
-                noise=per["noise"][i], sensors_ideal=per["sensors_ideal"][i], start=start,
-                hand=per["hands"][i] or HandParams(), script=per["scripts"][i] or HandScript(),
+                noise=per["noise"][i], sensors_ideal=per["sensors_ideal"][i], start=per["starts"][i],
+                hand=per["hands"][i], script=per["scripts"][i],
                 follower=None if followers is None else (followers.params[i], followers.seeds[i])))  # fmt: skip
         read = [tuple(column) for column in zip(*members)] or [()] * 8
         names_read, dts, seeds_read, noise_read, ideal_read, starts_read, hands_read, scripts_read = read

@@ -240,6 +240,11 @@ def _p(p: Any) -> str:
     return "< 1e-4" if p < 1e-4 else f"{p:.4f}"
 
 
+def counted(n: int, noun: str) -> str:
+    """``n`` and ``noun``, plural unless ``n`` is 1 (``counted(1, "user")`` → ``1 user``)."""
+    return f"{n} {noun}{'s' * (n != 1)}"
+
+
 FEW_USERS = 10
 """Below this many reported users a report says what its tests and intervals can resolve."""
 
@@ -257,7 +262,7 @@ def _few_users_lines(n: int, k: int) -> list[str]:
              f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
              f"{verdict}."]  # fmt: skip
     if n < FEW_USERS:
-        lines[-1] += (f" A BCa interval over {n} value{'s' * (n != 1)} is rough: its ends can move by per cents "
+        lines[-1] += (f" A BCa interval over {counted(n, 'value')} is rough: its ends can move by per cents "
                       "with differences in the rows as small as round-off (such as the batch engine's on numpy, "
                       "without numba, against the scalar's: ~1e-13; compiled it gives the scalar's bits). For tests "
                       f"and intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
@@ -304,11 +309,11 @@ def report_markdown(summary: dict) -> str:
     base = s["baseline"]
     fams = _families(s, base)
     lines = [f"# Study: {md_text(s['name'])}", ""]
-    users = f"{s['users_reported']} held-out simulated user{'s' * (s['users_reported'] != 1)}"
-    lines.append(f"{users} ({s['n_train']} other, training user{'s' * (s['n_train'] != 1)} picked the sweep's "
+    users = counted(s["users_reported"], "held-out simulated user")
+    lines.append(f"{users} ({counted(s['n_train'], 'other, training user')} picked the sweep's "
                  f"parameters)" if s["n_train"] else users.replace("held-out ", ""))  # fmt: skip
     n_paths = len(s["paths"])
-    lines[-1] += (f" × {len(conds)} condition{'s' * (len(conds) != 1)} × {n_paths} path{'s' * (n_paths != 1)} "
+    lines[-1] += (f" × {counted(len(conds), 'condition')} × {counted(n_paths, 'path')} "
                   f"({', '.join(map(md_text, s['paths']))}), "
                   f"{s['duration']:g} s per trial at dt = {s['dt']:g} s, {md_text(s['sensors'])} sensors"
                   f"{_noise_note(s)}. Each user's value is its mean over the paths; means and paired "
@@ -344,8 +349,7 @@ def report_markdown(summary: dict) -> str:
     if s.get("sweep"):
         sw = s["sweep"]
         objective = md_text(sw["objective"])
-        plural = "s" * (s["n_train"] != 1)
-        lines += ["", f"## Sweep: {objective} on {s['n_train']} training user{plural} (mean; lower is better)", ""]
+        lines += ["", f"## Sweep: {objective} on {counted(s['n_train'], 'training user')} (mean; lower is better)", ""]
         lines += ["| candidate | mean |", "|---|---|"]
         for name, v in sorted(sw["training_means"].items(), key=lambda kv: kv[1]):
             mark = " **(picked)**" if name == sw["best"] else ""
@@ -354,14 +358,14 @@ def report_markdown(summary: dict) -> str:
         lines.append(f"The picked candidate's figures above come from the {s['users_reported']} held-out users only.")
         if s["n_train"] < FEW_USERS:
             lines += ["", f"**A pick on few users (n = {s['n_train']}).** The candidates' means above are over "
-                      f"{s['n_train']} training user{'s' * (s['n_train'] != 1)}: which candidate is lowest can be "
+                      f"{counted(s['n_train'], 'training user')}: which candidate is lowest can be "
                       "chance (the held-out figures stay honest either way). For a pick that rests on more, raise "
                       f"the sweep's `train_fraction` or the study's `users` ({FEW_USERS} training users or "
                       "more)."]  # fmt: skip
     where = md_text(s["timing"]["where"])
     trials, reused = s["timing"]["trials_run"], s["timing"]["chunks_reused"]
-    lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {where} ({trials} trial{'s' * (trials != 1)} run, "
-              f"{reused} chunk{'s' * (reused != 1)} reused).", ""]  # fmt: skip
+    lines += ["", f"Ran in {s['timing']['wall_s']:.1f} s {where} ({counted(trials, 'trial')} run, "
+              f"{counted(reused, 'chunk')} reused).", ""]  # fmt: skip
     return "\n".join(lines)
 
 

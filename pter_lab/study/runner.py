@@ -46,6 +46,7 @@ from pter_lab.config import plain_float, show
 from pter_lab.errors import InputError
 from pter_lab.output_files import entry_kind
 from pter_lab.physics.noise import DEFAULT_NOISE
+from pter_lab.study.outputs import counted
 from pter_lab.study.spec import Condition, StudySpec
 from pter_lab.study.trials import DeviceFileTrial, Trial, row_problem, run_chunk
 
@@ -780,7 +781,7 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
         store.damaged.clear()
     if store.stale:
         n = len(store.stale)
-        print(f"pter-lab study: {label}: {n} chunk file{'s' * (n != 1)} in {store.dir} computed by other code "
+        print(f"pter-lab study: {label}: {counted(n, 'chunk file')} in {store.dir} computed by other code "
               f"({store.stale[0][1]}; this is {_code_text(code_fingerprint())}): running "
               f"{'it' if n == 1 else 'them'} again", file=sys.stderr)  # fmt: skip
         store.stale.clear()
