@@ -14,8 +14,10 @@ stderr: a bar on a terminal, a line every 5 s otherwise.
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -395,5 +397,20 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
-if __name__ == "__main__":
+def entry() -> None:
+    """The ``pter-lab`` program: :func:`main` on ``sys.argv``, then exit with its code.
+
+    A Ctrl-C that lands once the interpreter is tearing its modules down is ignored: CPython
+    stops handling signals before that teardown (0.1–0.6 s with numba, scipy and matplotlib
+    loaded), so SIGINT's default action killed the process there, silently and with status
+    130, after a command that had finished and written everything (a study's whole outputs)."""
+    atexit.register(_ignore_sigint)  # registered first, so it runs last: after the other atexit work
     sys.exit(main())
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # (CPython leaves an ignored signal ignored)
+
+
+if __name__ == "__main__":
+    entry()

@@ -581,6 +581,32 @@ def test_an_interrupted_run_writes_nothing_and_says_so(tmp_path, signum, code, n
     assert sorted(os.listdir(tmp_path)) == ["m.json", "s.yaml"]  # no trace, no temporary files
 
 
+_LATE_CTRL_C = """
+import os, signal, sys
+
+class Late:
+    def __del__(self):  # runs as __main__ is torn down: after CPython has stopped handling signals
+        os.kill(os.getpid(), signal.SIGINT)
+
+late = Late()
+sys.argv = ["pter-lab", *sys.argv[1:]]
+from pter_lab.cli import entry
+entry()
+"""
+
+
+@pytest.mark.parametrize("program, code", [(_LATE_CTRL_C, 0), (_LATE_CTRL_C.replace("entry()", "sys.exit(main())")
+                                                                .replace("import entry", "import main"), -2)])
+def test_a_ctrl_c_after_the_command_finished_does_not_change_its_exit(tmp_path, program, code):
+    """The program's entry ignores a Ctrl-C during the interpreter's teardown (a finished study
+    then ended with 130 and no line); calling main alone shows that the window is real."""
+    sc = write(tmp_path, scenario_text(duration="0.05"))
+    r = subprocess.run([sys.executable, "-c", program, "run", str(sc), "--json", str(tmp_path / "m.json")], cwd=REPO,
+                       capture_output=True, text=True, timeout=120, preexec_fn=sigint_as_at_a_terminal)  # fmt: skip
+    assert r.returncode == code, r.stderr
+    assert (tmp_path / "m.json").is_file() and "Traceback" not in r.stderr
+
+
 def test_a_step_the_physics_cannot_compute_exits_1_with_one_line(tmp_path, capsys):
     dev = device_with(**{"m12: 0.012": "m12: 0.0519", "joint_limits_deg: {theta1: [-60, 150], theta2: [30, 240], "
                          "elbow: [25, 155]}": "joint_limits_deg: none"})  # fmt: skip
