@@ -37,9 +37,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import threading
 import weakref
 from collections.abc import Iterator
-from contextvars import ContextVar
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -167,7 +167,7 @@ class Scenario:
         (plain floats and ints, tuples: a numpy seed is an int, a list inside a script is not
         the script's). The device and path objects are taken as they are (their files were
         checked where they were read); the path's workspace is not checked again."""
-        if _TRUSTED.get():
+        if _trusted():
             return
         for key, value in _check_built(self).items():
             if _as_read(value, getattr(self, key)) is value:
@@ -331,7 +331,7 @@ def check_session_inputs(source: str, device: Any, *, name: Any, dt: Any, seed: 
     if start is None and isinstance(device, Device):
         start = Start(device.inverse_kinematics(0.0, 0.40))
     hand, script = hand or HandParams(), script or HandScript()
-    if _TRUSTED.get():
+    if _trusted():
         return SessionInputs(name, dt, seed, noise, sensors_ideal, start, hand, script)
     _check_types(source, device=device, start=start, hand=hand, script=script)
     given_start, given_hand = start, hand
@@ -382,19 +382,25 @@ def _check_types(source: str, **values: Any) -> None:
 
 _NAME_EXPECTED = "a name with visible text (or no `name:`: the file's)"
 
-_TRUSTED: ContextVar[bool] = ContextVar("scenario_inputs_checked", default=False)
-"""True while a scenario (or session) is built of values that were just checked."""
+_TRUST = threading.local()
+"""``on``: a scenario (or session) is being built, in this thread, of values just checked. A
+thread's, not a context variable: a task or thread started inside inherits no trust."""
+
+
+def _trusted() -> bool:
+    return getattr(_TRUST, "on", False)
 
 
 @contextlib.contextmanager
 def checked_inputs() -> Iterator[None]:
     """Inside, :class:`Scenario` and :func:`check_session_inputs` take their values as checked
-    (what :meth:`Scenario.from_fields` has just read, a checked scenario's own values)."""
-    token = _TRUSTED.set(True)
+    (what :meth:`Scenario.from_fields` has just read, a checked scenario's own values), in the
+    calling thread only."""
+    was, _TRUST.on = _trusted(), True
     try:
         yield
     finally:
-        _TRUSTED.reset(token)
+        _TRUST.on = was
 
 
 _CHECKED_SCRIPTS: weakref.WeakValueDictionary[int, HandScript] = weakref.WeakValueDictionary()

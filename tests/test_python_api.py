@@ -278,3 +278,36 @@ def test_a_replace_keeps_sharing_the_parts_that_were_already_as_read():
     law = make_batch_law("free", [dev] * 3, [path] * 3, {}, [None] * 3, 0.001, 3)
     batch = BatchSession([dev] * 3, [path] * 3, law, starts=[SQUARE.start] * 3, hands=[SQUARE.hand] * 3)
     assert all(s is SQUARE.start for s in batch.starts) and all(h is SQUARE.hand for h in batch.hands)
+
+
+def test_trust_in_checked_inputs_is_not_inherited_by_a_thread_or_a_task_started_inside():
+    """Inside ``checked_inputs()`` a scenario is built unchecked, in that thread only: a thread
+    started inside, or an asyncio task created inside and run after, checks what it builds."""
+    import asyncio
+    import threading
+
+    from pter_lab.scenario import checked_inputs
+
+    def build() -> str:
+        try:
+            replace(SQUARE, seed=-1)
+        except InputError as exc:
+            return str(exc)
+        return "accepted"
+
+    async def later() -> str:
+        return build()
+
+    seen: list[str] = []
+    loop = asyncio.new_event_loop()
+    try:
+        with checked_inputs():
+            assert build() == "accepted"  # the trust itself (what from_fields relies on)
+            thread = threading.Thread(target=lambda: seen.append(build()))
+            thread.start()
+            thread.join()
+            task = loop.create_task(later())
+        seen.append(loop.run_until_complete(task))
+    finally:
+        loop.close()
+    assert len(seen) == 2 and all("seed: found -1" in s for s in seen), seen
