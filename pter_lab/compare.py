@@ -107,7 +107,7 @@ def format_table(rows: list[dict], *, wall: bool = True) -> str:
             _fmt(pe["max"] * 1e3 if pe["max"] is not None else None, ".1f"),
             _fmt(m["progress_m"], ".3f"),
             _fmt(e["human_work"], ".3f"),
-            _fmt(sum(e["dissipated"].values()) + e["stopping"], ".3f"),
+            _fmt(sum(e["dissipated"].values()) + e["stopping"] + e["joint_stops"], ".3f"),  # as the README says
             _fmt(e["motor_work"], ".3f"),
             _fmt(tt["rms_error_Nm"] if tt else None, ".3f"),
             _fmt(100 * tt["exact_fraction"] if tt else None, ".1f"),

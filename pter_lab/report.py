@@ -9,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
+from pter_lab.control import law_class
 from pter_lab.errors import InputError
 from pter_lab.physics.device import ACTUATORS
 from pter_lab.plotting import pyplot
@@ -137,7 +138,10 @@ def summary(m: dict) -> str:
         f"residual {e['residual']:+.2e} J{impact}"
     )
     p = m["passivity"]
-    lines.append(f"  passivity    {p['violations']} violations, max actuator power {p['max_actuator_power_W']:+.2e} W")
+    passivity = f"  passivity    {p['violations']} violations, max actuator power {p['max_actuator_power_W']:+.2e} W"
+    if not law_class(m["law"]).passive:  # the monitor watches the brakes and clutches: not what makes this law active
+        passivity += f" (of the brakes and clutches; an active law: its motors did {e['motor_work']:+.4f} J)"
+    lines.append(passivity)
     if m["torque_tracking"] is not None:
         t = m["torque_tracking"]
         lines.append(

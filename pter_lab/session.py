@@ -306,7 +306,7 @@ class Session:
         if self.record:
             self.rows.append(
                 (
-                    st.t,
+                    self.k * self.dt,  # the step's end, (k+1)·dt as counted (the state's t is a running sum)
                     st.theta[0],
                     st.theta[1],
                     info.velocity[0],

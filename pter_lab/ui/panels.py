@@ -814,6 +814,8 @@ class Panel:
         else:
             mp = led.max_actuator_power if led.steps else 0.0
             text = f"**passivity monitor** ✓ 0 violations (max actuator power {mp:.1e} W ≤ 0)"
+            if not snap.session.law.passive:  # the monitor watches the brakes and clutches only
+                text += f" — of the brakes and clutches; **active law**: its motors did {led.motor_work:+.3f} J"
         if text != self.passivity.content:
             self.passivity.content = text
         self.update_hand_views(holder, scripted=drives_hand(snap.session))
