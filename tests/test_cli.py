@@ -81,7 +81,7 @@ def test_the_trace_names_the_point_the_hand_pulls_toward(tmp_path):
     c = _trace_columns(out)
     for k in (0, 1, 150, 299):
         t = k * 0.001  # the row of step k is written at its end, t = (k + 1)·dt
-        assert c["t"][k] == pytest.approx(t + 0.001)
+        assert c["t"][k] == (k + 1) * 0.001  # as counted, not a running sum (which ended 1e-15 off)
         assert c["hand_x"][k] == pytest.approx(0.03 * t / 0.3, abs=1e-12)
         assert c["hand_y"][k] == pytest.approx(0.35 + 0.02 * t / 0.3, abs=1e-12)
     # a script of forces only holds no target: NaN, and the trace still replays, with no hand drawn
@@ -93,6 +93,28 @@ def test_the_trace_names_the_point_the_hand_pulls_toward(tmp_path):
 
     rep = load_replay(out)
     assert np.isnan(rep.columns["hand_x"]).all() and rep.n == 300
+
+
+def test_compares_dissipation_holds_the_stops_loss_and_an_active_laws_summary_says_so(tmp_path, capsys):
+    """A drag into the elbow stop: the "dissip. J" column is slip + stopping + stops (the stop's
+    loss is nearly all of it); the active twin's passivity line says what its motors did."""
+    sc = short_scenario(tmp_path, path=str(REPO / "paths" / "radial_line.yaml"), controller="{law: free}",
+                        duration="1.0", sensors="ideal", start="{handle: [0.0, 0.40]}",
+                        hand="{stiffness: 400, damping: 6, max_force: 40, targets: [{t: 0.0, at: [0.0, 0.40]}, "
+                             "{t: 0.2, at: [0.0, 0.62]}]}")  # fmt: skip
+    out = tmp_path / "m.json"
+    assert main(["compare", str(sc), "--laws", "free", "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    e = json.loads(out.read_text())[0]["energy_J"]
+    assert e["joint_stops"] < -1.0  # (the drag hits the stop: the case is what it says)
+    total = sum(e["dissipated"].values()) + e["stopping"] + e["joint_stops"]
+    row = next(line for line in table.splitlines() if line.startswith("| s "))
+    assert f"| {total:.3f} " in row and f"{total - e['joint_stops']:.3f}" not in row, row
+    assert main(["run", str(short_scenario(tmp_path)), "--law", "active"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "passivity" in x)
+    assert "of the brakes and clutches; an active law: its motors did " in line
+    assert main(["run", str(short_scenario(tmp_path))]) == 0
+    assert "active law" not in capsys.readouterr().out
 
 
 def test_a_simulated_persons_trace_holds_the_arm_equilibrium_point(tmp_path):
