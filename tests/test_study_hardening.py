@@ -670,16 +670,47 @@ def test_results_no_summary_names_are_not_replaced_but_an_interrupted_folder_is_
             (o / "summary.json").unlink()
         else:
             (o / "summary.json").write_text(damage, encoding="utf-8")
-        bad([str(b), "--out", str(o), "--quiet"], capsys, f"--out: found {o}, which holds a results.csv but no "
-            "summary.json that names its study", "or --replace")  # fmt: skip
+        bad([str(b), "--out", str(o), "--quiet"], capsys, f"--out: found {o}, which holds results.csv, ",
+            "but no summary.json that names its study", "or --replace")  # fmt: skip
         assert (o / "results.csv").read_bytes() == before
     assert run([str(b), "--out", str(o), "--quiet", "--replace"], capsys)[0] == 0
-    for name in ("results.csv", "summary.json", "report.md"):
-        (o / name).unlink()
+    for name in ("results.csv", "summary.json", "report.md", "ci.png", "differences.png"):
+        (o / name).unlink(missing_ok=True)  # (figures: with matplotlib)
     chunks = sorted(p.name for p in (o / "chunks").iterdir())
     assert run([str(a), "--out", str(o), "--quiet"], capsys)[0] == 0  # only chunks: free, and they stay
     assert set(chunks) <= {p.name for p in (o / "chunks").iterdir()}
     assert (o / "results.csv").read_bytes() == before
+
+
+@pytest.mark.parametrize("names", [("report.md",), ("summary.json", "ci.png"), ("differences.png",)])
+def test_files_of_the_users_own_with_a_studys_output_names_are_not_replaced(tmp_path, capsys, names):
+    """A folder with a report.md, summary.json or figure that no study's summary names (the
+    user's own notes) is refused before any work and left as it was; --replace takes it."""
+    a = write(tmp_path, tiny(), "a.yaml")
+    o = tmp_path / "o"
+    o.mkdir()
+    mine = {n: f"my own {n}: not a study's\n".encode() for n in names}
+    for n, text in mine.items():
+        (o / n).write_bytes(text)
+    order = ("results.csv", "summary.json", "report.md", "ci.png", "differences.png")
+    held = ", ".join(sorted(names, key=order.index))
+    bad([str(a), "--out", str(o), "--quiet"], capsys, f"--out: found {o}, which holds {held} but no summary.json "
+        "that names its study", "or --replace")  # fmt: skip
+    assert {n: (o / n).read_bytes() for n in mine} == mine and sorted(p.name for p in o.iterdir()) == sorted(names)
+    assert run([str(a), "--out", str(o), "--quiet", "--replace"], capsys)[0] == 0
+    assert json.loads((o / "summary.json").read_text(encoding="utf-8"))["source_path"] == os.path.realpath(a)
+
+
+def test_export_never_writes_onto_the_study_file_its_results_name(tmp_path, capsys):
+    """The study file that made the results (summary.json's source_path) is an input of an
+    export, as the results, path and device files are: refused as --out, left as it was."""
+    a = write(tmp_path, tiny(), "a.yaml")
+    o = tmp_path / "o"
+    assert run([str(a), "--out", str(o), "--quiet"], capsys)[0] == 0
+    before = a.read_bytes()
+    bad(["export", str(o / "results.csv"), "1", "--out", str(a)], capsys, "--out: found ",
+        f"expected a file other than the study file {os.path.realpath(a)} (named by {o / 'summary.json'})")
+    assert a.read_bytes() == before
 
 
 def test_export_says_when_the_study_ran_on_other_code(clean, tmp_path, capsys, monkeypatch):

@@ -68,7 +68,8 @@ def add_parser(sub) -> None:
                         "relative without)")  # fmt: skip
     s.add_argument("--replace", action="store_true",
                    help="replace the results of another study in the output folder (a folder whose summary.json names "
-                        "another study file; refused without this)")  # fmt: skip
+                        "another study file, or with a study's output files that no summary names; refused without "
+                        "this)")  # fmt: skip
     s.add_argument("--quiet", action="store_true", help="no progress output")
     s.set_defaults(func=cmd_study)
 
@@ -79,6 +80,7 @@ def _check_out(out: Path, source: str, given: bool) -> None:
     ``out/<stem>`` is shared by study files of one name in two folders; a typed ``--out`` can
     name another study's folder by mistake. Either would overwrite results that took hours."""
     from pter_lab.study.outputs import read_summary
+    from pter_lab.study.run import OUTPUT_FILES
 
     theirs = read_summary(out).get("source_path")  # resolved when written (a `source` is as typed)
     if theirs == os.path.realpath(source):
@@ -86,10 +88,11 @@ def _check_out(out: Path, source: str, given: bool) -> None:
     if isinstance(theirs, str):
         what = f"the results of {theirs[:300]!r}"
     else:  # results that no readable summary names: not replaced either
-        if not os.path.isfile(out / "results.csv"):  # nothing, or only chunks (an interrupted study's: they
-            return  # stay, reused by their trials), or something no study writes (named as such later)
-        what = ("a results.csv but no summary.json that names its study (missing, unreadable, or from before "
-                "summaries named their study file)")
+        mine = [name for name in OUTPUT_FILES if os.path.lexists(out / name)]
+        if not mine:  # nothing, or only chunks (an interrupted study's: they stay, reused by their trials), or
+            return  # files no study writes (left alone)
+        what = (f"{', '.join(mine)} but no summary.json that names its study (missing, unreadable, not a study's, "
+                "or from before summaries named their study file)")
     if given:
         raise InputError("command line", "--out", f"{out}, which holds {what}",
                          "a folder for this study (or --replace, to replace those results with this "
