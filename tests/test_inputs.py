@@ -949,6 +949,35 @@ def test_an_apparent_mass_between_none_and_its_least_is_refused_everywhere(tmp_p
     assert "sweep.random.ranges.mass: found [0, 0.0004], expected a range that draws no value in (0, 0.0001)" in err
 
 
+def test_the_force_laws_speed_is_minus_1_or_a_speed_never_another_negative(tmp_path, capsys):
+    """−1 is a flag (the path file's speed), not a point of the scale: −0.5 ran as −1 did. Refused
+    in a file, a batch member, a study condition and a random sweep range; −1 and 0.2 run."""
+    from dataclasses import replace
+
+    from pter_lab.batch.session import BatchSession
+
+    def with_speed(v: str) -> Path:
+        return write(tmp_path, scenario_text(controller=f"{{law: force, translator: cone, params: {{speed: {v}}}}}"))
+
+    err = run_err(capsys, "run", str(with_speed("-0.5")))
+    assert "controller.params.speed: found -0.5, expected -1 (the path file's speed) or a value in [0, 1] m/s" in err
+    for ok in ("-1", "0.2", "0"):
+        assert main(["run", str(with_speed(ok))]) == 0
+    capsys.readouterr()
+    sc = Scenario.from_yaml(with_speed("-1"))
+    with pytest.raises(InputError, match=re.escape("speed[1]: found -0.01, expected -1 (the path file's speed)")):
+        BatchSession.from_scenarios([replace(sc, seed=s) for s in range(2)], law="force", translator="cone",
+                                    params={"speed": [-1.0, -0.01]})  # fmt: skip
+    head = f"version: 1\npaths: [{REPO / 'paths' / 'straight_line.yaml'}]\nusers: 3\nduration: 0.05\n"
+    study = write(tmp_path, head + "conditions: [{law: force, params: {speed: [-1, -0.3]}}]\n", "st.yaml")
+    assert "speed[1]: found -0.3, expected -1 (the path file's speed)" in run_err(capsys, "study", str(study))
+    study = write(tmp_path, head + "conditions: [{law: free}]\nsweep: {law: force, random: {samples: 4, ranges: "
+                                   "{speed: [-1, 0.3]}}}\n", "st.yaml")  # fmt: skip
+    err = run_err(capsys, "study", str(study), "--out", str(tmp_path / "o"))
+    assert ("sweep.random.ranges.speed: found [-1, 0.3], expected a range within [0, 1] (-1 is a flag, the path "
+            "file's speed: put it on a `grid:`)") in err, err
+
+
 @pytest.mark.parametrize("name", ['"   "', '"\\u3164"'])
 def test_a_device_name_that_shows_nothing_is_refused(tmp_path, capsys, name):
     write(tmp_path, device_with(**{"name: P-TER (illustrative parameters)": f"name: {name}"}), "dev.yaml")

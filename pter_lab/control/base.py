@@ -51,6 +51,9 @@ class Param:
     least_nonzero: float = 0.0
     """Least value other than 0 (0 is "none"): below it a value divides into overflow (an
     apparent mass of 1e-300 kg asks for an infinite torque)."""
+    flag: str = ""
+    """What ``minimum`` means when it is a flag below a scale from 0, not a point of it (the
+    force law's speed −1: "the path file's speed"): values between it and 0 are refused."""
 
 
 class Observation(NamedTuple):
@@ -120,11 +123,14 @@ def _choice(value: Any, source: str, field: str, names: dict[str, float]) -> flo
 
 
 def check_param(q: Param, value: Any, source: str, field: str) -> float:
-    """One value of ``q``: a number in its range (whole where it is), and 0 or at least its
-    :attr:`Param.least_nonzero`."""
+    """One value of ``q``: a number in its range (whole where it is), 0 or at least its
+    :attr:`Param.least_nonzero`, and its :attr:`Param.flag` or 0 and above."""
     v = check_number(value, source, field, minimum=q.minimum, maximum=q.maximum, integer=q.whole)
     if 0.0 < abs(v) < q.least_nonzero:
         raise InputError(source, field, show(value), f"0 (none) or at least {q.least_nonzero:g} {q.unit}")
+    if q.flag and q.minimum < v < 0.0:
+        raise InputError(source, field, show(value), f"{q.minimum:g} ({q.flag}) or a value in [0, {q.maximum:g}] "
+                         f"{q.unit}")  # fmt: skip
     return v
 
 

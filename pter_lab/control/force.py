@@ -39,6 +39,7 @@ class ForceControl(PathLaw):
             -1.0,
             1.0,
             0.01,
+            flag="the path file's speed",
         ),  # fmt: skip
         Param(
             "nominal_follows_push",
@@ -56,7 +57,7 @@ class ForceControl(PathLaw):
 
     def nominal_speed(self) -> float:
         v = self.p["speed"]
-        if v >= 0.0:
+        if v >= 0.0:  # (else −1: no other negative value is taken)
             return v
         return getattr(self.path, "speed", None) or 0.10
 

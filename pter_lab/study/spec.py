@@ -434,9 +434,12 @@ def _sweep(f: Fields, taken: set[str]) -> Sweep:
                 raise InputError(f.source, where, repr(lohi), "[low, high] with low < high")
             decl = _declared(cls, key)
             least = decl.least_nonzero
-            if lo < least and hi > 0.0:  # draws in (0, least) are values the law refuses
+            if 0.0 < least and lo < least and hi > 0.0:  # draws in (0, least) are values the law refuses
                 raise InputError(f.source, where, repr(lohi), f"a range that draws no value in (0, {least:g}), which "
                                  f"the law refuses (0 is none): low >= {least:g}")  # fmt: skip
+            if decl.flag and lo < 0.0:  # a flag is not a point of the scale: draws between it and 0 are refused
+                raise InputError(f.source, where, repr(lohi), f"a range within [0, {decl.maximum:g}] ({decl.minimum:g} "
+                                 f"is a flag, {decl.flag}: put it on a `grid:`)")  # fmt: skip
             bounds.append((str(key), lo, hi, decl.whole))
         r.done()
         u = np.random.default_rng(seed).random((n, len(bounds)))

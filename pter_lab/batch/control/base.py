@@ -108,6 +108,8 @@ def param_arrays(
         arr = np.broadcast_to(arr, (n,)).copy()
         bad = ~(np.isfinite(arr) & (arr >= q.minimum) & (arr <= q.maximum))
         bad |= (q.whole & (arr != np.floor(arr))) | ((np.abs(arr) > 0.0) & (np.abs(arr) < q.least_nonzero))
+        if q.flag:
+            bad |= (arr > q.minimum) & (arr < 0.0)
         if bad.any():  # the first member that breaks it, named as the scalar law's check names it
             i = int(np.flatnonzero(bad)[0])
             check_param(q, float(arr[i]), source, f"{field}.{name}[{i}]")
