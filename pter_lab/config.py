@@ -70,6 +70,10 @@ MAX_SEED = 2**63 - 1
 drawn from a population's, is a 32-bit integer)."""
 MAX_STRING_CHARS = 4096
 """Longest other string value (file names, law names, ...)."""
+MAX_CSV_LINE = 65_536
+"""Longest line of a CSV pter-lab reads (bytes): a trace's row is ~400, a study's results row
+~3 K with a long path file name; one line of 150 MB of commas had taken 1.45 GB before it was
+refused."""
 
 
 # -- physical ranges ------------------------------------------------------------------------------

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pter_lab.config import MAX_RECORDED_STEPS, open_regular, plain_float, text_lines
+from pter_lab.config import MAX_CSV_LINE, MAX_RECORDED_STEPS, open_regular, plain_float, text_lines
 from pter_lab.errors import InputError
 from pter_lab.physics.device import Device
 from pter_lab.physics.dynamics import StepError
@@ -36,9 +36,6 @@ from pter_lab.session import HAND_COLUMNS, RECORD_EXTRA, TRACE_COLUMNS
 
 MAX_TRACE_BYTES = 512 * 1024 * 1024
 """Largest trace file read (bytes): about MAX_RECORDED_STEPS rows."""
-MAX_TRACE_LINE = 65_536
-"""Longest line of a trace (bytes): a row is ~400; one line of 150 MB of commas had taken
-1.45 GB before it was refused."""
 # what a trace's numbers can be (the rest: |v| ≤ _ANY): times of a run, handle coordinates
 # of the path files, joint angles of many turns; the slider and the scene are built from them
 _ANY = 1e9
@@ -129,7 +126,7 @@ def load_replay(file: str | Path, device: Device | None = None) -> Replay:
 
 def _load_trace(p: Path, source: str, device: Device) -> Replay:
     with open_regular(p, source, _EXPECTED_TRACE, MAX_TRACE_BYTES) as fh:
-        reader = csv.reader(text_lines(fh, source, _EXPECTED_TRACE, MAX_TRACE_BYTES, MAX_TRACE_LINE))
+        reader = csv.reader(text_lines(fh, source, _EXPECTED_TRACE, MAX_TRACE_BYTES, MAX_CSV_LINE))
         try:
             header = next(reader)
         except StopIteration:

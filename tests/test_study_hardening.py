@@ -548,6 +548,29 @@ def _export_study(tmp_path: Path, capsys) -> tuple[Path, Path, Path]:
     return out / "results.csv", dev, path
 
 
+@pytest.mark.parametrize("cell", ["+1", " 1", "1.0", "\u0661", "01"])
+def test_export_names_a_row_cell_that_is_no_row_number_and_refuses_a_huge_line(tmp_path, capsys, cell):
+    """A `row` cell a study would not write is named by its data row and column (it read as
+    "ROW: found 1, expected a row number … (0 .. 3)" on the command line); a line past 65,536
+    bytes is refused, as a trace's is."""
+    import csv
+
+    results, _, _ = _export_study(tmp_path, capsys)
+    rows = list(csv.reader(results.open(newline="", encoding="utf-8")))
+    rows[2][0] = cell
+    with results.open("w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerows(rows)
+    bad(["export", str(results), "1", "--out", str(tmp_path / "t.yaml")], capsys,
+        f"{results}: data row 2, column row: found {cell!r}, expected a row number as a study writes it")
+    rows[2][0] = "1"
+    rows[2][-1] = "x" * 70_000
+    with results.open("w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerows(rows)
+    bad(["export", str(results), "1", "--out", str(tmp_path / "t.yaml")], capsys,
+        f"{results}: line 3: found a line of more than 65536 bytes")
+    assert not (tmp_path / "t.yaml").exists()
+
+
 def test_results_name_the_digests_of_the_files_their_trials_ran_on(tmp_path, capsys):
     import csv
 

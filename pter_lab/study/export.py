@@ -20,6 +20,7 @@ an existing non-regular file.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,9 @@ REQUIRED_COLUMNS: tuple[str, ...] = tuple(c for c in ID_COLUMNS if c not in OPTI
 )
 """The columns an export needs (a results.csv of pter-lab study has them all)."""
 HEADER = "# Exported by pter-lab study export: replays one trial of a study exactly.\n"
+
+
+_ROW_NUMBER = re.compile(r"0|[1-9][0-9]{0,8}")
 
 
 def _cell(value: str) -> str:
@@ -165,6 +169,9 @@ def _find_row(results: str | Path, row: int) -> tuple[dict[str, str], set[str], 
     n = 0
     for r in iter_csv(results, REQUIRED_COLUMNS):
         n += 1
+        if not _ROW_NUMBER.fullmatch(r["row"]):  # (as a study writes it: `+1`, ` 1`, `1.0` are no row's number)
+            raise InputError(source, f"data row {n}, column row", _cell(r["row"]), "a row number as a study writes "
+                             "it (0, 1, 2, …)")  # fmt: skip
         devices.add(r["device"])
         files.add(r["path_file"])
         if r["row"] == str(row):

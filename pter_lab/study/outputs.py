@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from pter_lab import plotting
-from pter_lab.config import open_regular, text_lines
+from pter_lab.config import MAX_CSV_LINE, open_regular, text_lines
 from pter_lab.errors import HIDDEN_CATEGORIES, InputError
 from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.study.spec import METRICS
@@ -98,7 +98,7 @@ def iter_csv(file: str | Path, required: Sequence[str] = ()) -> Iterator[dict[st
     """
     source = str(file)
     with open_regular(file, source, _EXPECTED_CSV, MAX_RESULTS_BYTES) as fh:
-        reader = csv.reader(text_lines(fh, source, _EXPECTED_CSV, MAX_RESULTS_BYTES))
+        reader = csv.reader(text_lines(fh, source, _EXPECTED_CSV, MAX_RESULTS_BYTES, MAX_CSV_LINE))
         try:
             header = next(reader, None)
             if header is None or not any(header):
