@@ -116,10 +116,10 @@ class Outputs:
         if file is None:
             return None
         target = Path(file)
+        taken = {str(t): f"the one {f} writes" for f, t, _ in self.items.values()}
+        old = check_target(flag, target, {**self.inputs, **taken})  # as typed: /dev/stdout on a pipe is named so
         if target.is_symlink():  # written through, as a plain overwrite would: the link stays a link
             target = Path(os.path.realpath(target))
-        taken = {str(t): f"the one {f} writes" for f, t, _ in self.items.values()}
-        old = check_target(flag, target, {**self.inputs, **taken})
         try:
             fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part" + target.suffix)
         except OSError as exc:

@@ -144,10 +144,8 @@ def test_a_study_that_draws_no_figures_commits_none_and_removes_old_ones(tmp_pat
     removed (not left beside the new report), and the run says so."""
     from pter_lab.study import outputs
 
-    f = write(tmp_path, tiny())
-    out = tmp_path / "o"
-    out.mkdir()
-    (out / "ci.png").write_bytes(b"earlier figure")
+    f, out = _earlier_run(tmp_path)
+    capsys.readouterr()
     monkeypatch.setattr(outputs, "write_figures", lambda summary, files: [])
     assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
     said = capsys.readouterr().out
@@ -201,17 +199,36 @@ def _with_stand_in_matplotlib(tmp_path: Path, init: str, pyplot: str = "") -> di
     return {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path / "fake"), str(REPO)])}
 
 
+def _earlier_run(tmp_path: Path) -> tuple[Path, Path]:
+    """A tiny study run once into ``o`` (its summary names it: a rerun resumes there), its
+    ci.png then b"earlier figure"; returns (study file, out folder)."""
+    f = write(tmp_path, tiny())
+    out = tmp_path / "o"
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
+    (out / "ci.png").write_bytes(b"earlier figure")
+    return f, out
+
+
 def _study_with(env: dict, tmp_path: Path):
     import subprocess
     import sys
 
-    f = write(tmp_path, tiny())
-    out = tmp_path / "o"
-    out.mkdir()
-    (out / "ci.png").write_bytes(b"earlier figure")
+    f, out = _earlier_run(tmp_path)
     r = subprocess.run([sys.executable, "-m", "pter_lab.cli", "study", str(f), "--out", str(out), "--quiet"],
                        env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
     return r, out
+
+
+def test_a_link_to_a_pipe_is_refused_by_the_name_typed(tmp_path, capsys):
+    """`--json /dev/stdout` with stdout a pipe (a link to a FIFO): refused as not a regular file,
+    named as typed (it read `found '/proc/123/fd/pipe:[…]', expected a writable file`)."""
+    sc = _short_scenario(tmp_path)
+    os.mkfifo(tmp_path / "fifo")
+    link = tmp_path / "stdout"
+    link.symlink_to(tmp_path / "fifo")
+    assert main(["run", str(sc), "--json", str(link)]) == 2
+    err = capsys.readouterr().err
+    assert f"--json: found {str(link)!r} (not a regular file), expected a regular file" in err, err
 
 
 def test_a_ctrl_c_within_the_figures_import_stops_the_study_and_keeps_the_earlier_figures(tmp_path):
