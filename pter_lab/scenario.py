@@ -183,7 +183,7 @@ class Scenario:
 
         c = self.controller
         if law is not None and law != c.law:
-            names = {p.name for p in law_class(law).params}
+            names = {p.name for p in law_class(law, f"Scenario built in Python (from {self.source})", "law").params}
             c = Controller(law, c.translator, {k: v for k, v in c.params.items() if k in names})
         if translator is not None:
             c = Controller(c.law, translator, c.params)

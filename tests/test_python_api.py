@@ -311,3 +311,15 @@ def test_trust_in_checked_inputs_is_not_inherited_by_a_thread_or_a_task_started_
     finally:
         loop.close()
     assert len(seen) == 2 and all("seed: found -1" in s for s in seen), seen
+
+
+def test_errors_of_python_calls_do_not_say_command_line():
+    """A law switch or a batch law built in Python named "command line" as the source."""
+    with pytest.raises(InputError, match=r"^Scenario built in Python \(from .*guided_square.yaml\): law: found "
+                                         r"'impedence', expected one of"):
+        SQUARE.with_controller("impedence")
+    k = np.array([1.0, 2.0, 3.0, -5.0, 1.0])
+    with pytest.raises(InputError, match=re.escape("Python call: controller.params.stiffness[3]: found -5.0")):
+        make_batch_law("impedance", SQUARE.device, SQUARE.path, {"stiffness": k}, "cone", dt=0.001, n=5)
+    with pytest.raises(InputError, match=r"^Python call: controller.law: found 'x'"):
+        make_law("x", SQUARE.device, SQUARE.path)

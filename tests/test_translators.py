@@ -208,7 +208,7 @@ def test_registry_names_and_unknown():
         get_translator("pinv")
     e = ei.value
     assert (e.source, e.field, e.found, e.expected) == (
-        "command line",
+        "Python call",
         "translator",
         "pinv",
         "one of: cone, geometric, naive",

@@ -21,7 +21,7 @@ LAWS: dict[str, type[Law]] = {
 }
 
 
-def law_class(name: str, source: str = "command line", field: str = "law") -> type[Law]:
+def law_class(name: str, source: str = "Python call", field: str = "law") -> type[Law]:
     try:
         return LAWS[name]
     except KeyError:
@@ -36,7 +36,7 @@ def make_law(
     translator: str | None = None,
     dt: float = 0.001,
     *,
-    source: str = "command line",
+    source: str = "Python call",
     field: str = "controller",
 ) -> Law:
     """Build a law by name with validated params and (for torque laws) a translator."""

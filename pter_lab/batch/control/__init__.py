@@ -74,7 +74,7 @@ def make_batch_law(
     dt: float = 0.001,
     n: int = 1,
     *,
-    source: str = "command line",
+    source: str = "Python call",
     field: str = "controller",
 ) -> BatchLaw:
     """Build a batched law by its scalar name (unknown names: the scalar registry's

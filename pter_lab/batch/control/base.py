@@ -141,7 +141,7 @@ class BatchLaw:
         dt: float,
         n: int,
         *,
-        source: str = "command line",
+        source: str = "Python call",
         field: str = "controller.params",
     ) -> None:
         self.n = int(n)

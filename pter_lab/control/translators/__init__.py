@@ -23,7 +23,7 @@ TRANSLATORS: dict[str, Translator] = {
 }
 
 
-def get_translator(name: str, source: str = "command line", field: str = "translator") -> Translator:
+def get_translator(name: str, source: str = "Python call", field: str = "translator") -> Translator:
     """The translator called ``name``; raises :class:`InputError` (at ``source: field``) for an
     unknown name."""
     try:
