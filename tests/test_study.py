@@ -83,6 +83,10 @@ def test_conditions_expand_translators_times_parameter_values():
         ({"conditions": [{"law": "damping", "translator": "cone"}]}, r"conditions\[0\].translator: .*no translator"),
         ({"conditions": [{"law": "impedance", "translator": ["cone", "conn"]}]}, r"translator\[1\]: found 'conn'"),
         ({"conditions": [{"law": "impedance", "params": {"stifness": 1}}]}, r"params.stifness: found an unknown"),
+        ({"conditions": [{"law": "impedance", "params": {"stifness": [1000, 2000]}}]},
+         r"conditions\[0\]\.params\.stifness: found an unknown"),  # the key, not its value [0]
+        ({"sweep": {"law": "impedance", "random": {"samples": 3, "ranges": {"stifness": [1, 5]}}}},
+         r"sweep\.random\.ranges\.stifness: found an unknown"),
         ({"conditions": [{"law": "impedance", "params": {"stiffness": [1, -1]}}]}, r"stiffness\[1\]: found -1"),
         ({"conditions": [{"law": "free"}, {"law": "free"}]}, r"conditions: found 'free', expected condition names"),
         # the first repeat in file order is named (not the alphabetically first)

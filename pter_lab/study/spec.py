@@ -42,6 +42,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import re
 import unicodedata
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -313,8 +314,9 @@ def _check_param(cls: Any, name: str, value: Any, source: str, field: str) -> fl
     """One value of a law parameter, checked as a scenario's ``params`` are (the law's own
     ``validate``: ranges, whole numbers, ``estimator: kalman``), named by the study's field."""
     decl = {p.name: p for p in cls.params}
-    if name not in decl:
-        raise InputError(source, field, "an unknown parameter", f"one of: {', '.join(decl) or 'none'} (law {cls.name})")
+    if name not in decl:  # named by its key, not by one of its values ([0] of a list, a range's ends)
+        raise InputError(source, re.sub(r"\[[01-9][0-9]*\]$", "", field), "an unknown parameter",
+                         f"one of: {', '.join(decl) or 'none'} (law {cls.name})")  # fmt: skip
     try:  # (+ 0.0: −0 is 0, so a grid of [0, -0] gives one value twice, refused, not two candidates)
         return float(cls.validate({name: value}, source, "params")[name]) + 0.0
     except InputError as exc:
