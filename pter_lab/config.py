@@ -574,6 +574,13 @@ def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_ST
     return value
 
 
+def _key_text(key: Any) -> str:
+    """A mapping key as its file wrote it (YAML's ``null``, ``true``; a long one cut at 60)."""
+    if key is None or isinstance(key, bool):
+        return "null" if key is None else str(key).lower()
+    return key[:60] if isinstance(key, str) else show(key, 60)
+
+
 class Fields:
     """A strict view of one YAML mapping.
 
@@ -615,12 +622,12 @@ class Fields:
         itself rather than as the key it was meant to be, missing)."""
         for key in self.data:
             if not isinstance(key, str) or key not in keys:
-                raise InputError(self.source, self.where(show(key, 60) if not isinstance(key, str) else key[:60]),
-                                 "an unknown key", "one of: " + ", ".join(keys))  # fmt: skip
+                raise InputError(self.source, self.where(_key_text(key)), "an unknown key",
+                                 "one of: " + ", ".join(keys))  # fmt: skip
 
     def done(self) -> None:
         """Reject keys that were never read."""
-        unknown = sorted(show(k, 60) if not isinstance(k, str) else k[:60] for k in self.data if k not in self._used)
+        unknown = sorted(_key_text(k) for k in self.data if k not in self._used)
         if unknown:
             known = ", ".join(sorted(self._used)) or "no keys"
             raise InputError(self.source, self.where(unknown[0]), "an unknown key", f"one of: {known}")

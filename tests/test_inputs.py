@@ -408,6 +408,9 @@ def test_a_referenced_folder_or_fifo_is_named_as_such(tmp_path, capsys):
 @pytest.mark.parametrize("text, typo", [
     ("shape: circle\ncenter: [0, 0]\nraduis: 0.4\n", "raduis"),
     ("shpae: circle\ncenter: [0, 0]\nradius: 0.4\n", "shpae"),
+    ("shape: circle\ncenter: [0, 0]\nradius: 0.4\nnull: 1\n", "null"),  # as written (Python's None read "None")
+    ("shape: circle\ncenter: [0, 0]\nradius: 0.4\n~: 1\n", "null"),
+    ("shape: circle\ncenter: [0, 0]\nradius: 0.4\ntrue: 1\n", "true"),
 ])  # fmt: skip
 def test_a_mistyped_path_key_is_reported_as_itself(tmp_path, capsys, text, typo):
     p = write(tmp_path, "version: 1\n" + text, "p.yaml")
