@@ -427,14 +427,16 @@ def test_a_study_never_writes_onto_its_own_files(tmp_path, capsys):
     shutil.copy(PATHS / "straight_line.yaml", out / "report.md")
     f = write(tmp_path, tiny(paths=["o/report.md"]))
     saved = (out / "report.md").read_bytes()
-    bad([str(f), "--out", str(out), "--quiet"], capsys, "--out", "report.md", "the path file")
+    bad([str(f), "--out", str(out), "--quiet"], capsys, "--out", "which holds report.md but no summary.json")
+    bad([str(f), "--out", str(out), "--quiet", "--replace"], capsys, "--out", "report.md", "the path file")
     assert (out / "report.md").read_bytes() == saved and not (out / "chunks").exists()
     g = write(tmp_path, tiny(), "g.yaml")
     out2 = tmp_path / "o2"
     out2.mkdir()
     (out2 / "summary.json").symlink_to(g)
     before = g.read_bytes()
-    bad([str(g), "--out", str(out2), "--quiet"], capsys, "--out", "summary.json", "the study file")
+    bad([str(g), "--out", str(out2), "--quiet"], capsys, "--out", "which holds summary.json but no summary.json")
+    bad([str(g), "--out", str(out2), "--quiet", "--replace"], capsys, "--out", "summary.json", "the study file")
     assert g.read_bytes() == before and (out2 / "summary.json").is_symlink()
 
 

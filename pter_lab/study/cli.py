@@ -88,7 +88,7 @@ def _check_out(out: Path, source: str, given: bool) -> None:
     if isinstance(theirs, str):
         what = f"the results of {theirs[:300]!r}"
     else:  # results that no readable summary names: not replaced either
-        mine = [name for name in OUTPUT_FILES if os.path.lexists(out / name)]
+        mine = [name for name in OUTPUT_FILES if os.path.isfile(out / name)]  # (a folder there: named as such later)
         if not mine:  # nothing, or only chunks (an interrupted study's: they stay, reused by their trials), or
             return  # files no study writes (left alone)
         what = (f"{', '.join(mine)} but no summary.json that names its study (missing, unreadable, not a study's, "
