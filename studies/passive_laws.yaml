@@ -1,8 +1,11 @@
 # Which passive law guides simulated people best, and what passivity costs against the
 # active twin. 240 users: 40 pick the impedance gains of the sweep (training users), the other
 # 200 are the reported, held-out users who meet every condition on each of three bundled paths.
-# Full run: `pter-lab study studies/passive_laws.yaml --workers 2`; a quick look:
-# `pter-lab study studies/passive_laws.yaml --users 24 --workers 2`.
+# Full run, as `make study` (README §8: ~5 min on 2 cores):
+# `pter-lab study studies/passive_laws.yaml --workers 2 --engine batch`; without `--engine batch`
+# it runs on the scalar engine, the reference, in ~18x the CPU (hours). A quick look, as
+# `make study-quick` (12 users: 2 training, 10 reported):
+# `pter-lab study studies/passive_laws.yaml --users 12 --workers 2`.
 version: 1
 name: passive laws vs the active twin
 device: default
