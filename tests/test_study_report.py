@@ -242,3 +242,28 @@ def test_paired_tool_means_both_conditions_over_the_users_that_have_both(ran, tm
     assert f"damping − free: {mean_of('damping') - mean_of('free'):.4g} [" in out
     assert tool.main([str(f), "free", "free"]) == 2
     assert "given twice" in capsys.readouterr().err
+
+
+def test_compare_results_matches_trials_not_their_row_numbers(ran, tmp_path, capsys):
+    """A study without `damping` numbers its rows otherwise but gives the same trials: every
+    shared row agrees, though its `row` does not (the tool printed "row 2.50e-01")."""
+    _, rows, _ = ran
+    d = study_dict(users=3, duration=0.2, conditions=[{"law": "free"}, {"law": "active"}])
+    run_study(spec_of(d), tmp_path / "b", progress=False)
+    a = tmp_path / "a.csv"
+    with open(a, "w", newline="") as fh:
+        w = csv.DictWriter(fh, list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    tool = _tool("compare_results")
+    ra, rb = tool._rows(a), tool._rows(tmp_path / "b" / "results.csv")
+    moved = [k for k in set(ra) & set(rb) if ra[k]["row"] != rb[k]["row"]]
+    assert moved  # the case at hand: shared trials at other positions
+    out = tool.compare(ra, rb)
+    assert set(out) == {"free", "active"}
+    for c in out.values():
+        assert c["rows"] == 6 and c["differ"] == 0 and not any(c["worst"].values()) and not c["text"]
+    assert tool.main([str(a), str(tmp_path / "b" / "results.csv")]) == 1  # damping's rows: only in the first
+    text = capsys.readouterr().out
+    assert re.search(r"^free +6 +0 .* - +0\.00e\+00$", text, re.M), text
+    assert " row " not in text

@@ -3,7 +3,8 @@
     .venv/bin/python tools/compare_results.py A/results.csv B/results.csv
 
 Rows are matched by (phase, condition, user, path); per condition it prints how many rows
-are in both, how many differ in any cell, and the largest relative difference of the
+are in both, how many differ in any cell but ``row`` (a row's position in its file, which moves
+when a study gains or loses a condition), and the largest relative difference of the
 headline metrics (RMS and max path error, human work, progress) and of any numeric column.
 A relative difference is |a − b| / max(|a|, |b|, 1e-9·S), S the column's largest magnitude
 in the first file: a value that is itself round-off (a path error of 1e-16 m on a path the
@@ -27,6 +28,8 @@ from pter_lab.errors import InputError  # noqa: E402
 from pter_lab.study.outputs import read_csv  # noqa: E402
 
 KEY = ("phase", "condition", "user", "path")
+POSITION = "row"
+"""Not compared: where a trial is in its file, not what it gave (rows are matched by :data:`KEY`)."""
 HEADLINE = ("path_error_m.rms", "path_error_m.max", "energy_J.human_work", "progress_m")
 
 
@@ -82,7 +85,7 @@ def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> d
         ra, rb = a[key], b[key]
         c = out[key[1]]
         c["rows"] += 1
-        cols = [k for k in ra if k in rb]
+        cols = [k for k in ra if k in rb and k != POSITION]
         if any(ra[k] != rb[k] for k in cols):
             c["differ"] += 1
         for k in cols:
