@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 from pathlib import Path
 
@@ -267,3 +268,27 @@ def test_compare_results_matches_trials_not_their_row_numbers(ran, tmp_path, cap
     text = capsys.readouterr().out
     assert re.search(r"^free +6 +0 .* - +0\.00e\+00$", text, re.M), text
     assert " row " not in text
+
+
+def test_a_report_over_one_user_calls_no_interval_rough(tmp_path):
+    """One reported user: every interval is — and the caution says an interval needs 2 users,
+    not that a BCa interval over 1 value is rough."""
+    d = study_dict(users=1, duration=0.1, sensors="ideal", conditions=[{"law": "free"}, {"law": "damping"}])
+    run_study(spec_of(d), tmp_path, progress=False)
+    report = (tmp_path / "report.md").read_text()
+    tables = [ln for ln in report.splitlines() if ln.startswith(("| free |", "| damping |"))]
+    assert tables and all("[—, —]" in ln and not re.search(r"\[[-+0-9]", ln) for ln in tables)
+    assert "is rough" not in report and "BCa interval over" not in report
+    assert "**Few users (n = 1).**" in report and "across 1 condition below 1:" in report
+    assert "A bootstrap interval needs 2 users or more: over 1 user the tables show none (—)." in report
+
+
+def test_a_condition_left_with_one_user_says_its_intervals_show_none(ran):
+    from pter_lab.study.outputs import report_markdown
+
+    summary = json.loads(json.dumps(ran[0]))
+    assert "needs 2 users" not in report_markdown(summary)
+    e = summary["metrics"]["rms_error_mm"]["overall"]["damping"]
+    e.update(n_users=1, ci95=[None, None])
+    report = report_markdown(summary)
+    assert "damping (n = 1)" in report and "A bootstrap interval needs 2 users or more: where n is 1 or 0" in report

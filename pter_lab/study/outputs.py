@@ -259,9 +259,12 @@ def _few_users_lines(n: int, k: int) -> list[str]:
         return []
     verdict = "no difference can be significant at 0.05" if holm > 0.05 else "only the clearest can be significant"
     lines = ["", f"**Few users (n = {n}).** The exact two-sided Wilcoxon signed-rank test cannot give a p below "
-             f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
-             f"{verdict}."]  # fmt: skip
-    if n < FEW_USERS:
+             f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {counted(max(k, 1), 'condition')} below "
+             f"{holm:.3g}: {verdict}."]  # fmt: skip
+    if n < 2:  # the tables show no interval (—), so none is called rough
+        lines[-1] += (f" A bootstrap interval needs 2 users or more: over 1 user the tables show none (—). For tests "
+                      f"and intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
+    elif n < FEW_USERS:
         lines[-1] += (f" A BCa interval over {counted(n, 'value')} is rough: its ends can move by per cents "
                       "with differences in the rows as small as round-off (such as the batch engine's on numpy, "
                       "without numba, against the scalar's: ~1e-13; compiled it gives the scalar's bits). For tests "
@@ -275,15 +278,20 @@ def _fewer_users_lines(s: dict, conds: list[str]) -> list[str]:
     """Conditions whose figures (or pairs with the baseline) rest on fewer users than the
     study reports: a user with no finite value on a path is left out of that condition."""
     short = []
+    least = s["users_reported"]
     for c in conds:
         n = min(min(e["overall"][c]["n_users"], e["overall"][c].get("n_pairs", e["overall"][c]["n_users"]))
                 for e in s["metrics"].values())  # fmt: skip
         if n < s["users_reported"]:
             short.append(f"{md_text(c)} (n = {n})")
+            least = min(least, n)
     if not short:
         return []
-    return ["", f"**Fewer users in some conditions.** A user with no finite value on one of the paths is left out "
-            f"of that condition's figures and pairs; the smallest n of any metric: {', '.join(short)}."]  # fmt: skip
+    text = (f"**Fewer users in some conditions.** A user with no finite value on one of the paths is left out "
+            f"of that condition's figures and pairs; the smallest n of any metric: {', '.join(short)}.")  # fmt: skip
+    if least < 2:  # its tables show — for those intervals
+        text += " A bootstrap interval needs 2 users or more: where n is 1 or 0 the tables show none (—)."
+    return ["", text]
 
 
 def _families(s: dict, base: str) -> dict[str, int]:
