@@ -292,3 +292,28 @@ def test_a_condition_left_with_one_user_says_its_intervals_show_none(ran):
     e.update(n_users=1, ci95=[None, None])
     report = report_markdown(summary)
     assert "damping (n = 1)" in report and "A bootstrap interval needs 2 users or more: where n is 1 or 0" in report
+
+
+def test_the_figures_tick_labels_do_not_run_together(ran):
+    """Progress-speed differences of −0.001…−0.015 m/s got ~9 ticks of 7 characters each on a
+    4-inch panel (`-0.015-0.0125-0.010…`); human work in 1e-4 J likewise."""
+    from pter_lab import plotting
+    from pter_lab.study.outputs import _figure
+
+    plt = plotting.pyplot()
+    summary = json.loads(json.dumps(ran[0]))
+    for m, (lo, hi) in (("progress_speed_m_s", (-0.0155, -0.001)), ("human_work_J", (-2.4e-4, 2.6e-4))):
+        for e in summary["metrics"][m]["overall"].values():
+            e.update(mean=(lo + hi) / 2, ci95=[lo, hi], diff_mean=(lo + hi) / 2, diff_ci95=[lo, hi])
+    for diff in (False, True):
+        fig = _figure(plt, summary, diff)
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes:
+            lo, hi = sorted(ax.get_xlim())
+            labels = [t for t in ax.get_xticklabels() if t.get_text() and lo <= t.get_position()[0] <= hi]
+            assert len(labels) >= 2
+            boxes = sorted((t.get_window_extent(renderer) for t in labels), key=lambda b: b.x0)
+            gaps = [b.x0 - a.x1 for a, b in zip(boxes, boxes[1:])]
+            assert min(gaps) > 5, (ax.get_xlabel(), [t.get_text() for t in labels])  # pixels between labels
+        plt.close(fig)

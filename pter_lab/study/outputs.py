@@ -437,35 +437,47 @@ def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:
         plt = plotting.pyplot()
     except ImportError:
         return []
-    conds = [c["name"] for c in summary["conditions"]]
-    base = summary["baseline"]
     written = []
     for fname, diff in zip(FIGURES, (False, True)):
-        names = [c for c in conds if not (diff and c == base)]
-        fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 0.45 * len(names) + 1.6), sharey=True)
-        for ax, m in zip(axes, METRICS):
-            ys = list(range(len(names)))[::-1]
-            for y, c in zip(ys, names):
-                e = summary["metrics"][m]["overall"][c]
-                mean = e["diff_mean"] if diff else e["mean"]
-                lo, hi = e["diff_ci95"] if diff else e["ci95"]
-                if mean is None:
-                    continue
-                xerr = None if lo is None else [[mean - lo], [hi - mean]]  # one user: no interval
-                ax.errorbar([mean], [y], xerr=xerr, fmt="o", color="C0", capsize=3)
-            if diff:
-                ax.axvline(0.0, color="0.5", lw=1)
-            ax.set_yticks(ys)
-            ax.set_yticklabels(names, fontsize=8)
-            ax.set_xlabel(("Δ " if diff else "") + METRICS[m][2], fontsize=9)
-            ax.grid(axis="x", alpha=0.3)
-        fig.suptitle(f"{summary['name']}: " + (f"paired difference against {base}" if diff else "mean") +
-                     f", 95 % bootstrap CI, {summary['users_reported']} users")  # fmt: skip
-        fig.tight_layout()
+        fig = _figure(plt, summary, diff)
         fig.savefig(files[fname], dpi=100, format="png")
         plt.close(fig)
         written.append(fname)
     return written
+
+
+def _figure(plt: Any, summary: dict, diff: bool) -> Any:
+    """The figure of ``ci.png`` (means) or, with ``diff``, of ``differences.png``."""
+    from matplotlib.ticker import MaxNLocator
+
+    conds = [c["name"] for c in summary["conditions"]]
+    base = summary["baseline"]
+    names = [c for c in conds if not (diff and c == base)]
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 0.45 * len(names) + 1.6), sharey=True)
+    for ax, m in zip(axes, METRICS):
+        ys = list(range(len(names)))[::-1]
+        for y, c in zip(ys, names):
+            e = summary["metrics"][m]["overall"][c]
+            mean = e["diff_mean"] if diff else e["mean"]
+            lo, hi = e["diff_ci95"] if diff else e["ci95"]
+            if mean is None:
+                continue
+            xerr = None if lo is None else [[mean - lo], [hi - mean]]  # one user: no interval
+            ax.errorbar([mean], [y], xerr=xerr, fmt="o", color="C0", capsize=3)
+        if diff:
+            ax.axvline(0.0, color="0.5", lw=1)
+        # matplotlib's default ~9 ticks of up to 7 characters (-0.0125, 0.0001) ran together on a
+        # panel this narrow: at most 6 ticks at steps of 1, 2 or 5, and below 1e-3 a ×10ⁿ factor
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 5, 10]))
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
+        ax.set_yticks(ys)
+        ax.set_yticklabels(names, fontsize=8)
+        ax.set_xlabel(("Δ " if diff else "") + METRICS[m][2], fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    fig.suptitle(f"{summary['name']}: " + (f"paired difference against {base}" if diff else "mean") +
+                 f", 95 % bootstrap CI, {summary['users_reported']} users")  # fmt: skip
+    fig.tight_layout()
+    return fig
 
 
 def write_json(data: Any, file: Path) -> None:
