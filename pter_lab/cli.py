@@ -272,9 +272,16 @@ def cmd_paths_check(args) -> int:
     from pter_lab.capability_cli import device_from_flag
     from pter_lab.paths import check_path_files
 
-    code, lines = check_path_files(args.files, device_from_flag(args.device))
-    for line in lines:
-        print(line, file=sys.stdout if code == 0 else sys.stderr)
+    device = device_from_flag(args.device)
+    code = 0
+    for file in args.files:  # one at a time: a good file's line is a result (stdout), a bad one's an error
+        bad, lines = check_path_files([file], device)
+        for line in lines:
+            if bad:
+                print(_printable(f"pter-lab: error: {line}"), file=sys.stderr)
+            else:
+                print(_printable(line))
+        code = max(code, bad)
     return code
 
 

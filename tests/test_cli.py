@@ -413,3 +413,13 @@ def test_run_and_compare_read_each_scenario_file_once(tmp_path, monkeypatch, cap
     assert main(["compare", str(sc), "--laws", "free,damping"]) == 0
     assert reads.count(sc.name) == 1
     capsys.readouterr()
+
+
+def test_paths_check_reports_good_files_on_stdout_and_errors_on_stderr(capsys):
+    """`paths check nope.yaml square.yaml >o 2>e` left o empty: a failed file sent every line,
+    the good file's "ok" too, to stderr; and the missing file's line had no `pter-lab: error:`."""
+    square, far = str(REPO / "paths" / "square.yaml"), str(REPO / "paths" / "nope.yaml")
+    assert main(["paths", "check", far, square]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == f"{square}: ok (polyline, length 0.640 m)\n"
+    assert cap.err == f"pter-lab: error: {far}: found no such file, expected a YAML file\n"
