@@ -423,3 +423,33 @@ def test_paths_check_reports_good_files_on_stdout_and_errors_on_stderr(capsys):
     cap = capsys.readouterr()
     assert cap.out == f"{square}: ok (polyline, length 0.640 m)\n"
     assert cap.err == f"pter-lab: error: {far}: found no such file, expected a YAML file\n"
+
+
+def test_a_rerun_after_a_code_change_names_the_study_once(tmp_path, capsys):
+    """Chunks computed by other code (here: files naming another version) are run again and
+    stderr says so, `pter-lab study: N chunk files …`, not `pter-lab study: study: …`; the
+    sweep's training phase still says it is the sweep's."""
+    import yaml
+
+    study = {"version": 1, "name": "tiny", "paths": [str(REPO / "paths" / "straight_line.yaml")], "users": 3,
+             "duration": 0.1, "sensors": "ideal", "chunk": 2, "conditions": [{"law": "free"}, {"law": "damping"}],
+             "baseline": "free", "sweep": {"law": "impedance", "grid": {"stiffness": [1000, 2000]}}}  # fmt: skip
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(study))
+    out = tmp_path / "o"
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
+    first = (out / "results.csv").read_bytes()
+    capsys.readouterr()
+    for phase in ("main", "train"):  # one chunk file of each phase, as another pter-lab wrote it
+        chunk = next(c for c in sorted((out / "chunks").glob("*.json"))
+                     if json.loads(c.read_text())["rows"][0]["phase"] == phase)  # fmt: skip
+        data = json.loads(chunk.read_text())
+        data["code"] = ["0.0.1", "0123456789abcdef"]
+        chunk.write_text(json.dumps(data))
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    ending = f" in {out / 'chunks'} computed by other code (pter-lab 0.0.1 with code 0123456789abcdef; this is"
+    assert len(lines) == 2, lines
+    assert lines[0].startswith(f"pter-lab study: sweep (training): 1 chunk file{ending}"), lines
+    assert lines[1].startswith(f"pter-lab study: 1 chunk file{ending}"), lines
+    assert (out / "results.csv").read_bytes() == first

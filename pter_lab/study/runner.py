@@ -773,15 +773,17 @@ def run_trials(trials: list[Trial], store: ChunkStore, executor: Executor, chunk
     # the costliest chunks first (steps × the law's relative step cost), so that two workers do
     # not end on one slow chunk; the rows do not depend on the order
     todo = sorted((i for i in range(len(work)) if i not in done), key=lambda i: -_cost(work[i]))
+    # the main phase's label is the command's own name ("pter-lab study: study: …" said it twice)
+    who = "pter-lab study" if label == "study" else f"pter-lab study: {label}"
     if store.damaged:
         name, problem = store.damaged[0]
         more = f" (and {len(store.damaged) - 1} more)" if len(store.damaged) > 1 else ""
-        print(f"pter-lab study: {label}: damaged chunk file {store.dir / name}{more}: {problem}; running "
+        print(f"{who}: damaged chunk file {store.dir / name}{more}: {problem}; running "
               f"{'it' if not more else 'them'} again", file=sys.stderr)  # fmt: skip
         store.damaged.clear()
     if store.stale:
         n = len(store.stale)
-        print(f"pter-lab study: {label}: {counted(n, 'chunk file')} in {store.dir} computed by other code "
+        print(f"{who}: {counted(n, 'chunk file')} in {store.dir} computed by other code "
               f"({store.stale[0][1]}; this is {_code_text(code_fingerprint())}): running "
               f"{'it' if n == 1 else 'them'} again", file=sys.stderr)  # fmt: skip
         store.stale.clear()
