@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 from pathlib import Path
 
@@ -242,3 +243,77 @@ def test_paired_tool_means_both_conditions_over_the_users_that_have_both(ran, tm
     assert f"damping − free: {mean_of('damping') - mean_of('free'):.4g} [" in out
     assert tool.main([str(f), "free", "free"]) == 2
     assert "given twice" in capsys.readouterr().err
+
+
+def test_compare_results_matches_trials_not_their_row_numbers(ran, tmp_path, capsys):
+    """A study without `damping` numbers its rows otherwise but gives the same trials: every
+    shared row agrees, though its `row` does not (the tool printed "row 2.50e-01")."""
+    _, rows, _ = ran
+    d = study_dict(users=3, duration=0.2, conditions=[{"law": "free"}, {"law": "active"}])
+    run_study(spec_of(d), tmp_path / "b", progress=False)
+    a = tmp_path / "a.csv"
+    with open(a, "w", newline="") as fh:
+        w = csv.DictWriter(fh, list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    tool = _tool("compare_results")
+    ra, rb = tool._rows(a), tool._rows(tmp_path / "b" / "results.csv")
+    moved = [k for k in set(ra) & set(rb) if ra[k]["row"] != rb[k]["row"]]
+    assert moved  # the case at hand: shared trials at other positions
+    out = tool.compare(ra, rb)
+    assert set(out) == {"free", "active"}
+    for c in out.values():
+        assert c["rows"] == 6 and c["differ"] == 0 and not any(c["worst"].values()) and not c["text"]
+    assert tool.main([str(a), str(tmp_path / "b" / "results.csv")]) == 1  # damping's rows: only in the first
+    text = capsys.readouterr().out
+    assert re.search(r"^free +6 +0 .* - +0\.00e\+00$", text, re.M), text
+    assert " row " not in text
+
+
+def test_a_report_over_one_user_calls_no_interval_rough(tmp_path):
+    """One reported user: every interval is — and the caution says an interval needs 2 users,
+    not that a BCa interval over 1 value is rough."""
+    d = study_dict(users=1, duration=0.1, sensors="ideal", conditions=[{"law": "free"}, {"law": "damping"}])
+    run_study(spec_of(d), tmp_path, progress=False)
+    report = (tmp_path / "report.md").read_text()
+    tables = [ln for ln in report.splitlines() if ln.startswith(("| free |", "| damping |"))]
+    assert tables and all("[—, —]" in ln and not re.search(r"\[[-+0-9]", ln) for ln in tables)
+    assert "is rough" not in report and "BCa interval over" not in report
+    assert "**Few users (n = 1).**" in report and "across 1 condition below 1:" in report
+    assert "A bootstrap interval needs 2 users or more: over 1 user the tables show none (—)." in report
+
+
+def test_a_condition_left_with_one_user_says_its_intervals_show_none(ran):
+    from pter_lab.study.outputs import report_markdown
+
+    summary = json.loads(json.dumps(ran[0]))
+    assert "needs 2 users" not in report_markdown(summary)
+    e = summary["metrics"]["rms_error_mm"]["overall"]["damping"]
+    e.update(n_users=1, ci95=[None, None])
+    report = report_markdown(summary)
+    assert "damping (n = 1)" in report and "A bootstrap interval needs 2 users or more: where n is 1 or 0" in report
+
+
+def test_the_figures_tick_labels_do_not_run_together(ran):
+    """Progress-speed differences of −0.001…−0.015 m/s got ~9 ticks of 7 characters each on a
+    4-inch panel (`-0.015-0.0125-0.010…`); human work in 1e-4 J likewise."""
+    from pter_lab import plotting
+    from pter_lab.study.outputs import _figure
+
+    plt = plotting.pyplot()
+    summary = json.loads(json.dumps(ran[0]))
+    for m, (lo, hi) in (("progress_speed_m_s", (-0.0155, -0.001)), ("human_work_J", (-2.4e-4, 2.6e-4))):
+        for e in summary["metrics"][m]["overall"].values():
+            e.update(mean=(lo + hi) / 2, ci95=[lo, hi], diff_mean=(lo + hi) / 2, diff_ci95=[lo, hi])
+    for diff in (False, True):
+        fig = _figure(plt, summary, diff)
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes:
+            lo, hi = sorted(ax.get_xlim())
+            labels = [t for t in ax.get_xticklabels() if t.get_text() and lo <= t.get_position()[0] <= hi]
+            assert len(labels) >= 2
+            boxes = sorted((t.get_window_extent(renderer) for t in labels), key=lambda b: b.x0)
+            gaps = [b.x0 - a.x1 for a, b in zip(boxes, boxes[1:])]
+            assert min(gaps) > 5, (ax.get_xlabel(), [t.get_text() for t in labels])  # pixels between labels
+        plt.close(fig)

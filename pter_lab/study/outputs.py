@@ -259,9 +259,12 @@ def _few_users_lines(n: int, k: int) -> list[str]:
         return []
     verdict = "no difference can be significant at 0.05" if holm > 0.05 else "only the clearest can be significant"
     lines = ["", f"**Few users (n = {n}).** The exact two-sided Wilcoxon signed-rank test cannot give a p below "
-             f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {max(k, 1)} conditions below {holm:.3g}: "
-             f"{verdict}."]  # fmt: skip
-    if n < FEW_USERS:
+             f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {counted(max(k, 1), 'condition')} below "
+             f"{holm:.3g}: {verdict}."]  # fmt: skip
+    if n < 2:  # the tables show no interval (—), so none is called rough
+        lines[-1] += (f" A bootstrap interval needs 2 users or more: over 1 user the tables show none (—). For tests "
+                      f"and intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
+    elif n < FEW_USERS:
         lines[-1] += (f" A BCa interval over {counted(n, 'value')} is rough: its ends can move by per cents "
                       "with differences in the rows as small as round-off (such as the batch engine's on numpy, "
                       "without numba, against the scalar's: ~1e-13; compiled it gives the scalar's bits). For tests "
@@ -275,15 +278,20 @@ def _fewer_users_lines(s: dict, conds: list[str]) -> list[str]:
     """Conditions whose figures (or pairs with the baseline) rest on fewer users than the
     study reports: a user with no finite value on a path is left out of that condition."""
     short = []
+    least = s["users_reported"]
     for c in conds:
         n = min(min(e["overall"][c]["n_users"], e["overall"][c].get("n_pairs", e["overall"][c]["n_users"]))
                 for e in s["metrics"].values())  # fmt: skip
         if n < s["users_reported"]:
             short.append(f"{md_text(c)} (n = {n})")
+            least = min(least, n)
     if not short:
         return []
-    return ["", f"**Fewer users in some conditions.** A user with no finite value on one of the paths is left out "
-            f"of that condition's figures and pairs; the smallest n of any metric: {', '.join(short)}."]  # fmt: skip
+    text = (f"**Fewer users in some conditions.** A user with no finite value on one of the paths is left out "
+            f"of that condition's figures and pairs; the smallest n of any metric: {', '.join(short)}.")  # fmt: skip
+    if least < 2:  # its tables show — for those intervals
+        text += " A bootstrap interval needs 2 users or more: where n is 1 or 0 the tables show none (—)."
+    return ["", text]
 
 
 def _families(s: dict, base: str) -> dict[str, int]:
@@ -429,35 +437,47 @@ def write_figures(summary: dict, files: Mapping[str, Path]) -> list[str]:
         plt = plotting.pyplot()
     except ImportError:
         return []
-    conds = [c["name"] for c in summary["conditions"]]
-    base = summary["baseline"]
     written = []
     for fname, diff in zip(FIGURES, (False, True)):
-        names = [c for c in conds if not (diff and c == base)]
-        fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 0.45 * len(names) + 1.6), sharey=True)
-        for ax, m in zip(axes, METRICS):
-            ys = list(range(len(names)))[::-1]
-            for y, c in zip(ys, names):
-                e = summary["metrics"][m]["overall"][c]
-                mean = e["diff_mean"] if diff else e["mean"]
-                lo, hi = e["diff_ci95"] if diff else e["ci95"]
-                if mean is None:
-                    continue
-                xerr = None if lo is None else [[mean - lo], [hi - mean]]  # one user: no interval
-                ax.errorbar([mean], [y], xerr=xerr, fmt="o", color="C0", capsize=3)
-            if diff:
-                ax.axvline(0.0, color="0.5", lw=1)
-            ax.set_yticks(ys)
-            ax.set_yticklabels(names, fontsize=8)
-            ax.set_xlabel(("Δ " if diff else "") + METRICS[m][2], fontsize=9)
-            ax.grid(axis="x", alpha=0.3)
-        fig.suptitle(f"{summary['name']}: " + (f"paired difference against {base}" if diff else "mean") +
-                     f", 95 % bootstrap CI, {summary['users_reported']} users")  # fmt: skip
-        fig.tight_layout()
+        fig = _figure(plt, summary, diff)
         fig.savefig(files[fname], dpi=100, format="png")
         plt.close(fig)
         written.append(fname)
     return written
+
+
+def _figure(plt: Any, summary: dict, diff: bool) -> Any:
+    """The figure of ``ci.png`` (means) or, with ``diff``, of ``differences.png``."""
+    from matplotlib.ticker import MaxNLocator
+
+    conds = [c["name"] for c in summary["conditions"]]
+    base = summary["baseline"]
+    names = [c for c in conds if not (diff and c == base)]
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 0.45 * len(names) + 1.6), sharey=True)
+    for ax, m in zip(axes, METRICS):
+        ys = list(range(len(names)))[::-1]
+        for y, c in zip(ys, names):
+            e = summary["metrics"][m]["overall"][c]
+            mean = e["diff_mean"] if diff else e["mean"]
+            lo, hi = e["diff_ci95"] if diff else e["ci95"]
+            if mean is None:
+                continue
+            xerr = None if lo is None else [[mean - lo], [hi - mean]]  # one user: no interval
+            ax.errorbar([mean], [y], xerr=xerr, fmt="o", color="C0", capsize=3)
+        if diff:
+            ax.axvline(0.0, color="0.5", lw=1)
+        # matplotlib's default ~9 ticks of up to 7 characters (-0.0125, 0.0001) ran together on a
+        # panel this narrow: at most 6 ticks at steps of 1, 2 or 5, and below 1e-3 a ×10ⁿ factor
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 5, 10]))
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
+        ax.set_yticks(ys)
+        ax.set_yticklabels(names, fontsize=8)
+        ax.set_xlabel(("Δ " if diff else "") + METRICS[m][2], fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    fig.suptitle(f"{summary['name']}: " + (f"paired difference against {base}" if diff else "mean") +
+                 f", 95 % bootstrap CI, {summary['users_reported']} users")  # fmt: skip
+    fig.tight_layout()
+    return fig
 
 
 def write_json(data: Any, file: Path) -> None:
