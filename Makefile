@@ -48,8 +48,8 @@ bench-all: bench  ## every benchmark (about an hour on 2 cores)
 study: $(STAMP)  ## the bundled study, all 240 users, on the batch engine, 2 local worker processes (~5 min here: see README)
 	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --workers 2 --engine batch --out out/passive_laws
 
-study-quick: $(STAMP)  ## the bundled study with 12 users (2 training, 10 reported), a quick look
-	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --users 12 --workers 2 --out out/passive_laws_12
+study-quick: $(STAMP)  ## the bundled study with 12 users (2 training, 10 reported), a quick look (~1 min, batch engine)
+	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --users 12 --workers 2 --engine batch --out out/passive_laws_12
 
 results: $(STAMP)  ## the README's results table
 	$(PY) tools/results.py

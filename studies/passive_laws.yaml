@@ -5,7 +5,7 @@
 # `pter-lab study studies/passive_laws.yaml --workers 2 --engine batch`; without `--engine batch`
 # it runs on the scalar engine, the reference, in ~18x the CPU (hours). A quick look, as
 # `make study-quick` (12 users: 2 training, 10 reported):
-# `pter-lab study studies/passive_laws.yaml --users 12 --workers 2`.
+# `pter-lab study studies/passive_laws.yaml --users 12 --workers 2 --engine batch`.
 version: 1
 name: passive laws vs the active twin
 device: default
