@@ -9,7 +9,9 @@ viser server and its own message dispatch, a real physics runner):
   replaced each other's scene nodes: tracebacks and a stale point count);
 - a text box's value is cleaned before viser stores and relays it to the other browsers;
 - a message that cannot be decoded at all is one log line, not a traceback;
-- a replay time outside the run is put back in the box as the time shown.
+- a replay time outside the run is put back in the box as the time shown;
+- a draft is saved at shutdown under the default name when its typed name is refused, and a
+  draft that is no path is printed with every point.
 """
 
 from __future__ import annotations
@@ -251,3 +253,32 @@ def test_replay_loads_are_one_at_a_time_and_close_gives_back_the_live_session_as
     assert len(opened) == 2
     replay.stop()
     wait_until(lambda: not lab.runner.snapshot.paused, 10.0, what="the live session playing again")
+
+
+def test_shutdown_keeps_a_draft_whose_typed_name_the_rules_refuse(make_lab, paths_dir):
+    """`-my loop` in Path name: the draft was "not saved: a name that does not begin with =, +,
+    -, @ …" and no file was written; it is saved under the default name, as a recording is."""
+    from pter_lab.paths import load_path
+
+    lab = make_lab(law="free")
+    panel = lab.panel
+    before = set(paths_dir.glob("*.yaml"))
+    panel.draw_name.value = "-my loop"
+    drawn = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46), (0.12, 0.40)]
+    panel.draft[:] = drawn
+    (line,) = lab.save_unsaved_paths()
+    (new,) = set(paths_dir.glob("*.yaml")) - before
+    assert "'-my loop' was refused" in line and "named 'drawn path'" in line and str(new) in line, line
+    path = load_path(new)
+    assert path.name == "drawn path" and [tuple(p) for p in path.to_dict()["points"]] == drawn
+
+
+def test_shutdown_prints_every_point_of_a_draft_that_is_no_path(make_lab, paths_dir):
+    """A draft the path rules refuse (here 60 m long, over the 50 m a path may be) is printed:
+    every point of it (only the first 20 were, and the rest were lost)."""
+    lab = make_lab(law="free")
+    pts = [(-0.2 if i % 2 else 0.2, 0.35 + 0.0005 * i) for i in range(150)]
+    lab.panel.draft[:] = pts
+    (line,) = lab.save_unsaved_paths()
+    assert "the draft (150 points) was not saved" in line and "50 m" in line, line
+    assert line.count("), (") == 149 and f"({pts[-1][0]:.4f}, {pts[-1][1]:.4f})" in line

@@ -130,3 +130,102 @@ def dispatch(lab, message, client=None, *, client_id: int | None = None, timeout
             await client._websock_connection._handle_incoming_message(cid, message)
 
     asyncio.run_coroutine_threadsafe(both(), server._event_loop).result(timeout)
+
+
+PAGE_CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [0.0, 0.3, 1.2],
+               "fov": 0.9, "near": 0.01, "far": 100.0, "image_height": 800, "image_width": 1280,
+               "look_at": [0.0, 0.3, 0.0], "up_direction": [0.0, 1.0, 0.0]}
+"""The camera a page reports as it opens (the values of a 1280×800 page looking at the plane)."""
+
+
+class PageSocket:
+    """A real websocket to the lab's viser server, speaking its wire protocol as a page does
+    (no browser): frames sent are what a crafted page could send, and every message the server
+    sends this connection (notifications, value updates) is decoded and kept in ``received``.
+
+    Use as a context manager; a thread reads the server's frames (so the server never blocks
+    on this connection) until it closes.
+    """
+
+    def __init__(self, url: str) -> None:
+        import threading
+
+        import viser
+        from websockets.sync.client import connect
+
+        self._ws = connect(url.replace("http://", "ws://"), subprotocols=[f"viser-v{viser.__version__}"],
+                           max_size=None, open_timeout=30)  # fmt: skip
+        self.received: list[dict] = []
+        self.close_code: int | None = None
+        self._reader = threading.Thread(target=self._read, name="test page socket", daemon=True)
+        self._reader.start()
+        self.send(PAGE_CAMERA)  # viser takes a connection for a client at its first camera message
+
+
+    def _read(self) -> None:
+        import msgspec
+        import zstandard
+        from websockets.exceptions import ConnectionClosed
+
+        unzip = zstandard.ZstdDecompressor()
+        try:
+            for frame in self._ws:
+                size, packed = int.from_bytes(frame[:8], "little"), int.from_bytes(frame[8:16], "little")
+                window = msgspec.msgpack.decode(unzip.decompress(frame[16:16 + packed], max_output_size=size))
+                self.received.extend(window["messages"])
+        except ConnectionClosed:
+            pass
+        self.close_code = self._ws.close_code if self._ws.close_code is not None else -1
+
+    def send(self, message: dict) -> None:
+        """A message as a page sends it: a msgpack map with its ``type``."""
+        import msgspec
+
+        self._ws.send(msgspec.msgpack.encode(message))
+
+    def send_frame(self, frame: bytes | str) -> None:
+        """Any websocket frame (a ``str`` is sent as a text frame, which no page sends)."""
+        self._ws.send(frame)
+
+    @property
+    def open(self) -> bool:
+        return self.close_code is None
+
+    def notifications(self) -> list[tuple[str, str]]:
+        """(title, body) of every notification the server showed this page."""
+        return [(m["props"]["title"], m["props"]["body"]) for m in list(self.received)
+                if m.get("type") == "NotificationShowMessage"]  # fmt: skip
+
+    def wait_notification(self, pattern: str, timeout: float = 10.0) -> tuple[str, str]:
+        """The first notification whose ``title | body`` matches ``pattern`` (a regex)."""
+        return wait_until(lambda: next((n for n in self.notifications() if re.search(pattern, " | ".join(n))), None),
+                          timeout, what=f"a notification matching {pattern!r}")  # fmt: skip
+
+    def values_sent(self, uuid: str) -> list[object]:
+        """Every value the server sent this page for the input ``uuid`` (its state and updates)."""
+        return [m["updates"]["value"] for m in list(self.received)
+                if m.get("type") == "GuiUpdateMessage" and m.get("uuid") == uuid and "value" in m.get("updates", {})]
+
+    def uuid_of(self, label: str, timeout: float = 20.0) -> str:
+        """The uuid of the input labelled ``label``, as the server described it to this page."""
+        def find():
+            return next((m["uuid"] for m in list(self.received) if m.get("type", "").startswith("Gui")
+                         and (m.get("props") or {}).get("label") == label), None)  # fmt: skip
+
+        return wait_until(find, timeout, what=f"the input {label!r} in the page")
+
+    def close(self) -> None:
+        self._ws.close()
+        self._reader.join(10.0)
+
+    def __enter__(self) -> PageSocket:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def client_of(lab, known: set[int], timeout: float = 20.0):
+    """The lab's ClientHandle of a connection made after ``known`` (the client ids before it)."""
+    return wait_until(lambda: next((c for cid, c in lab.server.get_clients().items() if cid not in known), None),
+                      timeout, what="the connection to be a client of the lab")  # fmt: skip

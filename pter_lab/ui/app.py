@@ -48,7 +48,7 @@ from pter_lab.scenario import Controller, Scenario, Start, checked_inputs
 from pter_lab.session import Session
 from pter_lab.ui import files
 from pter_lab.ui.camera import PlanarCamera
-from pter_lab.ui.files import DEFAULT_RECORDING_NAME
+from pter_lab.ui.files import DEFAULT_PATH_NAME, DEFAULT_RECORDING_NAME
 from pter_lab.ui.guard import MessageGuard, UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
 from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml, same_geometry
@@ -537,15 +537,32 @@ class Lab:
             pts = list(self.panel.draft)
         if pts:
             try:
-                draft = self.panel._draft_path(pts=pts)
-            except InputError as err:
-                shown = ", ".join(f"({x:.4f}, {y:.4f})" for x, y in pts[:20]) + (" …" if len(pts) > 20 else "")
+                draft, what = self._draft_at_exit(pts)
+            except InputError as err:  # every point printed: the console is all that is left of them
+                shown = ", ".join(f"({x:.4f}, {y:.4f})" for x, y in pts)
                 n = f"{len(pts)} point{'s' if len(pts) != 1 else ''}"
                 lines.append(f"the draft ({n}) was not saved: {err.expected}; its points: {shown}")
             else:
                 if current is None or not same_geometry(draft, current):
-                    lines.append(self._save_path_at_exit(draft, "the draft", draft.name))
+                    lines.append(self._save_path_at_exit(draft, what, draft.name))
         return lines
+
+    def _draft_at_exit(self, pts: list[tuple[float, float]]):
+        """The draft's path and how the console names it: under the typed name, or under
+        :data:`DEFAULT_PATH_NAME` when the name rules refuse the typed one (``-my loop``: a
+        formula to a spreadsheet), as a recording is, so no drawing is lost for its name.
+
+        Raises:
+            InputError: the points make no path (too few).
+        """
+        try:
+            return self.panel._draft_path(pts=pts), "the draft"
+        except InputError as err:
+            if err.field != "name":
+                raise
+            draft = self.panel._draft_path(name=DEFAULT_PATH_NAME, pts=pts)
+            return draft, (f"the draft (its typed name {err.found} was refused: {err.expected}; named "
+                           f"{DEFAULT_PATH_NAME!r})")  # fmt: skip
 
     def _save_path_at_exit(self, path, what: str, name: str) -> str:
         when = time.strftime("%Y-%m-%d %H:%M:%S")

@@ -22,6 +22,8 @@ MAX_NAME = 60
 """Longest file stem written (characters)."""
 DEFAULT_RECORDING_NAME = "live drag"
 """A recording's name when none (or none the files take) was typed."""
+DEFAULT_PATH_NAME = "drawn path"
+"""A drawn path's name when none was typed (and a draft's at shutdown when the typed one is refused)."""
 
 
 def sanitize_name(name: str, default: str = "untitled") -> str:

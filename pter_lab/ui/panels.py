@@ -38,7 +38,7 @@ from pter_lab.control.translators import TRANSLATORS
 from pter_lab.errors import InputError
 from pter_lab.paths import path_from_dict, spline_through, workspace_problems
 from pter_lab.ui import files
-from pter_lab.ui.files import DEFAULT_RECORDING_NAME
+from pter_lab.ui.files import DEFAULT_PATH_NAME, DEFAULT_RECORDING_NAME
 from pter_lab.ui.guard import clean_text, hand_target, is_clean, md
 from pter_lab.ui.keys import Transport
 from pter_lab.ui.plots import ACT_LABELS, Plots
@@ -208,7 +208,7 @@ class Panel:
         with gui.add_folder("Draw a path", expand_by_default=True):
             self.draw_mode = gui.add_checkbox("Draw mode", False, hint="click points on the plane")
             self.draw_closed = gui.add_checkbox("Closed loop", False)
-            self.draw_name = gui.add_text("Path name", "drawn path")
+            self.draw_name = gui.add_text("Path name", DEFAULT_PATH_NAME)
             self.draw_info = gui.add_markdown("Tick *Draw mode*, then click points on the plane.")
             self.btn_undo = gui.add_button("Undo point")
             self.btn_clear = gui.add_button("Clear points")
@@ -616,8 +616,8 @@ class Panel:
         if pts is None:
             with self._lock:
                 pts = list(self.draft)
-        return spline_through(pts, bool(self.draw_closed.value), name or self._typed_name(self.draw_name, "drawn path"),
-                              source="drawn path")  # fmt: skip
+        name = name or self._typed_name(self.draw_name, DEFAULT_PATH_NAME)
+        return spline_through(pts, bool(self.draw_closed.value), name, source="drawn path")
 
     @staticmethod
     def _typed_name(handle, default: str) -> str:
@@ -659,7 +659,11 @@ class Panel:
         try:
             path = self._draft_path()
         except InputError as err:
-            notify_error(client, "No path yet", str(err))
+            if err.field == "name":  # the name rules are checked first: the points may well make a path
+                notify_error(client, "Path name refused", f"{self.draw_name.label}: found {err.found}, expected "
+                             f"{err.expected}. Type another name; the points are kept.")  # fmt: skip
+            else:
+                notify_error(client, "No path yet", str(err))
             return None
         problem = self._check_workspace(path)
         if problem:
@@ -676,7 +680,7 @@ class Panel:
         path = self._build_drawn(event.client)
         if path is None:
             return
-        raw = self._typed_name(self.draw_name, "drawn path")
+        raw = self._typed_name(self.draw_name, DEFAULT_PATH_NAME)
         stem = files.sanitize_name(raw, "drawn_path")
         try:
             file = files.write_new(self.lab.paths_dir, stem, path_yaml(path, "drawn in the pter-lab browser lab"))
