@@ -612,7 +612,8 @@ def test_a_full_draft_and_an_unknown_law_are_refused_with_a_notification(make_la
     lab.panel.draft.clear()
     lab.panel.draw_mode.value = False
     dispatch(lab, _messages.GuiUpdateMessage(lab.panel.law._impl.uuid, {"value": "nope"}), client)
-    page.get_by_text("no law 'nope'").first.wait_for(timeout=10_000)
+    # refused before viser stores it (it would relay it to every other page first)
+    page.get_by_text("Law: found 'nope', expected one of the dropdown's options").first.wait_for(timeout=10_000)
     wait_until(lambda: lab.panel.law.value == "manual", 5.0, what="the dropdown put back")
     assert lab.runner.snapshot.session.law.name == "manual"
 
@@ -641,7 +642,7 @@ def test_messages_viser_could_not_take_are_refused_before_it(make_lab, page_on):
     assert isinstance(lab.panel.law.options, tuple) and "manual" in lab.panel.law.options  # not replaced
     # a translator the dropdown does not offer: refused, put back; the next law change works
     dispatch(lab, _messages.GuiUpdateMessage(lab.panel.translator._impl.uuid, {"value": "nope"}), client)
-    page.get_by_text("no translator 'nope'").first.wait_for(timeout=10_000)
+    page.get_by_text("Translator: found 'nope', expected one of the dropdown's options").first.wait_for(timeout=10_000)
     wait_until(lambda: lab.panel.translator.value == "cone", 5.0, what="the translator dropdown put back")
     dispatch(lab, _messages.GuiUpdateMessage(lab.panel.law._impl.uuid, {"value": "impedance"}), client)
     wait_until(lambda: lab.runner.snapshot.session.law.name == "impedance", 10.0, what="the law change")

@@ -2,12 +2,18 @@
 lab does with it (no browser: :class:`tests.ui_helpers.PageSocket` speaks viser's wire protocol,
 and reads back what the server sends that connection and the others).
 
+- a GUI update whose ``updates`` is not a map is refused, whatever its uuid;
+- a number that is not finite, or a dropdown value the dropdown does not offer, is refused
+  before viser stores it: no other page, and no page that connects later, ever sees it;
+- a refused input is named by its label;
 - a drawn path whose typed name the name rules refuse is said to be refused for its name, and
   at shutdown it is saved under the default name.
 """
 
 from __future__ import annotations
 
+import gc
+import math
 import os
 import re
 import signal
@@ -41,6 +47,92 @@ def _update(uuid, value) -> dict:
 def _click(x: float, y: float) -> dict:
     return {"type": "ScenePointerMessage", "event_type": "click", "ray_origin": [x, y, 1.0],
             "ray_direction": [0.0, 0.0, -1.0], "screen_pos": [[0.5, 0.5]], "modifier": None}  # fmt: skip
+
+
+def _still_reads(lab, page: PageSocket, text: str) -> None:
+    """The connection is open and the server still acts on what it sends."""
+    page.send(_update(lab.panel.rec_name._impl.uuid, text))
+    wait_until(lambda: lab.panel.rec_name.value == text, 10.0, what="a good message to be taken")
+    assert page.open
+
+
+# -- GUI updates ---------------------------------------------------------------------------------------
+def test_a_gui_update_whose_updates_are_no_map_is_refused_whatever_its_uuid(make_lab, capfd):
+    """`updates: 3` with an unknown uuid: the guard let it through (no input of that uuid) and
+    its text cleaning raised (`'int' object has no attribute 'get'`, a task's traceback)."""
+    lab = make_lab(law="free")
+    known = lab.panel.draw_name._impl.uuid
+    with _page(lab) as page:
+        capfd.readouterr()
+        shapes = [(5, 3), ("no-such-input", 3), (known, 3), (known, ["value"]), ([1], {"value": "x"})]
+        for uuid, updates in shapes:
+            page.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": updates})
+        wait_until(lambda: sum("GUI update: found uuid" in b for _, b in page.notifications()) == len(shapes), 10.0,
+                   what="one refusal for each")  # fmt: skip
+        _still_reads(lab, page, "after the bad updates")
+        gc.collect()  # (an unretrieved task exception is printed when its task is collected)
+        err = capfd.readouterr().err
+    assert "Traceback" not in err and "Task exception" not in err, err
+    assert all(t == "Input ignored" for t, b in page.notifications() if "GUI update" in b)
+    assert lab.panel.draw_name.value == "drawn path"
+
+
+@pytest.mark.parametrize("bad", [math.nan, -math.inf, math.inf])
+def test_a_replay_time_that_is_not_finite_reaches_no_other_page(make_lab, bad):
+    """With no replay open, the time slider's callback does nothing: `-inf` stayed as its value
+    and viser relayed it to every other page, and to every page that connected later."""
+    lab = make_lab(law="free")
+    slider = lab.replay.slider
+    with _page(lab) as sender, _page(lab) as other:
+        sender.send(_update(slider._impl.uuid, bad))
+        title, body = sender.wait_notification("replay time")
+        assert title == "Input ignored" and "replay time (s): found" in body and "expected finite numbers" in body
+        wait_until(lambda: sender.values_sent(slider._impl.uuid) == [0.0], 10.0, what="the sender's slider put back")
+        _still_reads(lab, sender, "after the time")
+        with _page(lab) as later:
+            _still_reads(lab, later, "a later page")
+            assert later.values_sent(slider._impl.uuid) == []  # it starts with the slider as the server made it
+        assert other.values_sent(slider._impl.uuid) == []
+    assert slider.value == 0.0
+
+
+def test_a_scenario_the_dropdown_does_not_offer_reaches_no_other_page(make_lab):
+    lab = make_lab(law="free")
+    dd = lab.panel.scenario
+    before = dd.value
+    hostile = "<img src=x onerror=alert(1)>"
+    with _page(lab) as sender, _page(lab) as other:
+        sender.send(_update(dd._impl.uuid, hostile))
+        title, body = sender.wait_notification("Scenario: found")
+        assert "expected one of the dropdown's options" in body and "<img" in body
+        wait_until(lambda: sender.values_sent(dd._impl.uuid) == [before], 10.0, what="the sender's dropdown put back")
+        sender.send(_update(dd._impl.uuid, dd.options[-1]))  # an offered one is taken and relayed
+        wait_until(lambda: dd.value == dd.options[-1], 10.0, what="an offered scenario")
+        wait_until(lambda: other.values_sent(dd._impl.uuid) == [dd.options[-1]], 10.0, what="it relayed")
+        with _page(lab) as later:
+            _still_reads(lab, later, "a later page")
+            assert hostile not in later.values_sent(dd._impl.uuid)
+    assert all(hostile not in str(m) for m in later.received)
+
+
+def test_a_refused_input_is_named_by_its_label(make_lab):
+    """`browser: ?: found 'abc', expected a float value`: the guard looked for a label where
+    viser 1.1.1 keeps none (it is in the handle's props)."""
+    lab = make_lab(law="impedance")
+    panel = lab.panel
+    stiffness = panel.param_handles["stiffness"]
+    cases = [(stiffness, "abc"), (panel.law, 3), (panel.draw_mode, "yes"), (panel.rec_name, 5),
+             (lab.replay.speed_dd, 2.0)]  # fmt: skip
+    with _page(lab) as page:
+        for handle, value in cases:
+            page.send(_update(handle._impl.uuid, value))
+        wait_until(lambda: len(page.notifications()) >= len(cases), 10.0, what="a refusal for each")
+    bodies = [b for t, b in page.notifications() if t == "Input ignored"]
+    assert not any(b.startswith("browser: ?") for b in bodies), bodies
+    labels = [stiffness.label.replace("\u2060", ""), "Law", "Draw mode", "Recording name", "replay speed"]
+    for label, (_, value) in zip(labels, cases):
+        assert any(b.startswith(f"browser: {label}: found {value!r}, expected a ") for b in bodies), (label, bodies)
+    assert "stiffness" in labels[0] and "\ufffd" not in " ".join(bodies)
 
 
 # -- a drawn path's name -------------------------------------------------------------------------------

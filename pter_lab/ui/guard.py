@@ -23,6 +23,9 @@ This module holds the checks every callback of the lab goes through:
   :data:`UPLOAD_TIMEOUT_S`. The browser that sent a refused or dropped upload is sent the
   acknowledgement viser's page waits for, and its "Uploading…" notice is removed: without
   them its upload button would stay disabled (the page thinks the upload is still running).
+- :class:`MessageGuard`: sits in front of viser's handlers of GUI updates and scene clicks
+  (values viser would choke on, or store and relay to every page before the lab's callbacks
+  run).
 """
 
 from __future__ import annotations
@@ -310,6 +313,13 @@ def _fits(value: object, current: object) -> bool:
     return True  # other inputs (none in the lab) are viser's to cast
 
 
+def _finite(value: object) -> bool:
+    """Whether every number in ``value`` (a number, or a tuple of them) is finite."""
+    if isinstance(value, (list, tuple)):
+        return all(_finite(v) for v in value)
+    return not isinstance(value, float) or math.isfinite(value)
+
+
 def _vector(x: object, n: int) -> bool:
     return isinstance(x, (list, tuple)) and len(x) == n and all(_is_number(v) for v in x)
 
@@ -319,8 +329,12 @@ class MessageGuard:
     asserts (viser 1.1.1) would raise on a hostile message — a string for a slider's number, a
     property other than ``value``, a click ray of strings — and print a traceback on the
     server's stderr (a click's closes that browser's connection). Such a message is refused
-    here with a note to its sender; everything else goes on to viser unchanged. The lab's own
-    callbacks then check the values themselves (ranges, finiteness, the options offered).
+    here with a note to its sender, and so is a value viser would store and relay to every
+    other page (and to every page that connects later) before any callback of the lab could
+    put it back: a number that is not finite, a dropdown value the dropdown does not offer.
+    The sender's input is put back to the value the server holds. Everything else goes on to
+    viser unchanged; the lab's own callbacks then check the values themselves (ranges, the
+    law's parameter checks).
 
     Args:
         server: the viser server.
@@ -331,11 +345,11 @@ class MessageGuard:
         from viser import _messages
 
         self._on_reject = on_reject
+        self._server = server
         self._gui = server.gui
         self.refused = 0
         """Messages refused (tests read it)."""
-        self._wrap(server.gui._websock_interface, _messages.GuiUpdateMessage, server.gui._handle_gui_updates,
-                   self._gui_problem, _clean_typed_text)  # fmt: skip
+        self._guard_gui(server.gui)
         self._wrap(server.scene._websock_interface, _messages.ScenePointerMessage,
                    server.scene._handle_scene_pointer_updates, self._pointer_problem)  # fmt: skip
         logging.getLogger("websockets.server").addFilter(_UNDECODABLE)
@@ -343,42 +357,50 @@ class MessageGuard:
     def guard_client(self, client) -> None:
         """Also guard the GUI updates of one browser's own elements (``client.gui``: viser
         dispatches those to that client's handler, not the server's)."""
+        self._guard_gui(client.gui)
+
+    def _guard_gui(self, gui) -> None:
         from viser import _messages
 
-        gui = client.gui
+        # every GUI update reaches both the server's GUI and its connection's own: a malformed
+        # one is said once, by the server's (a connection's own stops it without a word)
+        own = gui is not self._gui
         self._wrap(gui._websock_interface, _messages.GuiUpdateMessage, gui._handle_gui_updates,
-                   lambda m: self._gui_problem(m, gui), _clean_typed_text)  # fmt: skip
+                   lambda m: _gui_problem(m, gui), lambda cid, m: self._put_back(cid, m, gui),
+                   silent=_gui_shape_problem if own else None)  # fmt: skip
 
     def _wrap(self, ws, message_cls, original, problem: Callable[[object], str | None],
-              mend: Callable[[object], None] | None = None) -> None:  # fmt: skip
+              on_refused: Callable[[int, object], None] | None = None,
+              silent: Callable[[object], str | None] | None = None) -> None:  # fmt: skip
         async def guarded(client_id, message) -> None:
+            if silent is not None and silent(message) is not None:
+                return
             why = problem(message)
             if why is not None:
                 self.refused += 1
                 _tell(self._on_reject, client_id, why)
+                if on_refused is not None:
+                    on_refused(client_id, message)
                 return
-            if mend is not None:
-                mend(message)
             await original(client_id, message)
 
         ws.unregister_handler(message_cls, original)
         ws.register_handler(message_cls, guarded)
 
-    def _gui_problem(self, message, gui=None) -> str | None:
-        gui = self._gui if gui is None else gui
-        handle = gui._gui_input_handle_from_uuid.get(message.uuid, None) if isinstance(message.uuid, str) \
-            else None  # fmt: skip
-        if handle is None:
-            return None  # viser ignores an update of no input
-        label = clean_text(getattr(handle._impl, "label", "?"), 60)
-        updates = message.updates
-        if not isinstance(updates, dict) or set(updates) != {"value"}:
-            keys = sorted(map(str, updates)) if isinstance(updates, dict) else type(updates).__name__
-            return f"browser: {label}: found an update of {clean_text(repr(keys), 80)}, expected a new value"
-        if not _fits(updates["value"], handle._impl.value):
-            return (f"browser: {label}: found {clean_text(repr(updates['value']), 40)}, expected a "
-                    f"{type(handle._impl.value).__name__} value")  # fmt: skip
-        return None
+    def _put_back(self, client_id: int, message, gui) -> None:
+        """Send the sender of a refused update the value the server holds (its own page may
+        show what it sent); best effort."""
+        from viser import _messages
+
+        handle = gui._gui_input_handle_from_uuid.get(message.uuid) if isinstance(message.uuid, str) else None
+        client = self._server.get_clients().get(client_id)
+        if handle is None or handle._impl.is_button or client is None:
+            return
+        try:
+            client._websock_connection.queue_message(_messages.GuiUpdateMessage(handle._impl.uuid,
+                                                                                {"value": handle._impl.value}))
+        except Exception:  # the client left
+            pass
 
     @staticmethod
     def _pointer_problem(message) -> str | None:
@@ -392,13 +414,55 @@ class MessageGuard:
         return None if ok else "browser: scene click: found a malformed pointer message, expected a click ray"
 
 
-def _clean_typed_text(message) -> None:
-    """A text box's new value cleaned (:func:`clean_text`) before viser stores it and relays it
-    to every other browser: it relays an update before any callback runs, so a callback that
-    cleaned it would come after a bidi override, a NUL or 2 MB of text reached the other pages."""
-    value = message.updates.get("value")
-    if isinstance(value, str):
-        message.updates["value"] = clean_text(value)
+def input_label(handle) -> str:
+    """The label a page shows for an input (viser 1.1.1 keeps it in the handle's props)."""
+    label = getattr(getattr(handle._impl, "props", None), "label", None)
+    if not isinstance(label, str) or not label.strip():
+        return "an input with no label"
+    return clean_text(_NOT_SHOWN.sub("", label), 60)  # the lab's own text: its word joiners dropped, not shown
+
+
+def _gui_shape_problem(message) -> str | None:
+    """Why a GUI update is not one at all, whatever its uuid (viser looks the uuid up and
+    iterates the updates: an int for either raises in its handler)."""
+    if isinstance(message.uuid, str) and isinstance(message.updates, dict):
+        return None
+    return (f"browser: GUI update: found uuid {_shown(message.uuid)} and updates {_shown(message.updates)}, "
+            "expected an input's uuid (text) and a map of its new values")  # fmt: skip
+
+
+def _gui_problem(message, gui) -> str | None:
+    """Why viser must not take a GUI update (None: it may). A text box's new value is cleaned
+    here (:func:`clean_text`), before viser stores it and relays it to every other browser: it
+    relays an update before any callback runs, so a callback that cleaned it would come after a
+    bidi override, a NUL or 2 MB of text reached the other pages."""
+    shape = _gui_shape_problem(message)
+    if shape is not None:
+        return shape
+    updates = message.updates
+    handle = gui._gui_input_handle_from_uuid.get(message.uuid, None)
+    if handle is None:
+        return None  # viser ignores an update of no input
+    label = input_label(handle)
+    if set(updates) != {"value"}:
+        return f"browser: {label}: found an update of {_shown(sorted(map(str, updates)), 80)}, expected a new value"
+    value, current = updates["value"], handle._impl.value
+    if not _fits(value, current):
+        return f"browser: {label}: found {_shown(value)}, expected a {type(current).__name__} value"
+    if not _finite(value):
+        return f"browser: {label}: found {_shown(value)}, expected finite numbers"
+    options = getattr(handle._impl.props, "options", None)
+    if options is not None:
+        if value not in options:
+            shown = ", ".join(map(str, options[:6])) + (", …" if len(options) > 6 else "")
+            return f"browser: {label}: found {_shown(value)}, expected one of the dropdown's options ({shown})"
+    elif isinstance(value, str):
+        updates["value"] = clean_text(value)
+    return None
+
+
+def _shown(x: object, limit: int = 40) -> str:
+    return clean_text(repr(x), limit)
 
 
 class _UndecodableFilter(logging.Filter):
@@ -421,4 +485,5 @@ class _UndecodableFilter(logging.Filter):
 _UNDECODABLE = _UndecodableFilter()
 
 
-__all__ = ["MAX_TARGET_M", "MessageGuard", "UploadGuard", "clean_text", "hand_target", "is_clean", "md"]
+__all__ = ["MAX_TARGET_M", "MessageGuard", "UploadGuard", "clean_text", "hand_target", "input_label", "is_clean",
+           "md"]
