@@ -2,6 +2,8 @@
 lab does with it (no browser: :class:`tests.ui_helpers.PageSocket` speaks viser's wire protocol,
 and reads back what the server sends that connection and the others).
 
+- a frame viser cannot make a message of (a text frame, an unknown type, a missing field, a
+  string for a number) is one server line and a note to its page, and the connection reads on;
 - a GUI update whose ``updates`` is not a map is refused, whatever its uuid;
 - a number that is not finite, or a dropdown value the dropdown does not offer, is refused
   before viser stores it: no other page, and no page that connects later, ever sees it;
@@ -54,6 +56,58 @@ def _still_reads(lab, page: PageSocket, text: str) -> None:
     page.send(_update(lab.panel.rec_name._impl.uuid, text))
     wait_until(lambda: lab.panel.rec_name.value == text, 10.0, what="a good message to be taken")
     assert page.open
+
+
+# -- frames viser cannot build -------------------------------------------------------------------------
+def test_frames_viser_cannot_build_are_one_line_each_and_the_connection_reads_on(make_lab, capfd):
+    """Before: `connection handler failed` and a traceback (AssertionError, KeyError, TypeError,
+    ValueError) for each, and the connection closed."""
+    lab = make_lab(law="free")
+    with _page(lab) as page:
+        capfd.readouterr()
+        camera = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [0.0, 0.3, 1.2],
+                  "fov": 0.9, "near": 0.01, "far": 100.0, "image_height": 800, "image_width": 1280,
+                  "look_at": [0.0, 0.3, 0.0], "up_direction": [0.0, 1.0, 0.0]}  # fmt: skip
+        bad = [
+            ("hello", "found a text frame"),
+            ({"type": "NoSuchMessage"}, "type: found 'NoSuchMessage', expected a viser message type"),
+            ({"type": "GuiUpdateMessage", "uuid": "x"}, "GuiUpdateMessage: found no updates"),
+            ({**camera, "fov": "x"}, "ViewerCameraMessage.fov: found 'x', expected float"),
+            ({**camera, "image_width": "wide"}, "ViewerCameraMessage.image_width: found 'wide', expected int"),
+            ({"type": "TransformControlsUpdateMessage", "name": "/hand", "wxyz": [1.0, 0.0, 0.0, 0.0],
+              "position": ["a", "b", "c"]}, "TransformControlsUpdateMessage.position: found"),
+            ({"type": "FileTransferStartUpload", "source_component_uuid": lab.panel.upload._impl.uuid,
+              "transfer_uuid": "t", "filename": "p.yaml", "mime_type": "application/x-yaml", "part_count": "one",
+              "size_bytes": "ten"}, "FileTransferStartUpload.part_count: found 'one', expected int"),
+            (b"\xa3a\xed\xa0\x80", "found bytes that do not decode"),  # a lone surrogate's bytes: not UTF-8
+        ]  # fmt: skip
+        for frame, said in bad:
+            if isinstance(frame, dict):
+                page.send(frame)
+            else:
+                page.send_frame(frame)
+            page.wait_notification(re.escape(said))
+        _still_reads(lab, page, "after the bad frames")
+        err = capfd.readouterr().err
+        lines = [line for line in err.splitlines() if "refused" in line]
+        assert len(lines) == len(bad), err
+        for line, (_, said) in zip(lines, bad):
+            assert said in line and line.startswith("pter-lab serve: a browser's message was refused: "), line
+        assert "Traceback" not in err and "connection handler failed" not in err, err
+    assert lab.runner.alive and not lab.runner.errors
+
+
+def test_a_stream_of_unreadable_frames_is_said_a_few_times_not_once_each(make_lab, capfd):
+    from pter_lab.ui import guard
+
+    lab = make_lab(law="free")
+    with _page(lab) as page:
+        capfd.readouterr()
+        for _ in range(3 * guard.REFUSALS_SAID):
+            page.send({"type": "NoSuchMessage"})
+        _still_reads(lab, page, "after the stream")
+        err = capfd.readouterr().err
+    assert sum("refused" in line for line in err.splitlines()) == guard.REFUSALS_SAID, err
 
 
 # -- GUI updates ---------------------------------------------------------------------------------------

@@ -8,7 +8,6 @@ viser server and its own message dispatch, a real physics runner):
 - clicks in draw mode from viser's thread pool redraw the draft one at a time (two at once
   replaced each other's scene nodes: tracebacks and a stale point count);
 - a text box's value is cleaned before viser stores and relays it to the other browsers;
-- a message that cannot be decoded at all is one log line, not a traceback;
 - a replay time outside the run is put back in the box as the time shown;
 - a draft is saved at shutdown under the default name when its typed name is refused, and a
   draft that is no path is printed with every point.
@@ -16,8 +15,6 @@ viser server and its own message dispatch, a real physics runner):
 
 from __future__ import annotations
 
-import logging
-import sys
 import threading
 from pathlib import Path
 from types import SimpleNamespace
@@ -25,7 +22,6 @@ from types import SimpleNamespace
 import pytest
 
 from pter_lab.scenario import Scenario
-from pter_lab.ui import guard
 from tests.test_ui_recording_limits import _recording
 from tests.ui_helpers import dispatch, wait_until
 
@@ -121,23 +117,6 @@ def test_a_typed_text_is_cleaned_before_viser_stores_and_relays_it(make_lab):
         dispatch(lab, _messages.GuiUpdateMessage(box._impl.uuid, {"value": typed}), client_id=7)
         wait_until(lambda shown=shown: box.value == shown, 5.0, what="the cleaned value")
     assert lab.runner.alive
-
-
-def test_an_undecodable_message_is_one_log_line_not_a_traceback():
-    import msgspec
-
-    try:
-        msgspec.msgpack.decode(b"\xa3a\xed\xa0\x80")  # a lone surrogate's bytes: not UTF-8
-    except msgspec.DecodeError:
-        exc_info = sys.exc_info()
-    record = logging.LogRecord("websockets.server", logging.ERROR, __file__, 1, "connection handler failed", (),
-                               exc_info)  # fmt: skip
-    assert guard._UNDECODABLE.filter(record)
-    line = record.getMessage()
-    assert record.exc_info is None and "cannot be decoded" in line and "reconnects" in line
-    other = logging.LogRecord("websockets.server", logging.ERROR, __file__, 1, "connection handler failed", (),
-                              (ValueError, ValueError("x"), None))  # fmt: skip
-    assert guard._UNDECODABLE.filter(other) and other.exc_info is not None  # anything else: as it was
 
 
 def test_a_replay_time_outside_the_run_is_put_back_as_the_time_shown(make_lab):

@@ -25,17 +25,19 @@ This module holds the checks every callback of the lab goes through:
   them its upload button would stay disabled (the page thinks the upload is still running).
 - :class:`MessageGuard`: sits in front of viser's handlers of GUI updates and scene clicks
   (values viser would choke on, or store and relay to every page before the lab's callbacks
-  run).
+  run), and reads each connection through :func:`read_message`: a frame viser cannot make a
+  message of is one server line and a note to its page, and the connection reads on.
 """
 
 from __future__ import annotations
 
 import html
-import logging
 import math
 import re
+import sys
 import threading
 import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -336,6 +338,9 @@ class MessageGuard:
     viser unchanged; the lab's own callbacks then check the values themselves (ranges, the
     law's parameter checks).
 
+    Messages viser cannot even build (see :func:`read_message`) are refused one step earlier,
+    in each connection's reader, which this guard installs.
+
     Args:
         server: the viser server.
         on_reject: ``(client_id, message)`` called when a message is refused.
@@ -352,7 +357,8 @@ class MessageGuard:
         self._guard_gui(server.gui)
         self._wrap(server.scene._websock_interface, _messages.ScenePointerMessage,
                    server.scene._handle_scene_pointer_updates, self._pointer_problem)  # fmt: skip
-        logging.getLogger("websockets.server").addFilter(_UNDECODABLE)
+        _install_reader()
+        _READER_LISTENERS.add(self)
 
     def guard_client(self, client) -> None:
         """Also guard the GUI updates of one browser's own elements (``client.gui``: viser
@@ -401,6 +407,13 @@ class MessageGuard:
                                                                                 {"value": handle._impl.value}))
         except Exception:  # the client left
             pass
+
+    def _unreadable(self, websocket, why: str) -> None:
+        """A message of ``websocket`` that viser could not build was refused: tell its page."""
+        live = getattr(getattr(self._server, "_websock_server", None), "_live_connections", {})
+        for client_id, conn in list(live.items()):
+            if conn is websocket:
+                _tell(self._on_reject, client_id, f"browser: {why}")
 
     @staticmethod
     def _pointer_problem(message) -> str | None:
@@ -465,25 +478,130 @@ def _shown(x: object, limit: int = 40) -> str:
     return clean_text(repr(x), limit)
 
 
-class _UndecodableFilter(logging.Filter):
-    """One line instead of a traceback when a browser's message cannot be decoded at all (a lone
-    surrogate in a string is not UTF-8: msgspec refuses the whole message, in viser's reader,
-    before :class:`MessageGuard` sees it). viser then closes that browser's websocket; its page
-    reconnects and the simulation goes on."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        exc = record.exc_info[1] if record.exc_info else None
-        if exc is not None and type(exc).__name__ == "DecodeError" and "msgspec" in type(exc).__module__:
-            record.msg = ("pter-lab serve: a browser sent a message that cannot be decoded (%s); its connection "
-                          "was closed and its page reconnects")  # fmt: skip
-            record.args = (clean_text(str(exc), 120),)
-            record.exc_info = None
-            record.exc_text = None
-        return True
+# -- messages viser cannot build ------------------------------------------------------------------------
+class UnreadableMessage(ValueError):
+    """A websocket frame viser cannot make a message of; ``str()`` says what was wrong."""
 
 
-_UNDECODABLE = _UndecodableFilter()
+def read_message(raw: object, message_class):
+    """viser's own decoding of one websocket frame (``message_class.deserialize``), with what
+    was wrong said in one line when it cannot.
+
+    viser 1.1.1 asserts a frame is binary, then decodes msgpack, looks its ``type`` up, casts
+    the fields and builds the message; each step raises on a crafted frame (AssertionError,
+    DecodeError, KeyError, TypeError, ValueError), and its reader lets that end the connection
+    with a traceback on the server's stderr.
+
+    Raises:
+        UnreadableMessage: naming the message type and field when it can.
+    """
+    if not isinstance(raw, bytes):
+        raise UnreadableMessage("found a text frame, expected a binary (msgpack) message")
+    try:
+        return message_class.deserialize(raw)
+    except Exception as exc:  # whatever viser raised, said in one line
+        try:
+            why = _why_unreadable(raw, message_class)
+        except Exception:
+            why = None
+        raise UnreadableMessage(why or f"found a message viser could not build ({type(exc).__name__}: "
+                                       f"{clean_text(str(exc), 80)})") from None  # fmt: skip
 
 
-__all__ = ["MAX_TARGET_M", "MessageGuard", "UploadGuard", "clean_text", "hand_target", "input_label", "is_clean",
-           "md"]
+def _why_unreadable(raw: bytes, message_class) -> str | None:
+    """What makes ``raw`` no message: the first thing viser's decoding would trip on."""
+    import dataclasses
+
+    import msgspec
+    from viser.infra._messages import _prepare_for_deserialization, get_type_hints_cached
+
+    try:
+        mapping = msgspec.msgpack.decode(raw)
+    except msgspec.DecodeError as err:  # a lone surrogate is not UTF-8: the whole frame is refused
+        return f"found bytes that do not decode ({clean_text(str(err), 80)}), expected a msgpack message"
+    if not isinstance(mapping, dict):
+        return f"found a msgpack {type(mapping).__name__}, expected a message (a map with a type)"
+    kind = mapping.get("type")
+    cls = message_class._subclass_from_type_string().get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        return f"type: found {_shown(kind)}, expected a viser message type"
+    hints = get_type_hints_cached(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    for key, value in mapping.items():
+        if key == "type":
+            continue
+        if key not in fields:
+            return f"{kind}: found a field {_shown(key)}, expected only its own fields"
+        try:
+            _prepare_for_deserialization(value, hints[key])
+        except Exception:
+            want = str(hints[key]).replace("typing.", "") if not isinstance(hints[key], type) else hints[key].__name__
+            return f"{kind}.{key}: found {_shown(value)}, expected {clean_text(want, 60)}"
+    missing = [name for name, f in fields.items() if name not in mapping
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]  # fmt: skip
+    if missing:
+        return f"{kind}: found no {', '.join(missing)}, expected every field of the message"
+    return None
+
+
+REFUSALS_SAID = 10
+"""Refused frames of one connection said (on the server's stderr and to its page) per
+:data:`REFUSALS_WINDOW_S`; the rest are counted, and the count said with the next one."""
+REFUSALS_WINDOW_S = 10.0
+
+_READER_LISTENERS: weakref.WeakSet[MessageGuard] = weakref.WeakSet()
+"""The guards told of a refused frame (each finds its own server's connection)."""
+
+
+class _Refusals:
+    """One connection's refused frames: the first :data:`REFUSALS_SAID` of each window are
+    said, so a client sending a stream of them cannot flood the console."""
+
+    def __init__(self) -> None:
+        self.window_start = -math.inf
+        self.said = 0
+        self.unsaid = 0
+
+    def say(self, websocket, why: str) -> None:
+        now = time.monotonic()
+        if now - self.window_start >= REFUSALS_WINDOW_S:
+            self.window_start, self.said = now, 0
+        if self.said >= REFUSALS_SAID:
+            self.unsaid += 1
+            return
+        self.said += 1
+        more = f" ({self.unsaid} more refused before it, not said)" if self.unsaid else ""
+        self.unsaid = 0
+        try:
+            print(f"pter-lab serve: a browser's message was refused: {why}{more}; its connection stays open",
+                  file=sys.stderr, flush=True)  # fmt: skip
+        except (OSError, ValueError):  # no console left (a closed pipe): the page is still told
+            pass
+        for guard in list(_READER_LISTENERS):
+            guard._unreadable(websocket, why)
+
+
+async def _guarded_consumer(websocket, handle_message, message_class) -> None:
+    """viser's per-connection reader (``viser.infra._infra._message_consumer``), except that a
+    frame it cannot make a message of is refused in one line and the connection reads on."""
+    refusals = _Refusals()
+    while True:
+        raw = await websocket.recv()
+        try:
+            message = read_message(raw, message_class)
+        except UnreadableMessage as err:
+            refusals.say(websocket, str(err))
+            continue
+        handle_message(message)
+
+
+def _install_reader() -> None:
+    """Put :func:`_guarded_consumer` in place of viser's reader (once per process; viser looks
+    the reader up as each connection opens, so every later connection reads through it)."""
+    from viser.infra import _infra
+
+    _infra._message_consumer = _guarded_consumer
+
+
+__all__ = ["MAX_TARGET_M", "MessageGuard", "UnreadableMessage", "UploadGuard", "clean_text", "hand_target",
+           "input_label", "is_clean", "md", "read_message"]
