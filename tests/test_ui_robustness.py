@@ -8,14 +8,13 @@ viser server and its own message dispatch, a real physics runner):
 - clicks in draw mode from viser's thread pool redraw the draft one at a time (two at once
   replaced each other's scene nodes: tracebacks and a stale point count);
 - a text box's value is cleaned before viser stores and relays it to the other browsers;
-- a message that cannot be decoded at all is one log line, not a traceback;
-- a replay time outside the run is put back in the box as the time shown.
+- a replay time outside the run is put back in the box as the time shown;
+- a draft is saved at shutdown under the default name when its typed name is refused, and a
+  draft that is no path is printed with every point.
 """
 
 from __future__ import annotations
 
-import logging
-import sys
 import threading
 from pathlib import Path
 from types import SimpleNamespace
@@ -23,7 +22,6 @@ from types import SimpleNamespace
 import pytest
 
 from pter_lab.scenario import Scenario
-from pter_lab.ui import guard
 from tests.test_ui_recording_limits import _recording
 from tests.ui_helpers import dispatch, wait_until
 
@@ -119,23 +117,6 @@ def test_a_typed_text_is_cleaned_before_viser_stores_and_relays_it(make_lab):
         dispatch(lab, _messages.GuiUpdateMessage(box._impl.uuid, {"value": typed}), client_id=7)
         wait_until(lambda shown=shown: box.value == shown, 5.0, what="the cleaned value")
     assert lab.runner.alive
-
-
-def test_an_undecodable_message_is_one_log_line_not_a_traceback():
-    import msgspec
-
-    try:
-        msgspec.msgpack.decode(b"\xa3a\xed\xa0\x80")  # a lone surrogate's bytes: not UTF-8
-    except msgspec.DecodeError:
-        exc_info = sys.exc_info()
-    record = logging.LogRecord("websockets.server", logging.ERROR, __file__, 1, "connection handler failed", (),
-                               exc_info)  # fmt: skip
-    assert guard._UNDECODABLE.filter(record)
-    line = record.getMessage()
-    assert record.exc_info is None and "cannot be decoded" in line and "reconnects" in line
-    other = logging.LogRecord("websockets.server", logging.ERROR, __file__, 1, "connection handler failed", (),
-                              (ValueError, ValueError("x"), None))  # fmt: skip
-    assert guard._UNDECODABLE.filter(other) and other.exc_info is not None  # anything else: as it was
 
 
 def test_a_replay_time_outside_the_run_is_put_back_as_the_time_shown(make_lab):
@@ -251,3 +232,32 @@ def test_replay_loads_are_one_at_a_time_and_close_gives_back_the_live_session_as
     assert len(opened) == 2
     replay.stop()
     wait_until(lambda: not lab.runner.snapshot.paused, 10.0, what="the live session playing again")
+
+
+def test_shutdown_keeps_a_draft_whose_typed_name_the_rules_refuse(make_lab, paths_dir):
+    """`-my loop` in Path name: the draft was "not saved: a name that does not begin with =, +,
+    -, @ …" and no file was written; it is saved under the default name, as a recording is."""
+    from pter_lab.paths import load_path
+
+    lab = make_lab(law="free")
+    panel = lab.panel
+    before = set(paths_dir.glob("*.yaml"))
+    panel.draw_name.value = "-my loop"
+    drawn = [(-0.20, 0.46), (-0.07, 0.50), (0.07, 0.50), (0.20, 0.46), (0.12, 0.40)]
+    panel.draft[:] = drawn
+    (line,) = lab.save_unsaved_paths()
+    (new,) = set(paths_dir.glob("*.yaml")) - before
+    assert "'-my loop' was refused" in line and "named 'drawn path'" in line and str(new) in line, line
+    path = load_path(new)
+    assert path.name == "drawn path" and [tuple(p) for p in path.to_dict()["points"]] == drawn
+
+
+def test_shutdown_prints_every_point_of_a_draft_that_is_no_path(make_lab, paths_dir):
+    """A draft the path rules refuse (here 60 m long, over the 50 m a path may be) is printed:
+    every point of it (only the first 20 were, and the rest were lost)."""
+    lab = make_lab(law="free")
+    pts = [(-0.2 if i % 2 else 0.2, 0.35 + 0.0005 * i) for i in range(150)]
+    lab.panel.draft[:] = pts
+    (line,) = lab.save_unsaved_paths()
+    assert "the draft (150 points) was not saved" in line and "50 m" in line, line
+    assert line.count("), (") == 149 and f"({pts[-1][0]:.4f}, {pts[-1][1]:.4f})" in line

@@ -23,16 +23,21 @@ This module holds the checks every callback of the lab goes through:
   :data:`UPLOAD_TIMEOUT_S`. The browser that sent a refused or dropped upload is sent the
   acknowledgement viser's page waits for, and its "Uploading…" notice is removed: without
   them its upload button would stay disabled (the page thinks the upload is still running).
+- :class:`MessageGuard`: sits in front of viser's handlers of GUI updates and scene clicks
+  (values viser would choke on, or store and relay to every page before the lab's callbacks
+  run), and reads each connection through :func:`read_message`: a frame viser cannot make a
+  message of is one server line and a note to its page, and the connection reads on.
 """
 
 from __future__ import annotations
 
 import html
-import logging
 import math
 import re
+import sys
 import threading
 import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -310,6 +315,13 @@ def _fits(value: object, current: object) -> bool:
     return True  # other inputs (none in the lab) are viser's to cast
 
 
+def _finite(value: object) -> bool:
+    """Whether every number in ``value`` (a number, or a tuple of them) is finite."""
+    if isinstance(value, (list, tuple)):
+        return all(_finite(v) for v in value)
+    return not isinstance(value, float) or math.isfinite(value)
+
+
 def _vector(x: object, n: int) -> bool:
     return isinstance(x, (list, tuple)) and len(x) == n and all(_is_number(v) for v in x)
 
@@ -319,8 +331,15 @@ class MessageGuard:
     asserts (viser 1.1.1) would raise on a hostile message — a string for a slider's number, a
     property other than ``value``, a click ray of strings — and print a traceback on the
     server's stderr (a click's closes that browser's connection). Such a message is refused
-    here with a note to its sender; everything else goes on to viser unchanged. The lab's own
-    callbacks then check the values themselves (ranges, finiteness, the options offered).
+    here with a note to its sender, and so is a value viser would store and relay to every
+    other page (and to every page that connects later) before any callback of the lab could
+    put it back: a number that is not finite, a dropdown value the dropdown does not offer.
+    The sender's input is put back to the value the server holds. Everything else goes on to
+    viser unchanged; the lab's own callbacks then check the values themselves (ranges, the
+    law's parameter checks).
+
+    Messages viser cannot even build (see :func:`read_message`) are refused one step earlier,
+    in each connection's reader, which this guard installs.
 
     Args:
         server: the viser server.
@@ -331,54 +350,70 @@ class MessageGuard:
         from viser import _messages
 
         self._on_reject = on_reject
+        self._server = server
         self._gui = server.gui
         self.refused = 0
         """Messages refused (tests read it)."""
-        self._wrap(server.gui._websock_interface, _messages.GuiUpdateMessage, server.gui._handle_gui_updates,
-                   self._gui_problem, _clean_typed_text)  # fmt: skip
+        self._guard_gui(server.gui)
         self._wrap(server.scene._websock_interface, _messages.ScenePointerMessage,
                    server.scene._handle_scene_pointer_updates, self._pointer_problem)  # fmt: skip
-        logging.getLogger("websockets.server").addFilter(_UNDECODABLE)
+        _install_reader()
+        _READER_LISTENERS.add(self)
 
     def guard_client(self, client) -> None:
         """Also guard the GUI updates of one browser's own elements (``client.gui``: viser
         dispatches those to that client's handler, not the server's)."""
+        self._guard_gui(client.gui)
+
+    def _guard_gui(self, gui) -> None:
         from viser import _messages
 
-        gui = client.gui
+        # every GUI update reaches both the server's GUI and its connection's own: a malformed
+        # one is said once, by the server's (a connection's own stops it without a word)
+        own = gui is not self._gui
         self._wrap(gui._websock_interface, _messages.GuiUpdateMessage, gui._handle_gui_updates,
-                   lambda m: self._gui_problem(m, gui), _clean_typed_text)  # fmt: skip
+                   lambda m: _gui_problem(m, gui), lambda cid, m: self._put_back(cid, m, gui),
+                   silent=_gui_shape_problem if own else None)  # fmt: skip
 
     def _wrap(self, ws, message_cls, original, problem: Callable[[object], str | None],
-              mend: Callable[[object], None] | None = None) -> None:  # fmt: skip
+              on_refused: Callable[[int, object], None] | None = None,
+              silent: Callable[[object], str | None] | None = None) -> None:  # fmt: skip
         async def guarded(client_id, message) -> None:
+            if silent is not None and silent(message) is not None:
+                return
             why = problem(message)
             if why is not None:
                 self.refused += 1
                 _tell(self._on_reject, client_id, why)
+                if on_refused is not None:
+                    on_refused(client_id, message)
                 return
-            if mend is not None:
-                mend(message)
             await original(client_id, message)
 
         ws.unregister_handler(message_cls, original)
         ws.register_handler(message_cls, guarded)
 
-    def _gui_problem(self, message, gui=None) -> str | None:
-        gui = self._gui if gui is None else gui
-        handle = gui._gui_input_handle_from_uuid.get(message.uuid, None) if isinstance(message.uuid, str) \
-            else None  # fmt: skip
-        if handle is None:
-            return None  # viser ignores an update of no input
-        label = clean_text(getattr(handle._impl, "label", "?"), 60)
-        updates = message.updates
-        if not isinstance(updates, dict) or set(updates) != {"value"}:
-            keys = sorted(map(str, updates)) if isinstance(updates, dict) else type(updates).__name__
-            return f"browser: {label}: found an update of {clean_text(repr(keys), 80)}, expected a new value"
-        if not _fits(updates["value"], handle._impl.value):
-            return (f"browser: {label}: found {clean_text(repr(updates['value']), 40)}, expected a "
-                    f"{type(handle._impl.value).__name__} value")  # fmt: skip
-        return None
+    def _put_back(self, client_id: int, message, gui) -> None:
+        """Send the sender of a refused update the value the server holds (its own page may
+        show what it sent); best effort."""
+        from viser import _messages
+
+        handle = gui._gui_input_handle_from_uuid.get(message.uuid) if isinstance(message.uuid, str) else None
+        client = self._server.get_clients().get(client_id)
+        if handle is None or handle._impl.is_button or client is None:
+            return
+        try:
+            client._websock_connection.queue_message(_messages.GuiUpdateMessage(handle._impl.uuid,
+                                                                                {"value": handle._impl.value}))
+        except Exception:  # the client left
+            pass
+
+    def _unreadable(self, websocket, why: str) -> None:
+        """A message of ``websocket`` that viser could not build was refused: tell its page."""
+        live = getattr(getattr(self._server, "_websock_server", None), "_live_connections", {})
+        for client_id, conn in list(live.items()):
+            if conn is websocket:
+                _tell(self._on_reject, client_id, f"browser: {why}")
 
     @staticmethod
     def _pointer_problem(message) -> str | None:
@@ -392,33 +427,181 @@ class MessageGuard:
         return None if ok else "browser: scene click: found a malformed pointer message, expected a click ray"
 
 
-def _clean_typed_text(message) -> None:
-    """A text box's new value cleaned (:func:`clean_text`) before viser stores it and relays it
-    to every other browser: it relays an update before any callback runs, so a callback that
-    cleaned it would come after a bidi override, a NUL or 2 MB of text reached the other pages."""
-    value = message.updates.get("value")
-    if isinstance(value, str):
-        message.updates["value"] = clean_text(value)
+def input_label(handle) -> str:
+    """The label a page shows for an input (viser 1.1.1 keeps it in the handle's props)."""
+    label = getattr(getattr(handle._impl, "props", None), "label", None)
+    if not isinstance(label, str) or not label.strip():
+        return "an input with no label"
+    return clean_text(_NOT_SHOWN.sub("", label), 60)  # the lab's own text: its word joiners dropped, not shown
 
 
-class _UndecodableFilter(logging.Filter):
-    """One line instead of a traceback when a browser's message cannot be decoded at all (a lone
-    surrogate in a string is not UTF-8: msgspec refuses the whole message, in viser's reader,
-    before :class:`MessageGuard` sees it). viser then closes that browser's websocket; its page
-    reconnects and the simulation goes on."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        exc = record.exc_info[1] if record.exc_info else None
-        if exc is not None and type(exc).__name__ == "DecodeError" and "msgspec" in type(exc).__module__:
-            record.msg = ("pter-lab serve: a browser sent a message that cannot be decoded (%s); its connection "
-                          "was closed and its page reconnects")  # fmt: skip
-            record.args = (clean_text(str(exc), 120),)
-            record.exc_info = None
-            record.exc_text = None
-        return True
+def _gui_shape_problem(message) -> str | None:
+    """Why a GUI update is not one at all, whatever its uuid (viser looks the uuid up and
+    iterates the updates: an int for either raises in its handler)."""
+    if isinstance(message.uuid, str) and isinstance(message.updates, dict):
+        return None
+    return (f"browser: GUI update: found uuid {_shown(message.uuid)} and updates {_shown(message.updates)}, "
+            "expected an input's uuid (text) and a map of its new values")  # fmt: skip
 
 
-_UNDECODABLE = _UndecodableFilter()
+def _gui_problem(message, gui) -> str | None:
+    """Why viser must not take a GUI update (None: it may). A text box's new value is cleaned
+    here (:func:`clean_text`), before viser stores it and relays it to every other browser: it
+    relays an update before any callback runs, so a callback that cleaned it would come after a
+    bidi override, a NUL or 2 MB of text reached the other pages."""
+    shape = _gui_shape_problem(message)
+    if shape is not None:
+        return shape
+    updates = message.updates
+    handle = gui._gui_input_handle_from_uuid.get(message.uuid, None)
+    if handle is None:
+        return None  # viser ignores an update of no input
+    label = input_label(handle)
+    if set(updates) != {"value"}:
+        return f"browser: {label}: found an update of {_shown(sorted(map(str, updates)), 80)}, expected a new value"
+    value, current = updates["value"], handle._impl.value
+    if not _fits(value, current):
+        return f"browser: {label}: found {_shown(value)}, expected a {type(current).__name__} value"
+    if not _finite(value):
+        return f"browser: {label}: found {_shown(value)}, expected finite numbers"
+    options = getattr(handle._impl.props, "options", None)
+    if options is not None:
+        if value not in options:
+            shown = ", ".join(map(str, options[:6])) + (", …" if len(options) > 6 else "")
+            return f"browser: {label}: found {_shown(value)}, expected one of the dropdown's options ({shown})"
+    elif isinstance(value, str):
+        updates["value"] = clean_text(value)
+    return None
 
 
-__all__ = ["MAX_TARGET_M", "MessageGuard", "UploadGuard", "clean_text", "hand_target", "is_clean", "md"]
+def _shown(x: object, limit: int = 40) -> str:
+    return clean_text(repr(x), limit)
+
+
+# -- messages viser cannot build ------------------------------------------------------------------------
+class UnreadableMessage(ValueError):
+    """A websocket frame viser cannot make a message of; ``str()`` says what was wrong."""
+
+
+def read_message(raw: object, message_class):
+    """viser's own decoding of one websocket frame (``message_class.deserialize``), with what
+    was wrong said in one line when it cannot.
+
+    viser 1.1.1 asserts a frame is binary, then decodes msgpack, looks its ``type`` up, casts
+    the fields and builds the message; each step raises on a crafted frame (AssertionError,
+    DecodeError, KeyError, TypeError, ValueError), and its reader lets that end the connection
+    with a traceback on the server's stderr.
+
+    Raises:
+        UnreadableMessage: naming the message type and field when it can.
+    """
+    if not isinstance(raw, bytes):
+        raise UnreadableMessage("found a text frame, expected a binary (msgpack) message")
+    try:
+        return message_class.deserialize(raw)
+    except Exception as exc:  # whatever viser raised, said in one line
+        try:
+            why = _why_unreadable(raw, message_class)
+        except Exception:
+            why = None
+        raise UnreadableMessage(why or f"found a message viser could not build ({type(exc).__name__}: "
+                                       f"{clean_text(str(exc), 80)})") from None  # fmt: skip
+
+
+def _why_unreadable(raw: bytes, message_class) -> str | None:
+    """What makes ``raw`` no message: the first thing viser's decoding would trip on."""
+    import dataclasses
+
+    import msgspec
+    from viser.infra._messages import _prepare_for_deserialization, get_type_hints_cached
+
+    try:
+        mapping = msgspec.msgpack.decode(raw)
+    except msgspec.DecodeError as err:  # a lone surrogate is not UTF-8: the whole frame is refused
+        return f"found bytes that do not decode ({clean_text(str(err), 80)}), expected a msgpack message"
+    if not isinstance(mapping, dict):
+        return f"found a msgpack {type(mapping).__name__}, expected a message (a map with a type)"
+    kind = mapping.get("type")
+    cls = message_class._subclass_from_type_string().get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        return f"type: found {_shown(kind)}, expected a viser message type"
+    hints = get_type_hints_cached(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    for key, value in mapping.items():
+        if key == "type":
+            continue
+        if key not in fields:
+            return f"{kind}: found a field {_shown(key)}, expected only its own fields"
+        try:
+            _prepare_for_deserialization(value, hints[key])
+        except Exception:
+            want = str(hints[key]).replace("typing.", "") if not isinstance(hints[key], type) else hints[key].__name__
+            return f"{kind}.{key}: found {_shown(value)}, expected {clean_text(want, 60)}"
+    missing = [name for name, f in fields.items() if name not in mapping
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]  # fmt: skip
+    if missing:
+        return f"{kind}: found no {', '.join(missing)}, expected every field of the message"
+    return None
+
+
+REFUSALS_SAID = 10
+"""Refused frames of one connection said (on the server's stderr and to its page) per
+:data:`REFUSALS_WINDOW_S`; the rest are counted, and the count said with the next one."""
+REFUSALS_WINDOW_S = 10.0
+
+_READER_LISTENERS: weakref.WeakSet[MessageGuard] = weakref.WeakSet()
+"""The guards told of a refused frame (each finds its own server's connection)."""
+
+
+class _Refusals:
+    """One connection's refused frames: the first :data:`REFUSALS_SAID` of each window are
+    said, so a client sending a stream of them cannot flood the console."""
+
+    def __init__(self) -> None:
+        self.window_start = -math.inf
+        self.said = 0
+        self.unsaid = 0
+
+    def say(self, websocket, why: str) -> None:
+        now = time.monotonic()
+        if now - self.window_start >= REFUSALS_WINDOW_S:
+            self.window_start, self.said = now, 0
+        if self.said >= REFUSALS_SAID:
+            self.unsaid += 1
+            return
+        self.said += 1
+        more = f" ({self.unsaid} more refused before it, not said)" if self.unsaid else ""
+        self.unsaid = 0
+        try:
+            print(f"pter-lab serve: a browser's message was refused: {why}{more}; its connection stays open",
+                  file=sys.stderr, flush=True)  # fmt: skip
+        except (OSError, ValueError):  # no console left (a closed pipe): the page is still told
+            pass
+        for guard in list(_READER_LISTENERS):
+            guard._unreadable(websocket, why)
+
+
+async def _guarded_consumer(websocket, handle_message, message_class) -> None:
+    """viser's per-connection reader (``viser.infra._infra._message_consumer``), except that a
+    frame it cannot make a message of is refused in one line and the connection reads on."""
+    refusals = _Refusals()
+    while True:
+        raw = await websocket.recv()
+        try:
+            message = read_message(raw, message_class)
+        except UnreadableMessage as err:
+            refusals.say(websocket, str(err))
+            continue
+        handle_message(message)
+
+
+def _install_reader() -> None:
+    """Put :func:`_guarded_consumer` in place of viser's reader (once per process; viser looks
+    the reader up as each connection opens, so every later connection reads through it)."""
+    from viser.infra import _infra
+
+    _infra._message_consumer = _guarded_consumer
+
+
+__all__ = ["MAX_TARGET_M", "MessageGuard", "UnreadableMessage", "UploadGuard", "clean_text", "hand_target",
+           "input_label", "is_clean", "md", "read_message"]
