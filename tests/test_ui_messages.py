@@ -259,3 +259,17 @@ def test_serve_stopped_by_sigterm_saves_a_draft_whose_name_the_rules_refuse(path
     (line,) = [x for x in out.splitlines() if "the draft" in x]
     assert "'-my loop' was refused" in line and str(new) in line, out
     assert proc.returncode == 0 and "Traceback" not in err, err
+
+
+def test_the_force_laws_speed_slider_between_its_flag_and_0_takes_the_flag(make_lab):
+    """force's speed is −1 (the path file's speed) or 0 … 1 m/s: a file refuses −0.5; the lab's
+    slider, which a drag from −1 to a speed crosses, shows and takes −1 there."""
+    lab = make_lab(law="force")
+    with _page(lab) as page:
+        speed = lab.panel.param_handles["speed"]
+        page.send(_update(speed._impl.uuid, 0.2))
+        wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == 0.2, 10.0, what="speed 0.2")
+        page.send(_update(speed._impl.uuid, -0.5))
+        wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == -1.0, 10.0, what="the flag taken")
+        wait_until(lambda: speed.value == -1.0, 5.0, what="the slider showing the flag")
+    assert not [b for t, b in page.notifications() if "speed" in b], page.notifications()

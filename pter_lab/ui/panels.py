@@ -412,8 +412,19 @@ class Panel:
             if outside:
                 notify_error(event.client, "Law not changed", outside)
                 self._restore_params()
-            elif not self._apply_law(event.client, self.law.value, self._current_params()):
-                self._restore_params()
+            else:
+                self._snap_flags()
+                if not self._apply_law(event.client, self.law.value, self._current_params()):
+                    self._restore_params()
+
+    def _snap_flags(self) -> None:
+        """A slider moved between a flag and 0 (force's speed −1, "the path file's speed", where a
+        file refuses −0.5) shows and takes the flag: a drag from −1 to a speed crosses them."""
+        cls = LAWS.get(self.law.value)
+        for q in cls.params if cls is not None else ():
+            h = self.param_handles.get(q.name)
+            if q.flag and h is not None and isinstance(h.value, (int, float)) and q.minimum < h.value < 0.0:
+                self._set_quietly(h, float(q.minimum))
 
     def _outside_slider(self) -> str:
         """Words for a parameter value beyond its slider's range ("" when all are inside): the
