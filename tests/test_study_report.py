@@ -140,13 +140,18 @@ def test_the_report_names_the_holm_family_and_the_conditions_short_of_users(tmp_
     assert "the smallest n of any metric: damping (n = 2)" in report_markdown(summary)
 
 
-def test_paired_tool_gives_the_reports_difference_against_the_baseline(ran, tmp_path, capsys):
-    summary, rows, _ = ran
-    out = tmp_path / "results.csv"
-    with open(out, "w", newline="") as fh:
+def _write_rows(file: Path, rows: list[dict]) -> Path:
+    """``rows`` as a results CSV (the header of the first row's keys)."""
+    with open(file, "w", newline="") as fh:
         w = csv.DictWriter(fh, list(rows[0]), lineterminator="\n")
         w.writeheader()
         w.writerows(rows)
+    return file
+
+
+def test_paired_tool_gives_the_reports_difference_against_the_baseline(ran, tmp_path, capsys):
+    summary, rows, _ = ran
+    out = _write_rows(tmp_path / "results.csv", rows)
     tool = _tool("paired")
     assert tool.main([str(out), "damping", "free"]) == 0
     e = summary["metrics"]["rms_error_mm"]["overall"]["damping"]
@@ -251,11 +256,7 @@ def test_compare_results_matches_trials_not_their_row_numbers(ran, tmp_path, cap
     _, rows, _ = ran
     d = study_dict(users=3, duration=0.2, conditions=[{"law": "free"}, {"law": "active"}])
     run_study(spec_of(d), tmp_path / "b", progress=False)
-    a = tmp_path / "a.csv"
-    with open(a, "w", newline="") as fh:
-        w = csv.DictWriter(fh, list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
+    a = _write_rows(tmp_path / "a.csv", rows)
     tool = _tool("compare_results")
     ra, rb = tool._rows(a), tool._rows(tmp_path / "b" / "results.csv")
     moved = [k for k in set(ra) & set(rb) if ra[k]["row"] != rb[k]["row"]]
