@@ -575,7 +575,8 @@ def check_string(value: Any, source: str, field: str, *, max_chars: int = MAX_ST
 
 
 def _key_text(key: Any) -> str:
-    """A mapping key as its file wrote it (YAML's ``null``, ``true``; a long one cut at 60)."""
+    """A mapping key as YAML spells its value (``null`` for ``null:`` and ``~:``, ``true``), not as
+    Python's ``None``; a long one cut at 60."""
     if key is None or isinstance(key, bool):
         return "null" if key is None else str(key).lower()
     return key[:60] if isinstance(key, str) else show(key, 60)

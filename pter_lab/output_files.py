@@ -120,6 +120,7 @@ class Outputs:
         old = check_target(flag, target, {**self.inputs, **taken})  # as typed: /dev/stdout on a pipe is named so
         if target.is_symlink():  # written through, as a plain overwrite would: the link stays a link
             target = Path(os.path.realpath(target))
+            old = check_target(flag, target, {**self.inputs, **taken})  # (a link into no folder is named so)
         try:
             fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part" + target.suffix)
         except OSError as exc:

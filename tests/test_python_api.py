@@ -281,8 +281,10 @@ def test_a_replace_keeps_sharing_the_parts_that_were_already_as_read():
 
 
 def test_trust_in_checked_inputs_is_not_inherited_by_a_thread_or_a_task_started_inside():
-    """Inside ``checked_inputs()`` a scenario is built unchecked, in that thread only: a thread
-    started inside, or an asyncio task created inside and run after, checks what it builds."""
+    """Inside ``checked_inputs()`` a scenario is built unchecked, in that thread only: an asyncio
+    task created inside and run after checks what it builds (with a context variable it took
+    the trust along); so does a thread started inside (it did before as well: a thread starts
+    in an empty context; pinned, so that no process-wide flag replaces the thread's)."""
     import asyncio
     import threading
 

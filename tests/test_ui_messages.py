@@ -261,15 +261,25 @@ def test_serve_stopped_by_sigterm_saves_a_draft_whose_name_the_rules_refuse(path
     assert proc.returncode == 0 and "Traceback" not in err, err
 
 
-def test_the_force_laws_speed_slider_between_its_flag_and_0_takes_the_flag(make_lab):
-    """force's speed is −1 (the path file's speed) or 0 … 1 m/s: a file refuses −0.5; the lab's
-    slider, which a drag from −1 to a speed crosses, shows and takes −1 there."""
+def test_the_force_laws_speed_is_its_flag_by_a_checkbox_and_a_speed_by_its_slider(make_lab):
+    """force's speed is −1 (the path file's speed) or 0 … 1 m/s: the flag has its checkbox, the
+    slider starts at 0 (a drag or an arrow key from the flag crossed −0.99 … −0.01, which a
+    file refuses); a value below the slider's 0 is refused and put back."""
     lab = make_lab(law="force")
     with _page(lab) as page:
         speed = lab.panel.param_handles["speed"]
-        page.send(_update(speed._impl.uuid, 0.2))
-        wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == 0.2, 10.0, what="speed 0.2")
+        box, flag = lab.panel.flag_handles["speed"]
+        assert flag == -1.0 and box.value is True and speed.min == 0.0 and speed.disabled
+        assert box.label.startswith("speed: the path file's speed")
+        page.send(_update(box._impl.uuid, False))
+        wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == 0.0, 10.0, what="the slider's 0")
+        wait_until(lambda: not speed.disabled, 5.0, what="the slider on")
+        page.send(_update(speed._impl.uuid, 0.3))
+        wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == 0.3, 10.0, what="speed 0.3")
         page.send(_update(speed._impl.uuid, -0.5))
+        wait_until(lambda: speed.value == 0.3, 5.0, what="-0.5 put back")
+        assert lab.runner.snapshot.session.law.p["speed"] == 0.3
+        page.send(_update(box._impl.uuid, True))
         wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == -1.0, 10.0, what="the flag taken")
-        wait_until(lambda: speed.value == -1.0, 5.0, what="the slider showing the flag")
-    assert not [b for t, b in page.notifications() if "speed" in b], page.notifications()
+        wait_until(lambda: speed.disabled, 5.0, what="the slider off")
+    assert any("found -0.5, expected a value from 0 to 1" in b for _, b in page.notifications()), page.notifications()

@@ -131,7 +131,7 @@ def test_parameter_labels_are_words_with_units_and_sentinels():
         return _label(*a).replace("\u00a0", " ").replace("\u2060", "")
 
     assert param_label("force", "tangent_accommodation", "m/(N·s)") == "tangent accommodation (m/(N·s))"
-    assert param_label("force", "speed", "m/s") == "speed (m/s; −1 = the path's own speed)"
+    assert param_label("force", "speed", "m/s") == "speed (m/s)"  # (−1, the path's speed: its own checkbox)
     assert param_label("manual", "brake1", "N·m") == "brake 1 capacity (N·m)"
     assert param_label("manual", "estimator", "choice") == "estimator (0 = filter, 1 = Kalman)"
     for name, cls in LAWS.items():

@@ -144,6 +144,9 @@ class Panel:
         self._drawn: tuple | None = None
         """(points, closed) the scene shows (a queued redraw of what is shown is skipped)."""
         self.param_handles: dict[str, Any] = {}
+        self.flag_handles: dict[str, tuple[Any, float]] = {}
+        """A flagged parameter's checkbox and flag value (force's speed −1, "the path file's
+        speed"): its slider holds the scale from 0, so no value between the two can be sent."""
         self.pending_recording = None
         self.tuned: dict[str, dict[str, float]] = {}
         """Each law's last accepted parameters in this session (law switches keep them)."""
@@ -298,9 +301,9 @@ class Panel:
                 self.refresh_lists(select=name)
 
     def _build_params(self, cls, values: dict[str, float]) -> None:
-        for h in self.param_handles.values():
+        for h in [*self.param_handles.values(), *(box for box, _ in self.flag_handles.values())]:
             h.remove()
-        self.param_handles = {}
+        self.param_handles, self.flag_handles = {}, {}
         doc = cls.doc or ""
         if not cls.params:
             doc += "\n\n*(no parameters)*"
@@ -314,12 +317,19 @@ class Panel:
                 label = param_label(cls.name, q.name, q.unit)
                 hint = q.doc
                 lo, hi = float(q.minimum), param_maximum(cls.name, q.name, float(q.maximum), device)
+                if q.flag:  # a checkbox for the flag, the slider for the scale from 0
+                    box = self.gui.add_checkbox(f"{label.split(' (')[0]}: {q.flag}", v == lo,
+                                                hint=f"{q.name} = {lo:g}: {q.flag}")  # fmt: skip
+                    self._on_update_in_order(box, self._on_param)
+                    self.flag_handles[q.name] = (box, lo)
+                    lo = 0.0
                 if abs(lo) > SLIDER_LIMIT or abs(hi) > SLIDER_LIMIT:
                     h = self.gui.add_number(label, v, min=lo, max=hi, step=q.step, hint=hint)
                 else:
                     h = self.gui.add_slider(label, lo, hi, float(q.step), min(max(v, lo), hi), hint=hint)
                 self._on_update_in_order(h, self._on_param)
                 self.param_handles[q.name] = h
+        self._show_flags()
 
     def _current_params(self) -> dict[str, Any]:
         """The parameter boxes' values as the browser set them (checked by the law's ``validate``)."""
@@ -327,14 +337,27 @@ class Panel:
         for name, h in self.param_handles.items():
             v = h.value
             out[name] = v if isinstance(v, (int, float)) and not isinstance(v, bool) else clean_text(repr(v), 40)
+        for name, (box, flag) in self.flag_handles.items():
+            if box.value is True:
+                out[name] = flag
         return out
+
+    def _show_flags(self) -> None:
+        """A flagged parameter's slider is off while its flag is on (the slider is not used)."""
+        for name, (box, _) in self.flag_handles.items():
+            self.param_handles[name].disabled = box.value is True
 
     def _restore_params(self) -> None:
         """Put the parameter boxes back to the running law's values (after a refused value)."""
         p = self._session().law.p
         for name, h in self.param_handles.items():
             if name in p:
-                self._set_quietly(h, float(p[name]))
+                flag = self.flag_handles.get(name)
+                if flag is not None:
+                    self._set_quietly(flag[0], p[name] == flag[1])
+                if flag is None or p[name] != flag[1]:
+                    self._set_quietly(h, float(p[name]))
+        self._show_flags()
 
     def _apply_law(self, client, name: str, params: dict[str, float] | None, before=None) -> bool:
         """Build law ``name`` with ``params`` (None: defaults) and hand it to the physics; on
@@ -412,19 +435,10 @@ class Panel:
             if outside:
                 notify_error(event.client, "Law not changed", outside)
                 self._restore_params()
+            elif not self._apply_law(event.client, self.law.value, self._current_params()):
+                self._restore_params()
             else:
-                self._snap_flags()
-                if not self._apply_law(event.client, self.law.value, self._current_params()):
-                    self._restore_params()
-
-    def _snap_flags(self) -> None:
-        """A slider moved between a flag and 0 (force's speed −1, "the path file's speed", where a
-        file refuses −0.5) shows and takes the flag: a drag from −1 to a speed crosses them."""
-        cls = LAWS.get(self.law.value)
-        for q in cls.params if cls is not None else ():
-            h = self.param_handles.get(q.name)
-            if q.flag and h is not None and isinstance(h.value, (int, float)) and q.minimum < h.value < 0.0:
-                self._set_quietly(h, float(q.minimum))
+                self._show_flags()
 
     def _outside_slider(self) -> str:
         """Words for a parameter value beyond its slider's range ("" when all are inside): the
@@ -919,7 +933,6 @@ class Panel:
 
 
 SENTINELS = {
-    ("force", "speed"): "−1 = the path's own speed",
     (None, "estimator"): "0 = filter, 1 = Kalman",
     (None, "lag_compensation"): "0 = off, 1 = on",
 }
@@ -934,7 +947,7 @@ MANUAL_ACTUATORS = ("brake1", "brake2", "clutch_direct", "clutch_inverting")
 
 def param_label(law: str, name: str, unit: str | None) -> str:
     """The label of a parameter slider: its name in words, the unit, a sentinel value's
-    meaning (``speed (m/s; −1 = the path's own speed)``)."""
+    meaning (``estimator (0 = filter, 1 = Kalman)``)."""
     words = WORDS.get(name, name.replace("_", " "))
     if law == "manual" and name in MANUAL_ACTUATORS:
         words = name.replace("_", " ").replace("brake1", "brake 1").replace("brake2", "brake 2") + " capacity"

@@ -53,7 +53,8 @@ def test_member_is_the_same_alone_or_in_any_batch(key):
 
 def _other_params(law: str) -> list[tuple[tuple[str, float], ...]]:
     """For each parameter of ``law``, its default moved by one slider step (down if up is out of
-    range), checked by the scalar law's own ``validate``: one parameter set per variant."""
+    range; from a flag, the scale's first step), checked by the scalar law's own ``validate``:
+    one parameter set per variant."""
     from pter_lab.control import law_class
     from pter_lab.errors import InputError
 
@@ -61,6 +62,8 @@ def _other_params(law: str) -> list[tuple[tuple[str, float], ...]]:
     out = []
     for q in cls.params:
         v = q.default + q.step if q.default + q.step <= q.maximum else q.default - q.step
+        if q.flag and q.default == q.minimum:  # off a flag (force's speed −1) is the scale's first step
+            v = q.step
         try:
             cls.validate({q.name: v}, "test", "params")
         except InputError:  # a value the law refuses (e.g. a combination): not a variant
