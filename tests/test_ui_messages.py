@@ -277,9 +277,9 @@ def test_the_force_laws_speed_is_its_flag_by_a_checkbox_and_a_speed_by_its_slide
         page.send(_update(speed._impl.uuid, 0.3))
         wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == 0.3, 10.0, what="speed 0.3")
         page.send(_update(speed._impl.uuid, -0.5))
+        page.wait_notification(r"found -0\.5, expected a value from 0 to 1")  # (refused: the value was 0.3 already)
         wait_until(lambda: speed.value == 0.3, 5.0, what="-0.5 put back")
         assert lab.runner.snapshot.session.law.p["speed"] == 0.3
         page.send(_update(box._impl.uuid, True))
         wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == -1.0, 10.0, what="the flag taken")
         wait_until(lambda: speed.disabled, 5.0, what="the slider off")
-    assert any("found -0.5, expected a value from 0 to 1" in b for _, b in page.notifications()), page.notifications()
