@@ -261,14 +261,14 @@ def _few_users_lines(n: int, k: int) -> list[str]:
     lines = ["", f"**Few users (n = {n}).** The exact two-sided Wilcoxon signed-rank test cannot give a p below "
              f"2/2^{n} = {smallest:.3g}, nor Holm's correction across {counted(max(k, 1), 'condition')} below "
              f"{holm:.3g}: {verdict}."]  # fmt: skip
-    if n < 2:  # the tables show no interval (—), so none is called rough
-        lines[-1] += (f" A bootstrap interval needs 2 users or more: over 1 user the tables show none (—). For tests "
-                      f"and intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
-    elif n < FEW_USERS:
-        lines[-1] += (f" A BCa interval over {counted(n, 'value')} is rough: its ends can move by per cents "
-                      "with differences in the rows as small as round-off (such as the batch engine's on numpy, "
-                      "without numba, against the scalar's: ~1e-13; compiled it gives the scalar's bits). For tests "
-                      f"and intervals to read, run {FEW_USERS} users or more.")  # fmt: skip
+    if n < FEW_USERS:
+        if n < 2:  # the tables show no interval (—), so none is called rough
+            lines[-1] += " A bootstrap interval needs 2 users or more: over 1 user the tables show none (—)."
+        else:
+            lines[-1] += (f" A BCa interval over {counted(n, 'value')} is rough: its ends can move by per cents "
+                          "with differences in the rows as small as round-off (such as the batch engine's on numpy, "
+                          "without numba, against the scalar's: ~1e-13; compiled it gives the scalar's bits).")
+        lines[-1] += f" For tests and intervals to read, run {FEW_USERS} users or more."
     else:
         lines[-1] += " For tests that can reach 0.05, run more users or compare fewer conditions."
     return lines

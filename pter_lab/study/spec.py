@@ -315,7 +315,7 @@ def _check_param(cls: Any, name: str, value: Any, source: str, field: str) -> fl
     ``validate``: ranges, whole numbers, ``estimator: kalman``), named by the study's field."""
     decl = {p.name: p for p in cls.params}
     if name not in decl:  # named by its key, not by one of its values ([0] of a list, a range's ends)
-        raise InputError(source, re.sub(r"\[[01-9][0-9]*\]$", "", field), "an unknown parameter",
+        raise InputError(source, re.sub(r"\[[0-9]+\]$", "", field), "an unknown parameter",
                          f"one of: {', '.join(decl) or 'none'} (law {cls.name})")  # fmt: skip
     try:  # (+ 0.0: −0 is 0, so a grid of [0, -0] gives one value twice, refused, not two candidates)
         return float(cls.validate({name: value}, source, "params")[name]) + 0.0

@@ -318,7 +318,7 @@ class Panel:
                 hint = q.doc
                 lo, hi = float(q.minimum), param_maximum(cls.name, q.name, float(q.maximum), device)
                 if q.flag:  # a checkbox for the flag, the slider for the scale from 0
-                    box = self.gui.add_checkbox(f"{label.split(' (')[0]}: {q.flag}", v == lo,
+                    box = self.gui.add_checkbox(f"{param_label(cls.name, q.name, None)}: {q.flag}", v == lo,
                                                 hint=f"{q.name} = {lo:g}: {q.flag}")  # fmt: skip
                     self._on_update_in_order(box, self._on_param)
                     self.flag_handles[q.name] = (box, lo)
