@@ -271,6 +271,43 @@ def test_compare_results_matches_trials_not_their_row_numbers(ran, tmp_path, cap
     assert " row " not in text
 
 
+def test_compare_results_tells_two_path_files_of_one_name_apart(tmp_path, capsys):
+    """a/circle.yaml and b/circle.yaml (one `name:` too) in one study: matched by (phase, condition,
+    user, path name) their trials were 2 per condition, not 4, and a rerun that wrote its rows in
+    another order was compared a/ against b/. Matched by path file, the same study in another
+    folder agrees row for row; two rows of one trial are refused."""
+    from test_study import PATHS
+
+    text = (PATHS / "offset_circle.yaml").read_text()
+    for folder, radius in (("a", "0.08"), ("b", "0.07")):
+        (tmp_path / "x" / folder).mkdir(parents=True)
+        (tmp_path / "x" / folder / "circle.yaml").write_text(text.replace("radius: 0.08", f"radius: {radius}"))
+    d = study_dict(users=2, duration=0.1, paths=[str(tmp_path / "x" / f / "circle.yaml") for f in "ab"],
+                   conditions=[{"law": "free"}, {"law": "damping"}])  # fmt: skip
+    run_study(spec_of(d), tmp_path / "out", progress=False)
+    a = tmp_path / "out" / "results.csv"
+    with open(a, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len({r["path"] for r in rows}) == 1 and len({r["path_file"] for r in rows}) == 2
+    moved = [dict(r, path_file=r["path_file"].replace(f"{tmp_path}/x/", "/elsewhere/y/")) for r in rows[::-1]]
+    b = _write_rows(tmp_path / "b.csv", moved)
+    tool = _tool("compare_results")
+    out = tool.compare(tool._rows(a), tool._rows(b))
+    for c in out.values():  # every trial matched, against itself: only its folder differs
+        assert c["rows"] == 4 and c["differ"] == 4 and not any(c["worst"].values()) and c["text"] == {"path_file"}
+    assert tool.main([str(a), str(b)]) == 0
+    assert "8 rows in" in capsys.readouterr().out
+    # a rerun on a/circle.yaml alone: its rows still match a/ (one part would name it circle.yaml)
+    only_a = _write_rows(tmp_path / "only_a.csv", [r for r in moved if "/a/" in r["path_file"]])
+    assert tool.main([str(a), str(only_a)]) == 1
+    assert "4 in both, 4 only in the first" in capsys.readouterr().out
+    twice = _write_rows(tmp_path / "twice.csv", rows + rows[:1])
+    assert tool.main([str(a), str(twice)]) == 2
+    err = capsys.readouterr().err
+    assert f"{twice}: data row 9: found the trial of data row 1 again (phase 'main', condition 'free', user '0', " \
+           "path file 'a/circle.yaml'), expected one row per phase, condition, user and path file" in err, err
+
+
 def test_a_report_over_one_user_calls_no_interval_rough(tmp_path):
     """One reported user: every interval is — and the caution says an interval needs 2 users,
     not that a BCa interval over 1 value is rough."""

@@ -2,16 +2,20 @@
 
     .venv/bin/python tools/compare_results.py A/results.csv B/results.csv
 
-Rows are matched by (phase, condition, user, path); per condition it prints how many rows
-are in both, how many differ in any cell but ``row`` (a row's position in its file, which moves
-when a study gains or loses a condition), and the largest relative difference of the
-headline metrics (RMS and max path error, human work, progress) and of any numeric column.
-A relative difference is |a − b| / max(|a|, |b|, 1e-9·S), S the column's largest magnitude
-in the first file: a value that is itself round-off (a path error of 1e-16 m on a path the
-device holds exactly) is measured against its column's scale, not against itself.
+Rows are matched by trial: (phase, condition, user, path file), a path file by the last parts of
+its name, as few as tell each file's path files apart and the same number in both (``circle.yaml``;
+``a/circle.yaml`` and ``b/circle.yaml`` when a study ran both), so that a study run in another
+folder or on another machine matches (the ``path`` column, the path's own ``name:``, can be the
+same for two path files). Per condition it prints how many rows are in both, how many
+differ in any cell but ``row`` (a row's position in its file, which moves when a study gains or
+loses a condition), and the largest relative difference of the headline metrics (RMS and max
+path error, human work, progress) and of any numeric column. A relative difference is
+|a − b| / max(|a|, |b|, 1e-9·S), S the column's largest magnitude in the first file: a value
+that is itself round-off (a path error of 1e-16 m on a path the device holds exactly) is
+measured against its column's scale, not against itself.
 Use it to check that a rerun (another engine, another chunking, another machine) reproduced
 a published study. Exit code 0 when every row is in both files, 1 when some are missing, 2 on
-an unreadable file.
+an unreadable file or one with two rows of one trial.
 """
 
 from __future__ import annotations
@@ -20,25 +24,62 @@ import argparse
 import math
 import sys
 from collections import defaultdict
-from pathlib import Path
+from pathlib import Path, PurePath
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from pter_lab.errors import InputError  # noqa: E402
 from pter_lab.study.outputs import read_csv  # noqa: E402
 
-KEY = ("phase", "condition", "user", "path")
+KEY = ("phase", "condition", "user", "path_file")
+"""The columns that say which trial a row is (``path_file`` by its last :func:`depth` parts)."""
 POSITION = "row"
 """Not compared: where a trial is in its file, not what it gave (rows are matched by :data:`KEY`)."""
 HEADLINE = ("path_error_m.rms", "path_error_m.max", "energy_J.human_work", "progress_m")
 
 
-def _rows(file: Path) -> dict[tuple, dict[str, str]]:
+def read(file: Path) -> list[dict[str, str]]:
+    """The rows of a results CSV that has the :data:`KEY` columns."""
     rows = read_csv(file)
     if rows and not set(KEY) <= set(rows[0]):
         missing = ", ".join(k for k in KEY if k not in rows[0])
         raise InputError(str(file), "header", f"no column {missing}", "a results.csv written by pter-lab study")
-    return {tuple(r[k] for k in KEY): r for r in rows}
+    return rows
+
+
+def _tail(path_file: str, parts: int) -> str:
+    return "/".join(PurePath(path_file).parts[-parts:])
+
+
+def depth(rows: list[dict[str, str]]) -> int:
+    """The fewest last parts of a path file's name that tell the rows' path files apart
+    (``circle.yaml`` is 1; ``a/circle.yaml`` and ``b/circle.yaml`` need 2)."""
+    files = {r["path_file"] for r in rows}
+    most = max((len(PurePath(f).parts) for f in files), default=1)
+    return next((n for n in range(1, most) if len({_tail(f, n) for f in files}) == len(files)), most)
+
+
+def keyed(rows: list[dict[str, str]], file: Path, parts: int) -> dict[tuple, dict[str, str]]:
+    """``rows`` by trial: :data:`KEY`, the path file by its last ``parts`` parts. Two rows of
+    one trial are refused (the second would hide the first)."""
+    out: dict[tuple, dict[str, str]] = {}
+    first: dict[tuple, int] = {}
+    for n, r in enumerate(rows, 1):
+        key = tuple(_tail(r[k], parts) if k == "path_file" else r[k] for k in KEY)
+        if key in first:
+            phase, cond, user, path = key
+            raise InputError(str(file), f"data row {n}", f"the trial of data row {first[key]} again (phase "
+                             f"{phase!r}, condition {cond!r}, user {user!r}, path file {path!r})",
+                             "one row per phase, condition, user and path file")  # fmt: skip
+        first[key] = n
+        out[key] = r
+    return out
+
+
+def _rows(file: Path, parts: int | None = None) -> dict[tuple, dict[str, str]]:
+    """A results CSV's rows by trial (:func:`keyed`; by default as many parts as it needs)."""
+    rows = read(file)
+    return keyed(rows, file, depth(rows) if parts is None else parts)
 
 
 FLOOR = 1e-9
@@ -103,7 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("b", type=Path)
     args = ap.parse_args(argv)
     try:
-        a, b = _rows(args.a), _rows(args.b)
+        rows_a, rows_b = read(args.a), read(args.b)
+        parts = max(depth(rows_a), depth(rows_b))  # the same in both: a/circle.yaml in each
+        a, b = keyed(rows_a, args.a, parts), keyed(rows_b, args.b, parts)
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
