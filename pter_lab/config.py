@@ -24,7 +24,9 @@ Numbers and booleans follow YAML 1.2's core schema: ``1e9``, ``1e-3`` and ``-.5`
 (YAML 1.1 reads the first two as strings), ``010`` is 10, and ``1:30``, ``1_000``, ``yes``,
 ``on`` are strings (YAML 1.1 reads 90, 1000, true, true); booleans are ``true`` and ``false``.
 Every number a file gives is checked against a physical range
-(:data:`BOUNDS`), so nothing non-finite or absurd reaches the physics.
+(:data:`BOUNDS`), so nothing non-finite or absurd reaches the physics. A number a float does not
+hold (``1e-400`` reads as 0, ``1e999`` as inf) is a :class:`WrittenFloat`: messages show it as
+written.
 """
 
 from __future__ import annotations
@@ -377,6 +379,34 @@ _BOOL_TAG, _INT_TAG, _FLOAT_TAG, _TIME_TAG, _MERGE_TAG = (
 )  # (YAML 1.1's merge key `<<` is not in 1.2's core schema: it is a key like any other, refused)
 _MAX_INT_DIGITS = 4000
 """Longest integer read (digits; Python refuses to convert more than 4300)."""
+_EXPONENT = re.compile(r"[eE]")
+
+
+class WrittenFloat(float):
+    """A number of a YAML file that a float does not hold: ``1e-400`` reads as 0.0, ``1e999``
+    as inf. It is that float (arithmetic, comparisons and ``float()`` give plain floats), and its
+    repr is the text as written, so that a message says what the file holds ("duration: found
+    1e-400, expected a number > 0", not "found 0.0")."""
+
+    __slots__ = ("text",)
+    text: str
+
+    def __new__(cls, value: float, text: str) -> WrittenFloat:
+        self = super().__new__(cls, value)
+        self.text = text
+        return self
+
+    def __repr__(self) -> str:
+        return self.text
+
+    __str__ = __repr__
+
+    def __reduce__(self) -> tuple:
+        return WrittenFloat, (float(self), self.text)
+
+
+yaml.SafeDumper.add_representer(WrittenFloat, yaml.SafeDumper.represent_float)  # written as the float it is
+
 
 class _Checks:
     """The limits of the module docstring, checked while composing (before any Python object
@@ -445,6 +475,16 @@ class _Checks:
             return int(value[2:], 8 if value[1] == "o" else 16)
         return int(value, 10)
 
+    def construct_yaml_float(self, node: Any) -> float:
+        """YAML 1.2 floats; one that underflows to 0 or overflows to inf as a :class:`WrittenFloat`."""
+        value = SafeConstructor.construct_yaml_float(self, node)  # type: ignore[arg-type]
+        text = node.value
+        if (value == 0.0 and any(c in "123456789" for c in _EXPONENT.split(text)[0])) or (
+            math.isinf(value) and "inf" not in text.lower()
+        ):
+            return WrittenFloat(value, text)
+        return value
+
     def construct_yaml_str(self, node: Any) -> str:
         value = self.construct_scalar(node)  # type: ignore[attr-defined]
         try:
@@ -493,6 +533,7 @@ for _loader in LOADERS:
     _loader.add_implicit_resolver(_INT_TAG, _INT, list("-+0123456789"))
     _loader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
     _loader.add_constructor(_INT_TAG, _Checks.construct_yaml_int)
+    _loader.add_constructor(_FLOAT_TAG, _Checks.construct_yaml_float)
     _loader.add_constructor("tag:yaml.org,2002:str", _Checks.construct_yaml_str)
 
 

@@ -378,6 +378,43 @@ def test_exponent_numbers_in_files_are_read_and_range_checked(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("loader", LOADERS, ids=[c.__name__ for c in LOADERS])
+def test_a_number_a_float_does_not_hold_keeps_its_text(loader):
+    """1e-400 reads as 0.0 and 1e999 as inf: each is that float, shown as written; a number that
+    is 0 or inf as written (0e-400, .inf) and every other one is a plain float."""
+    import pickle
+
+    import yaml
+
+    got = parse_yaml("a: 1e-400\nb: 1e999\nc: -1E+999\nd: [-0.5e-400]\ne: 0e-400\nf: .inf\ng: 1.5e3\n", "f",
+                     loader=loader)  # fmt: skip
+    assert [repr(got[k]) for k in "abc"] + [repr(got["d"][0])] == ["1e-400", "1e999", "-1E+999", "-0.5e-400"]
+    assert (got["a"], got["b"], got["c"]) == (0.0, math.inf, -math.inf) and type(float(got["a"])) is float
+    assert all(type(got[k]) is float for k in "efg") and repr(got["e"]) == "0.0" and repr(got["f"]) == "inf"
+    assert repr(pickle.loads(pickle.dumps(got["a"]))) == "1e-400"
+    assert yaml.safe_load(yaml.safe_dump(got)) == {**got, "c": -math.inf}  # it is written (as a float)
+
+
+STUDY_TEXT = f"version: 1\npaths: [{REPO / 'paths' / 'straight_line.yaml'}]\nusers: 2\nconditions: [{{law: free}}]\n"
+
+
+@pytest.mark.parametrize("command, text, needle", [
+    ("run", scenario_text(duration="1e-400"), "duration: found 1e-400, expected a number > 0 (in (0, 3600] s)"),
+    ("run", scenario_text(duration="1e999"), "duration: found 1e999, expected a finite number"),
+    ("run", scenario_text(seed="1e-400"), "seed: found 1e-400, expected an integer (digits, no point or exponent)"),
+    ("run", scenario_text(start="{handle: [0.0, -1e999]}"), "start.handle[1]: found -1e999, expected a finite number"),
+    ("run", scenario_text(hand="{stiffness: [1e-400]}"), "hand.stiffness: found [1e-400], expected a number"),
+    ("study", STUDY_TEXT + "duration: 1e-400\n", "duration: found 1e-400, expected a number > 0 (in (0, 3600] s)"),
+    ("study", STUDY_TEXT + "duration: 1e999\n", "duration: found 1e999, expected a finite number"),
+    ("paths check", "version: 1\nshape: circle\ncenter: [0, 0.38]\nradius: 1e-400\n",
+     "radius: found 1e-400, expected a number >= 0.001"),
+])  # fmt: skip
+def test_a_message_shows_a_number_as_its_file_writes_it(tmp_path, capsys, command, text, needle):
+    f = write(tmp_path, text)
+    out = ["--out", str(tmp_path / "o")] if command == "study" else []
+    assert f"{f}: {needle}" in run_err(capsys, *command.split(), str(f), *out)
+
+
+@pytest.mark.parametrize("loader", LOADERS, ids=[c.__name__ for c in LOADERS])
 def test_duplicate_keys_name_both_lines(loader):
     with pytest.raises(InputError, match=r"d\.yaml: line 4, column 1: found the key 'dt' a second time \(first at l"):
         parse_yaml("a: 1\ndt: 0.001\nb: 2\ndt: 0.002\n", "d.yaml", loader=loader)
