@@ -260,6 +260,21 @@ def test_a_fifo_as_summary_beside_the_results_is_not_waited_on(study, tmp_path):
                        env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
     assert p.returncode == 2 and "summary.json" in p.stderr and "Traceback" not in p.stderr, p.stderr
 
+def test_export_reads_the_summary_beside_the_results_once(study, tmp_path, capsys, monkeypatch):
+    """The study file an export may not overwrite and the note on the code that computed the
+    rows both come from the summary.json beside the results: read once, not once for each."""
+    from pter_lab.study import export, runner
+
+    _, results, _ = study
+    reads = []
+    read = export.read_summary
+    monkeypatch.setattr(export, "read_summary", lambda folder: reads.append(Path(folder)) or read(folder))
+    monkeypatch.setattr(runner, "code_fingerprint", lambda: ("9.9", "0123456789abcdef"))
+    code, err = _export(capsys, results, 1, tmp_path / "x.yaml")
+    assert code == 0 and err.count("\n") == 1 and "this is pter-lab 9.9 with code 0123456789abcdef" in err, err
+    assert reads == [results.parent]
+
+
 # -- the report ------------------------------------------------------------------------------------------
 NAME = "<img src=x onerror=alert(1)> | pipe"
 BASE = "<script>x</script> | a"

@@ -146,7 +146,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from pter_lab.study.export import export_row, other_software
+    from pter_lab.study.export import export_row
 
     if len(args.rest) != 2:
         raise InputError("command line", "study export", " ".join(args.rest) or "nothing", "RESULTS_CSV ROW")
@@ -162,9 +162,8 @@ def _export(args: argparse.Namespace) -> int:
     if not (row.isascii() and row.isdigit()) or (len(row) > 1 and row[0] == "0") or len(row) > 9:
         raise InputError("command line", "ROW", repr(row), "a row number as in the `row` column (0, 1, 2, ...)")
     n = int(row)
-    export_row(results, n, args.out)
+    other = export_row(results, n, args.out).other_software
     print(f"wrote {args.out}: replay it with `pter-lab run {args.out}`")
-    other = other_software(results)
     if other is not None:  # the trial is written as it ran; its replay runs today's model
         print(f"pter-lab study export: the study's rows were computed by {other}: the replay runs this code's "
               "model and may differ from the row", file=sys.stderr)  # fmt: skip

@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import yaml
 
@@ -219,14 +219,14 @@ def _validate(tmp: str, row: dict[str, str], source: str, device: str) -> None:
         raise InputError(source, _where(n, column), found, exc.expected) from None
 
 
-def other_software(results: str | Path) -> str | None:
-    """What the study beside ``results`` (its ``summary.json``) says computed its rows, when
-    that is not this pter-lab's code: the replay may then differ from the row. None when it
-    is the same, or when there is no readable summary to say."""
+def other_software(summary: dict) -> str | None:
+    """What a study's ``summary`` (its ``summary.json``, :func:`read_summary`) says computed its
+    rows, when that is not this pter-lab's code: the replay may then differ from the row. None
+    when it is the same, or when the summary does not say (none read: ``{}``)."""
     from pter_lab.study.runner import _code_text, code_fingerprint
 
     try:
-        sw = read_summary(Path(results).parent)["software"]
+        sw = summary["software"]
         theirs = [sw["pter_lab"], sw["code"]]
     except (KeyError, TypeError):  # no summary, or not one that names its software
         return None
@@ -234,8 +234,18 @@ def other_software(results: str | Path) -> str | None:
     return None if theirs == list(mine) else f"{_code_text(theirs)}, this is {_code_text(mine)}"
 
 
-def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]:
-    """Write row ``row`` (the ``row`` column) of ``results`` as a scenario file; returns its mapping.
+class Exported(NamedTuple):
+    """What :func:`export_row` wrote, and what the study's summary says of it."""
+
+    scenario: dict[str, Any]
+    """The scenario's mapping, as written."""
+    other_software: str | None
+    """The code that computed the study's rows when it is not this one (:func:`other_software`)."""
+
+
+def export_row(results: str | Path, row: int, out: str | Path) -> Exported:
+    """Write row ``row`` (the ``row`` column) of ``results`` as a scenario file; returns its
+    mapping and what computed the row if not this code (the study's ``summary.json``, read once).
 
     Raises:
         InputError: a bad results file or row (naming the file, the row and the column), or an
@@ -258,7 +268,8 @@ def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]
     for named in sorted(files | ({device} - set(BUILT_IN_DEVICES))):
         what = "device file" if named == device else "path file"
         inputs[named] = f"the {what} {named} (named by {results})"
-    study = read_summary(Path(results).parent).get("source_path")
+    summary = read_summary(Path(results).parent)
+    study = summary.get("source_path")
     if isinstance(study, str):  # the study file that wrote these results: a user's, not to be overwritten
         inputs[study] = f"the study file {study[:300]} (named by {Path(results).parent / 'summary.json'})"
     base = out.absolute().parent.resolve()
@@ -274,4 +285,4 @@ def export_row(results: str | Path, row: int, out: str | Path) -> dict[str, Any]
         written.write("--out", lambda f: f.write_text(text, encoding="utf-8"))
         _validate(str(tmp), r, source, device)
         written.commit()
-    return data
+    return Exported(data, other_software(summary))
