@@ -264,9 +264,8 @@ def _check_built(sc: Scenario) -> dict[str, Any]:
         "duration": sc.duration, "dt": sc.dt, "sensors": _sensors_flag(sc.sensors_ideal, src), "seed": sc.seed,
         "noise": sc.noise,
     }  # fmt: skip
-    known = _known(sc.script)
     try:
-        hand = hand_dict(sc.hand, HandScript() if known else sc.script)
+        hand, checked = _given_hand(sc.hand, sc.script)
         if sc.user is None:
             data["hand"] = hand
         else:  # a simulated user's arm is its own: the scenario's hand numbers are checked alone
@@ -281,7 +280,7 @@ def _check_built(sc: Scenario) -> dict[str, Any]:
     name = f.name("name", blank=_NAME_EXPECTED)
     controller, duration, dt, sensors_ideal, seed, noise = _settings(f)
     start = _check_start(sc.start, sc.device, src)
-    hand, script, user = _person(f, sc.device, sc.path, dt, script=sc.script if known else None)
+    hand, script, user = _person(f, sc.device, sc.path, dt, script=checked)
     f.done()
     if user is not None:
         hand = _hand(Fields({"hand": hand_dict(sc.hand, HandScript())}, src))[0]
@@ -336,23 +335,18 @@ def check_session_inputs(source: str, device: Any, *, name: Any, dt: Any, seed: 
     _check_types(source, device=device, start=start, hand=hand, script=script)
     given_start, given_hand = start, hand
     ideal = _sensors_flag(sensors_ideal, source) == "ideal"
-    known = _known(script)
     try:
-        data = {"name": name, "dt": dt, "seed": seed, "noise": noise,
-                "hand": hand_dict(hand, HandScript() if known else script)}  # fmt: skip
+        given, checked = _given_hand(hand, script)
     except (TypeError, ValueError, AttributeError) as exc:
         raise InputError(source, "hand", f"a hand or script that does not form a scenario's `hand:` ({exc})",
                          "the types of HandParams and HandScript") from None  # fmt: skip
-    f = Fields(data, source)
+    f = Fields({"name": name, "dt": dt, "seed": seed, "noise": noise, "hand": given}, source)
     name = f.name("name", blank="a name with visible text")
     dt = f.number("dt", within="dt")
     seed = f.integer("seed", within="seed")
     noise = f.string("noise", choices=NOISE_GENERATORS)
     start = _check_start(start, device, source)
-    hand, read = _hand(f)
-    script = script if known else read
-    if script.targets:
-        check_arm_step(hand, device.least_handle_mass(), dt, source, "hand")
+    hand, script, _ = _person(f, device, None, dt, script=checked)  # (no `user:`: the hand's arm)
     f.done()
     if follower is not None:
         check_follower(*follower, device, dt, source)
@@ -368,8 +362,27 @@ def check_follower(params: Any, seed: Any, device: Device, dt: float, source: st
         raise InputError(source, f"{field}.params", f"a {type(params).__name__}", "a pter_lab.users.FollowerParams")
     check_follower_params(dataclasses.asdict(params), source, f"{field}.params")
     check_integer(seed, source, f"{field}.seed", minimum=0, maximum=MAX_SEED)
+    _follower_steps(params, device, dt, source, field)
+
+
+def _follower_steps(params: FollowerParams, device: Device, dt: float, source: str, field: str = "user") -> None:
+    """A follower's parameters against the step ``dt``: its correction's time constant, its arm's
+    step limit on ``device`` (a scenario's ``user:`` and one given in Python alike)."""
     check_correction_step(params.correction_tau, dt, source, f"{field}.params.correction_tau")
     check_arm_step(params, device.least_handle_mass(), dt, source, f"{field}.params")
+
+
+def _given_hand(hand: HandParams, script: HandScript) -> tuple[dict[str, Any], HandScript | None]:
+    """A hand and script given in Python as a scenario's ``hand:`` mapping, for :func:`_person` to
+    check as a file's; and the script itself when it is one already checked (:func:`_known`: its
+    targets and forces are then not in the mapping, and :func:`_person` takes it as it is).
+
+    Raises:
+        TypeError, ValueError, AttributeError: values that do not form the mapping (e.g. a target
+            that is not two numbers), for the caller to report as its argument's.
+    """
+    checked = script if _known(script) else None
+    return hand_dict(hand, HandScript() if checked is not None else script), checked
 
 
 def _check_types(source: str, **values: Any) -> None:
@@ -452,14 +465,16 @@ def _settings(f: Fields) -> tuple[Controller, float, float, bool, int, str]:
 
 def _person(f: Fields, device: Device, path: Any, dt: float,
             script: HandScript | None = None) -> tuple[HandParams, HandScript, UserSpec | None]:  # fmt: skip
-    """``hand`` and ``user``: checked and read, with the arm's step limit on this device
-    (``script``: a script already checked, in place of ``hand``'s targets and forces)."""
+    """``hand`` and ``user``: checked and read, then against the step ``dt`` on this device (the
+    hand's arm, or the follower's: :func:`_follower_steps`, after the file's `user:` is read whole;
+    ``script``: a script already checked, in place of ``hand``'s targets and forces)."""
     hand, read = _hand(f)
     script = read if script is None else script
-    user = _user(f, path, script, dt)
-    arm, where = (hand, "hand") if user is None else (user.params, "user.params")
-    if user is not None or script.targets:  # a hand with no targets holds nothing: its spring never acts
-        check_arm_step(arm, device.least_handle_mass(), dt, f.source, where)
+    user = _user(f, path, script)
+    if user is not None:
+        _follower_steps(user.params, device, dt, f.source)
+    elif script.targets:  # a hand with no targets holds nothing: its spring never acts
+        check_arm_step(hand, device.least_handle_mass(), dt, f.source, "hand")
     return hand, script, user
 
 
@@ -512,12 +527,12 @@ def _start(f: Fields, device: Device) -> Start:
     return Start(theta, (math.radians(w[0]), math.radians(w[1])))
 
 
-def _user(f: Fields, path: Any, script: HandScript, dt: float) -> UserSpec | None:
-    """``user: {model: follower, seed: 3, params: {...}}``: a simulated person instead of a script."""
+def _user(f: Fields, path: Any, script: HandScript) -> UserSpec | None:
+    """``user: {model: follower, seed: 3, params: {...}}``: a simulated person instead of a script
+    (its parameters against the step: :func:`_follower_steps`)."""
     if not f.has("user"):
         return None
     spec = UserSpec.from_fields(f.sub("user"))
-    check_correction_step(spec.params.correction_tau, dt, f.source, "user.params.correction_tau")
     if path is None:
         raise f.error("user", f.data["user"], "a `path:` for the follower to follow")
     if script.targets or script.forces:

@@ -247,6 +247,64 @@ def test_bad_user_entries_are_reported(change, message):
         Scenario.from_fields(Fields({**scenario_dict(), **change}, "t.yaml"))
 
 
+@pytest.mark.parametrize("params, dt, needle", [
+    ({"correction_tau": 0.003}, 0.004, "user.params.correction_tau: found 0.003 s with dt = 0.004 s, expected a "
+                                       "correction time constant of at least one step (dt)"),
+    ({"stiffness": 5000, "damping": 1}, 0.001, "user.params.damping: found 1 N·s/m with stiffness 5000 N/m at "
+                                               "dt = 0.001 s, expected damping >= stiffness·dt = 5 N·s/m"),
+])  # fmt: skip
+def test_a_followers_steps_are_checked_once_for_a_file_and_for_python(monkeypatch, params, dt, needle):
+    """A scenario's `user:` and a follower given to a Session in Python are checked against the
+    step by one function (each had its own two checks), with one message; a file's `user:` is read
+    whole first (its `path:`), as a session's follower comes after its other arguments."""
+    from pter_lab import scenario
+
+    calls = []
+    steps = scenario._follower_steps
+    monkeypatch.setattr(scenario, "_follower_steps", lambda *a, **k: calls.append(a[3]) or steps(*a, **k))
+    d = scenario_dict(user={"model": "follower", "seed": 3, "params": params}, dt=dt)
+    with pytest.raises(InputError) as file_err:
+        Scenario.from_fields(Fields(d, "t.yaml"))
+    sc = Scenario.from_fields(Fields(scenario_dict(dt=dt), "t.yaml"))
+    from pter_lab.control import make_law
+
+    law = make_law("free", sc.device, sc.path)
+    with pytest.raises(InputError) as python_err:
+        Session(sc.device, sc.path, law, dt=dt, user=Follower(FollowerParams(**params), 3))
+    assert file_err.value.reason().startswith(needle) and python_err.value.reason() == file_err.value.reason()
+    assert calls == ["t.yaml", "t.yaml", "Session 'session'"]
+    del d["path"]
+    with pytest.raises(InputError, match=r"^t.yaml: user: .*expected a `path:` for the follower to follow"):
+        Scenario.from_fields(Fields(d, "t.yaml"))
+
+
+def test_a_sessions_hand_is_read_as_a_built_scenarios(monkeypatch):
+    """`Session(hand=..., script=...)` and a Scenario built in Python turn their hand and script into
+    a scenario's `hand:` and read it by one piece of code (the session had its own copy of the
+    hand's reading and its step check), with one message."""
+    from pter_lab import scenario
+    from pter_lab.physics.hand import HandParams, HandScript, TargetKey
+
+    sc = Scenario.from_yaml(REPO / "scenarios" / "guided_square.yaml")
+    seen = []
+    given, person = scenario._given_hand, scenario._person
+    monkeypatch.setattr(scenario, "_given_hand", lambda *a: seen.append("given") or given(*a))
+    monkeypatch.setattr(scenario, "_person", lambda f, *a, **k: seen.append(f.source) or person(f, *a, **k))
+    hand = HandParams(stiffness=5000.0, damping=1.0)
+    script = HandScript((TargetKey(0.0, (0.0, 0.4)), TargetKey(1.0, (0.05, 0.4))))
+    with pytest.raises(InputError) as built:
+        dataclasses.replace(sc, hand=hand, script=script)
+    from pter_lab.control import make_law
+
+    assert seen == ["given", f"Scenario built in Python (from {sc.source})"]
+    seen.clear()
+    with pytest.raises(InputError) as session:
+        Session(sc.device, sc.path, make_law("free", sc.device, sc.path), hand=hand, script=script)
+    assert seen == ["given", "Session 'session'"]
+    assert built.value.reason() == session.value.reason()
+    assert session.value.reason().startswith("hand.damping: found 1 N·s/m with stiffness 5000 N/m at dt = 0.001 s")
+
+
 def test_script_user_is_the_sessions_own_scripted_hand():
     sc = Scenario.from_yaml(REPO / "scenarios" / "guided_square.yaml")
     ref = Session.from_scenario(sc, record=True)
