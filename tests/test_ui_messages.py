@@ -7,6 +7,13 @@ and reads back what the server sends that connection and the others).
 - a GUI update whose ``updates`` is not a map is refused, whatever its uuid;
 - a number that is not finite, or a dropdown value the dropdown does not offer, is refused
   before viser stores it: no other page, and no page that connects later, ever sees it;
+- so is a number outside its slider's or number box's range as it is when the value comes
+  (the replay slider's is the loaded run's), and a value or click for an input that is
+  disabled or hidden (the page's own frame-rate box, which the lab's page script writes, is
+  still taken);
+- a camera message that is no camera (NaN, a field of view outside (0, π), a near or far
+  plane that is not positive) is one server line and a note, and the client's camera keeps
+  its last good values;
 - a refused input is named by its label;
 - a drawn path whose typed name the name rules refuse is said to be refused for its name, and
   at shutdown it is saved under the default name.
@@ -25,7 +32,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.ui_helpers import PageSocket, client_of, wait_until
+from tests.ui_helpers import PAGE_CAMERA, PageSocket, client_of, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -49,6 +56,21 @@ def _update(uuid, value) -> dict:
 def _click(x: float, y: float) -> dict:
     return {"type": "ScenePointerMessage", "event_type": "click", "ray_origin": [x, y, 1.0],
             "ray_direction": [0.0, 0.0, -1.0], "screen_pos": [[0.5, 0.5]], "modifier": None}  # fmt: skip
+
+
+def _relays(handle) -> list:
+    """Every value viser relays to the other pages from a page's update of ``handle``, from now
+    on (its broadcast, as it makes it: its send buffer then merges an update with a later one
+    of the same input, so a value the lab puts back at once may never reach another socket)."""
+    seen: list = []
+    relay = handle._impl.sync_cb
+
+    def record(client_id, updates) -> None:
+        seen.append(updates.get("value"))
+        relay(client_id, updates)
+
+    handle._impl.sync_cb = record
+    return seen
 
 
 def _still_reads(lab, page: PageSocket, text: str) -> None:
@@ -187,6 +209,156 @@ def test_a_refused_input_is_named_by_its_label(make_lab):
     for label, (_, value) in zip(labels, cases):
         assert any(b.startswith(f"browser: {label}: found {value!r}, expected a ") for b in bodies), (label, bodies)
     assert "stiffness" in labels[0] and "\ufffd" not in " ".join(bodies)
+
+
+# -- ranges, and inputs that are off -------------------------------------------------------------------
+def test_a_slider_value_outside_its_range_reaches_no_other_page(make_lab):
+    """`brake1` past either end of its slider: viser stored it and relayed it to every other
+    page, and only then did the lab's callback put it back. Its two ends are still taken."""
+    lab = make_lab(law="manual")
+    h = lab.panel.param_handles["brake1"]
+    uuid, lo, hi, v0 = h._impl.uuid, h.min, h.max, h.value
+    assert lo <= v0 < hi  # (so that sending hi, then lo, changes the value twice)
+    bad = [hi + 0.5, lo - 0.5, 1e308]
+    relayed = _relays(h)
+    with _page(lab) as sender, _page(lab) as other:
+        for v in bad:
+            sender.send(_update(uuid, v))
+            title, _ = sender.wait_notification(re.escape(f"found {v!r}, expected a value from {lo:g} to {hi:g}"))
+            assert title == "Input ignored"
+        wait_until(lambda: sender.values_sent(uuid) == [v0] * len(bad), 10.0, what="the sender's slider put back")
+        assert h.value == v0 and lab.runner.snapshot.session.law.p["brake1"] == v0
+        for v in (hi, lo):  # its ends are in its range
+            sender.send(_update(uuid, v))
+            wait_until(lambda v=v: lab.runner.snapshot.session.law.p["brake1"] == v, 10.0, what=f"brake1 = {v}")
+            wait_until(lambda v=v: other.values_sent(uuid)[-1:] == [v], 10.0, what=f"{v} relayed")
+        assert not set(bad) & set(other.values_sent(uuid)), other.values_sent(uuid)
+    assert relayed == [hi, lo]
+    assert lab.runner.alive and not lab.runner.errors
+
+
+def _short_run(tmp_path: Path, seconds: float) -> Path:
+    """A scenario of ``seconds`` (a replay of it runs it headless when loaded)."""
+    text = (REPO / "scenarios" / "guided_base_arc.yaml").read_text()
+    text = text.replace("duration: 8.0", f"duration: {seconds}").replace("path: ../paths/", f"path: {REPO}/paths/")
+    file = tmp_path / "short.yaml"
+    file.write_text(text)
+    return file
+
+
+def test_the_replay_time_slider_takes_the_range_of_the_run_loaded(make_lab, tmp_path):
+    """Its range is 0 … 1 s until a replay is loaded, then the run's: a time in the run but
+    past 1 s is taken, a time past the run's end is refused before any page sees it."""
+    from pter_lab.replay import load_replay
+
+    lab = make_lab(law="free")
+    slider = lab.replay.slider
+    uuid = slider._impl.uuid
+    with _page(lab) as sender, _page(lab) as other:
+        lab.replay.start(load_replay(_short_run(tmp_path, 1.5)))  # what *Replay selected scenario* does
+        end = slider.max
+        assert end > 1.2 and not slider.disabled
+        relayed = _relays(slider)
+        sender.send(_update(uuid, 1.2))
+        wait_until(lambda: lab.replay.t == 1.2, 10.0, what="t = 1.2 s")
+        sender.send(_update(uuid, end + 0.25))
+        sender.wait_notification(re.escape(f"replay time (s): found {end + 0.25!r}, expected a value from"))
+        wait_until(lambda: sender.values_sent(uuid)[-1:] == [1.2], 10.0, what="the sender's slider put back")
+        assert lab.replay.t == 1.2 and slider.value == 1.2
+        sender.send(_update(uuid, end))
+        wait_until(lambda: lab.replay.t == end, 10.0, what="the run's end")
+        wait_until(lambda: other.values_sent(uuid)[-1:] == [end], 10.0, what="the end relayed")
+        assert end + 0.25 not in other.values_sent(uuid)
+    assert relayed == [1.2, end]
+
+
+def test_a_number_box_is_bounded_by_its_min_and_max_either_of_which_may_be_open(make_lab):
+    lab = make_lab(law="free")
+    gui = lab.server.gui  # (the lab's own boxes have both bounds: these have one, or none)
+    boxed, floor, free = (gui.add_number("boxed", 1.0, min=0.0, max=10.0), gui.add_number("floor", 1.0, min=0.0),
+                          gui.add_number("free", 1.0))  # fmt: skip
+    relayed = [_relays(h) for h in (boxed, floor, free)]
+    with _page(lab) as sender, _page(lab) as other:
+        sender.send(_update(boxed._impl.uuid, 10.5))
+        sender.wait_notification(re.escape("boxed: found 10.5, expected a value from 0 to 10"))
+        sender.send(_update(floor._impl.uuid, -1.0))
+        sender.wait_notification(re.escape("floor: found -1.0, expected a value of at least 0"))
+        taken = [(boxed, 10.0), (floor, 1e300), (free, -1e300)]
+        for h, v in taken:
+            sender.send(_update(h._impl.uuid, v))
+        for h, v in taken:
+            wait_until(lambda h=h, v=v: other.values_sent(h._impl.uuid)[-1:] == [v], 10.0, what=f"{v} relayed")
+        assert 10.5 not in other.values_sent(boxed._impl.uuid) and -1.0 not in other.values_sent(floor._impl.uuid)
+    assert [h.value for h, _ in taken] == [v for _, v in taken] and relayed == [[v] for _, v in taken]
+
+
+def test_an_input_that_is_disabled_or_hidden_takes_no_value_and_no_click(make_lab):
+    """With no replay open, its time slider, speed and Play are disabled; a crafted page still
+    moved the slider (viser relayed 0.5 to every page) and pressed Play. The recording's Retry
+    button is hidden until a save fails."""
+    lab = make_lab(law="free")
+    rp = lab.replay
+    hidden = lab.server.gui.add_text("hidden box", "kept", visible=False)
+    assert rp.slider.disabled and rp.speed_dd.disabled and rp.btn_play.disabled
+    assert not lab.panel.btn_rec_retry.visible
+    relayed = [_relays(h) for h in (rp.slider, rp.speed_dd, hidden)]
+    with _page(lab) as sender, _page(lab) as other:
+        sends = [(rp.slider, 0.5, r"replay time \(s\): found the value 0\.5 while the input is disabled"),
+                 (rp.speed_dd, "2×", "replay speed: found the value '2×' while the input is disabled"),
+                 (rp.btn_play, True, "Play replay: found a click while the input is disabled"),
+                 (hidden, "changed", "hidden box: found the value 'changed' while the input is hidden"),
+                 (lab.panel.btn_rec_retry, True, "Retry saving recording: found a click while the input is hidden")]
+        for h, v, said in sends:
+            sender.send(_update(h._impl.uuid, v))
+            sender.wait_notification(said)
+        wait_until(lambda: sender.values_sent(rp.slider._impl.uuid) == [0.0], 10.0, what="the slider put back")
+        _still_reads(lab, sender, "after the inputs that are off")
+        for h, _, _ in sends:
+            assert other.values_sent(h._impl.uuid) == [], h.label
+    assert (rp.slider.value, rp.speed_dd.value, hidden.value) == (0.0, "1×", "kept") and not rp.playing
+    assert relayed == [[], [], []]
+    assert not lab.panel.btn_rec_retry.visible and lab.runner.alive and not lab.runner.errors
+
+
+def test_a_page_still_reports_its_frame_rate_through_its_own_disabled_box(make_lab):
+    """The Hand folder's "This page" box is disabled (no one types in it) and the lab's page
+    script writes each page's frame rate into it: it is the page's own (no other page has it),
+    and its value is taken."""
+    lab = make_lab(law="free")
+    with _page(lab) as page:
+        client = lab.server.get_clients()[page.client_id]
+        box = next(h for h in client.gui._gui_input_handle_from_uuid.values() if h.label == "This page")
+        assert box.disabled
+        page.send(_update(box._impl.uuid, "page fps 42.0"))
+        wait_until(lambda: lab.panel.page_fps.get(page.client_id, (None,))[0] == 42.0, 10.0, what="the rate")
+    assert not any("This page" in b for _, b in page.notifications())
+
+
+# -- the camera ----------------------------------------------------------------------------------------
+def test_a_camera_that_is_no_camera_is_refused_and_the_client_keeps_its_last(make_lab, capfd):
+    """viser stored a page's camera as it came: `fov: NaN` became the client's field of view."""
+    lab = make_lab(law="free")
+    nan, inf = math.nan, math.inf
+    bad = [("fov", nan), ("fov", 0.0), ("fov", math.pi), ("position", [nan, 0.3, 1.2]),
+           ("wxyz", [0.0, 0.0, 0.0, 0.0]), ("look_at", [0.0, inf, 0.0]), ("up_direction", [0.0, 0.0, 0.0]),
+           ("near", -0.01), ("far", inf), ("image_width", -1280)]  # fmt: skip
+    with _page(lab) as page:
+        cam = lab.server.get_clients()[page.client_id].camera
+        good = (cam.fov, cam.near, cam.far, cam.image_width, tuple(cam.position), tuple(cam.wxyz),
+                tuple(cam.look_at), tuple(cam.up_direction))  # fmt: skip
+        capfd.readouterr()
+        for field, value in bad:
+            page.send({**PAGE_CAMERA, field: value})
+            page.wait_notification(re.escape(f"ViewerCameraMessage.{field}"))
+            assert (cam.fov, cam.near, cam.far, cam.image_width, tuple(cam.position), tuple(cam.wxyz),
+                    tuple(cam.look_at), tuple(cam.up_direction)) == good, field  # fmt: skip
+        page.send({**PAGE_CAMERA, "fov": 1.0})  # a good one is still taken
+        wait_until(lambda: cam.fov == 1.0, 10.0, what="a good camera")
+        assert page.open
+        err = capfd.readouterr().err
+    lines = [line for line in err.splitlines() if "refused" in line]
+    assert len(lines) == len(bad) and all("ViewerCameraMessage." in line for line in lines), err
+    assert "Traceback" not in err and lab.runner.alive and not lab.runner.errors
 
 
 # -- a drawn path's name -------------------------------------------------------------------------------

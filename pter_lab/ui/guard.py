@@ -26,7 +26,8 @@ This module holds the checks every callback of the lab goes through:
 - :class:`MessageGuard`: sits in front of viser's handlers of GUI updates and scene clicks
   (values viser would choke on, or store and relay to every page before the lab's callbacks
   run), and reads each connection through :func:`read_message`: a frame viser cannot make a
-  message of is one server line and a note to its page, and the connection reads on.
+  message of, or a camera message that is no camera (:func:`camera_problem`), is one server
+  line and a note to its page, and the connection reads on.
 """
 
 from __future__ import annotations
@@ -49,6 +50,11 @@ spring saturates at its ``max_force``, so a target farther away than this adds n
 the risk of overflow (400 N/m × 1e308 m is inf)."""
 MAX_TEXT = 200
 """Longest user-provided string shown in the page (characters)."""
+MAX_CAMERA_M = 1e6
+"""Largest coordinate of a camera a page reports (m): the workspace is a metre across, and
+within this bound differences and norms of camera points stay finite."""
+MAX_IMAGE_PX = 1 << 16
+"""Largest canvas side a page reports (pixels; browsers stop at 65 535)."""
 UPLOAD_TIMEOUT_S = 30.0
 """An upload not complete this long after its start message is dropped with its parts."""
 MAX_UPLOADS_IN_FLIGHT = 4
@@ -333,10 +339,11 @@ class MessageGuard:
     server's stderr (a click's closes that browser's connection). Such a message is refused
     here with a note to its sender, and so is a value viser would store and relay to every
     other page (and to every page that connects later) before any callback of the lab could
-    put it back: a number that is not finite, a dropdown value the dropdown does not offer.
-    The sender's input is put back to the value the server holds. Everything else goes on to
-    viser unchanged; the lab's own callbacks then check the values themselves (ranges, the
-    law's parameter checks).
+    put it back: a number that is not finite or outside its slider's or number box's range, a
+    dropdown value the dropdown does not offer, a value for an input the page shows disabled
+    or does not show at all (see :func:`_gui_problem`). The sender's input is put back to the
+    value the server holds. Everything else goes on to viser unchanged; the lab's own callbacks
+    then check the values themselves (the law's parameter checks).
 
     Messages viser cannot even build (see :func:`read_message`) are refused one step earlier,
     in each connection's reader, which this guard installs.
@@ -372,7 +379,7 @@ class MessageGuard:
         # one is said once, by the server's (a connection's own stops it without a word)
         own = gui is not self._gui
         self._wrap(gui._websock_interface, _messages.GuiUpdateMessage, gui._handle_gui_updates,
-                   lambda m: _gui_problem(m, gui), lambda cid, m: self._put_back(cid, m, gui),
+                   lambda m: _gui_problem(m, gui, shared=not own), lambda cid, m: self._put_back(cid, m, gui),
                    silent=_gui_shape_problem if own else None)  # fmt: skip
 
     def _wrap(self, ws, message_cls, original, problem: Callable[[object], str | None],
@@ -444,11 +451,16 @@ def _gui_shape_problem(message) -> str | None:
             "expected an input's uuid (text) and a map of its new values")  # fmt: skip
 
 
-def _gui_problem(message, gui) -> str | None:
+def _gui_problem(message, gui, shared: bool = True) -> str | None:
     """Why viser must not take a GUI update (None: it may). A text box's new value is cleaned
     here (:func:`clean_text`), before viser stores it and relays it to every other browser: it
     relays an update before any callback runs, so a callback that cleaned it would come after a
-    bidi override, a NUL or 2 MB of text reached the other pages."""
+    bidi override, a NUL or 2 MB of text reached the other pages.
+
+    An input's range, ``disabled`` and ``visible`` are read from its handle as the message
+    arrives (the lab changes them at run time: the replay slider's range is the loaded run's).
+    A disabled input is refused only in the shared GUI (``shared``): the lab's own page script
+    writes each page's disabled frame-rate box (``client.gui``, a value no other page sees)."""
     shape = _gui_shape_problem(message)
     if shape is not None:
         return shape
@@ -459,19 +471,56 @@ def _gui_problem(message, gui) -> str | None:
     label = input_label(handle)
     if set(updates) != {"value"}:
         return f"browser: {label}: found an update of {_shown(sorted(map(str, updates)), 80)}, expected a new value"
-    value, current = updates["value"], handle._impl.value
+    state, props = handle._impl, handle._impl.props
+    value, current = updates["value"], state.value
     if not _fits(value, current):
         return f"browser: {label}: found {_shown(value)}, expected a {type(current).__name__} value"
     if not _finite(value):
         return f"browser: {label}: found {_shown(value)}, expected finite numbers"
-    options = getattr(handle._impl.props, "options", None)
-    if options is not None:
-        if value not in options:
-            shown = ", ".join(map(str, options[:6])) + (", …" if len(options) > 6 else "")
-            return f"browser: {label}: found {_shown(value)}, expected one of the dropdown's options ({shown})"
-    elif isinstance(value, str):
+    options = getattr(props, "options", None)
+    if options is not None and value not in options:
+        shown = ", ".join(map(str, options[:6])) + (", …" if len(options) > 6 else "")
+        return f"browser: {label}: found {_shown(value)}, expected one of the dropdown's options ({shown})"
+    lo, hi = getattr(props, "min", None), getattr(props, "max", None)
+    if _outside(value, lo, hi):
+        return f"browser: {label}: found {_shown(value)}, expected {_range_words(lo, hi)}"
+    # viser's page renders no control for a hidden input and lets no one edit a disabled one:
+    # only a crafted page sends a value for either
+    off = None
+    if getattr(props, "visible", True) is False:
+        off, until = "hidden", "shown"
+    elif shared and getattr(props, "disabled", False) is True:
+        off, until = "disabled", "enabled"
+    if off is not None:
+        what = "a click" if state.is_button else f"the value {_shown(value)}"
+        return f"browser: {label}: found {what} while the input is {off}, expected none until it is {until}"
+    if options is None and isinstance(value, str):
         updates["value"] = clean_text(value)
     return None
+
+
+def _bound(bound: object, i: int) -> object:
+    """Component ``i`` of a vector input's bound (a number bounds every component alike)."""
+    return bound[i] if isinstance(bound, (list, tuple)) and i < len(bound) else bound
+
+
+def _outside(value: object, lo: object, hi: object) -> bool:
+    """Whether a number of ``value`` (or of its components) lies outside [``lo``, ``hi``]; a
+    bound that is no number (None: a number box's open side) bounds nothing."""
+    if isinstance(value, (list, tuple)):
+        return any(_outside(v, _bound(lo, i), _bound(hi, i)) for i, v in enumerate(value))
+    if not _is_number(value):
+        return False
+    return (_is_number(lo) and value < lo) or (_is_number(hi) and value > hi)  # type: ignore[operator]
+
+
+def _range_words(lo: object, hi: object) -> str:
+    """The range [``lo``, ``hi``] said as the lab's own checks say it."""
+    if _is_number(lo) and _is_number(hi):
+        return f"a value from {lo:g} to {hi:g}"
+    if _is_number(lo) or _is_number(hi):
+        return f"a value of at least {lo:g}" if _is_number(lo) else f"a value of at most {hi:g}"
+    return f"values from {_shown(lo)} to {_shown(hi)}"
 
 
 def _shown(x: object, limit: int = 40) -> str:
@@ -581,9 +630,45 @@ class _Refusals:
             guard._unreadable(websocket, why)
 
 
+def camera_problem(message) -> str | None:
+    """Why a ``ViewerCameraMessage`` is no camera a page could have (None: it may be one).
+
+    viser stores a page's camera as it comes, for the lab's callbacks (the planar camera, the
+    ray of a handle drag) to compute with: NaN, a rotation that is no unit quaternion, a field
+    of view outside (0, π) (the fit's tan(fov/2) goes negative: a view from under the plane), a
+    near or far plane that is not positive. A canvas of 0 × 0 is taken (the planar camera waits
+    for a size): a page whose canvas has none yet may report it, and viser takes a connection
+    for a client only at its first camera message."""
+    kind = "ViewerCameraMessage"
+    for name, n in (("wxyz", 4), ("position", 3), ("look_at", 3), ("up_direction", 3)):
+        v = getattr(message, name)
+        if not (_vector(v, n) and all(math.isfinite(x) and abs(x) <= MAX_CAMERA_M for x in v)):
+            return f"{kind}.{name}: found {_shown(v)}, expected {n} finite numbers within ±{MAX_CAMERA_M:g}"
+    if abs(math.hypot(*message.wxyz) - 1.0) > 0.01:  # (a page's is unit to ~1e-15)
+        return f"{kind}.wxyz: found {_shown(message.wxyz)}, expected a unit quaternion"
+    if not math.hypot(*message.up_direction) > 0.0:
+        return f"{kind}.up_direction: found {_shown(message.up_direction)}, expected a direction"
+    fov, near, far = message.fov, message.near, message.far
+    if not (_is_number(fov) and 0.0 < fov < math.pi):
+        return f"{kind}.fov: found {_shown(fov)}, expected an angle between 0 and π (rad)"
+    if not (_is_number(near) and 0.0 < near < math.inf):
+        return f"{kind}.near: found {_shown(near)}, expected a finite distance above 0"
+    if not (_is_number(far) and near < far < math.inf):
+        return f"{kind}.far: found {_shown(far)}, expected a finite distance beyond near ({near:g})"
+    for name in ("image_width", "image_height"):
+        px = getattr(message, name)
+        if not (_is_number(px) and 0 <= px <= MAX_IMAGE_PX):
+            return f"{kind}.{name}: found {_shown(px)}, expected a canvas size from 0 to {MAX_IMAGE_PX} pixels"
+    return None
+
+
 async def _guarded_consumer(websocket, handle_message, message_class) -> None:
     """viser's per-connection reader (``viser.infra._infra._message_consumer``), except that a
-    frame it cannot make a message of is refused in one line and the connection reads on."""
+    frame it cannot make a message of, or a camera that is no camera (:func:`camera_problem`;
+    a page sends one at every move, so it is said at the same bounded rate), is refused in one
+    line and the connection reads on."""
+    from viser._messages import ViewerCameraMessage
+
     refusals = _Refusals()
     while True:
         raw = await websocket.recv()
@@ -591,6 +676,10 @@ async def _guarded_consumer(websocket, handle_message, message_class) -> None:
             message = read_message(raw, message_class)
         except UnreadableMessage as err:
             refusals.say(websocket, str(err))
+            continue
+        why = camera_problem(message) if isinstance(message, ViewerCameraMessage) else None
+        if why is not None:
+            refusals.say(websocket, why)
             continue
         handle_message(message)
 
@@ -603,5 +692,5 @@ def _install_reader() -> None:
     _infra._message_consumer = _guarded_consumer
 
 
-__all__ = ["MAX_TARGET_M", "MessageGuard", "UnreadableMessage", "UploadGuard", "clean_text", "hand_target",
-           "input_label", "is_clean", "md", "read_message"]
+__all__ = ["MAX_CAMERA_M", "MAX_IMAGE_PX", "MAX_TARGET_M", "MessageGuard", "UnreadableMessage", "UploadGuard",
+           "camera_problem", "clean_text", "hand_target", "input_label", "is_clean", "md", "read_message"]
