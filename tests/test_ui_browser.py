@@ -405,13 +405,13 @@ def test_hostile_browser_messages_never_reach_the_physics(make_lab, page_on, tmp
     assert tgt is not None and math.dist(tgt, (0.10, 0.35)) < 0.05 and _state_finite(lab)
     dispatch(lab, _messages.TransformControlsDragEndMessage(name, owner=owner), client)
     wait_until(lambda: lab.runner.snapshot.frame.target is None, 5.0, what="the hand to let go")
-    # slider values outside their range (or not finite): the law keeps its value, the slider goes back
+    # slider values outside their range (or not finite): refused before viser takes them, the law unchanged
     h = lab.panel.param_handles["brake1"]
     b0 = lab.runner.snapshot.session.law.p["brake1"]
     for v in (math.nan, 1e308, -5.0, math.inf):
         dispatch(lab, _messages.GuiUpdateMessage(h._impl.uuid, {"value": v}), client)
         wait_until(lambda: h.value == b0, 5.0, what="the slider to be put back")
-    page.get_by_text("Law not changed").first.wait_for(timeout=10_000)
+    page.get_by_text(re.compile(r"found 1e\+308, expected a value from")).first.wait_for(timeout=10_000)
     assert lab.runner.snapshot.session.law.p["brake1"] == b0
     # the physics ran through all of it, and the page is still connected and updated
     assert lab.runner.alive and not lab.runner.errors and not lab.runner.snapshot.paused

@@ -8,8 +8,9 @@ of one frame (:data:`FRAME_S`), and *Close replay*. ``pter-lab serve --replay FI
 the lab on a replay; the *Replay* folder also replays the scenario or recording selected in
 the *Scenario* folder.
 
-Every value the browser sends is checked: a slider time that is not a finite number is
-refused (the slider goes back), one outside the run is clamped to it.
+Every value the browser sends is checked: a slider time that is not a finite number, or one
+outside the run, is refused before viser takes it (:mod:`pter_lab.ui.guard`; the slider goes
+back); :meth:`seek` itself clamps a time to the run, for the lab's own calls.
 """
 
 from __future__ import annotations
