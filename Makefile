@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: serve run test bench bench-all results lint scenarios screenshots clean study study-quick
+.PHONY: serve run test bench bench-all bench-mujoco results lint scenarios screenshots clean study study-quick
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -44,6 +44,10 @@ bench-all: bench  ## every benchmark (about an hour on 2 cores)
 	$(PY) benchmarks/bench_inputs.py
 	$(PY) benchmarks/bench_serve.py --no-browser
 	$(PY) benchmarks/bench_serve.py
+
+bench-mujoco: $(STAMP)  ## MuJoCo on P-TER's drive beside the batch engine (installs the mujoco extra; ~3 min)
+	$(PY) -m pip install --quiet -e '.[mujoco]'
+	$(PY) benchmarks/bench_mujoco.py
 
 study: $(STAMP)  ## the bundled study, all 240 users, on the batch engine, 2 local worker processes (~5 min here: see README)
 	$(VENV)/bin/pter-lab study studies/passive_laws.yaml --workers 2 --engine batch --out out/passive_laws

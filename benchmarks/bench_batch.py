@@ -337,13 +337,11 @@ def captured_kernel_calls(session) -> list[list]:
     return calls
 
 
-def kernel_call(n: int = 10_000, repeats: int = 7) -> None:
+def kernel_times(n: int = 10_000, repeats: int = 7) -> list[float]:
     """The compiled physics kernel alone: the arguments of every ``step_members`` call of one
     session step of N guided-square ``impedance``+``cone`` members at step MOVING_FROM (the
-    device's step and the Kalman estimator's prediction), replayed; best of ``repeats``."""
-    if not compiled_step.enabled():
-        print("kernel: numba is not installed (or --engine numpy)")
-        return
+    device's step and the Kalman estimator's prediction, each one physics step of the N
+    members), replayed; each call's best of ``repeats`` (s)."""
     b = build(n, "impedance", "cone")
     b.run(MOVING_FROM)
     calls = captured_kernel_calls(b)
@@ -357,8 +355,17 @@ def kernel_call(n: int = 10_000, repeats: int = 7) -> None:
             real(*a)
             times.append(time.perf_counter() - t0)
         best.append(min(times))
+    return best
+
+
+def kernel_call(n: int = 10_000, repeats: int = 7) -> None:
+    """Prints :func:`kernel_times`."""
+    if not compiled_step.enabled():
+        print("kernel: numba is not installed (or --engine numpy)")
+        return
+    best = kernel_times(n, repeats)
     per = ", ".join(f"{1e3 * t:.2f}" for t in best)
-    print(f"kernel, impedance+cone, N = {n:,}, step {MOVING_FROM}: {len(calls)} calls a session step, {per} ms "
+    print(f"kernel, impedance+cone, N = {n:,}, step {MOVING_FROM}: {len(best)} calls a session step, {per} ms "
           f"each (best of {repeats}): {1e9 * sum(best) / n:.0f} ns per member and session step")
 
 
