@@ -16,7 +16,7 @@ machine state:
     spring (300 N/m, 10 N·s/m) to a target going round a circle, its force as joint torques,
     and four friction capacities set from the error (the least a law does);
   - ``mujoco.rollout``, open loop, 10,000 initial states × 300 steps of random joint torques,
-    1 and 2 threads.
+    1 and 2 threads (its outputs allocated, and its thread pool started, before the clock).
 * pter-lab: ``impedance`` + ``cone``, realistic sensors, on the bundled guided square
   (``bench_batch.py``'s members): the scalar ``Session``, and the batch engine at N = 10,000
   in one process and in two processes with half the batch each; and (with numba, the ``fast``
@@ -81,6 +81,7 @@ def model_xml(dev: Device, capacity: float = 0.5) -> str:
     t2 = f"{lim.theta2[0]:.12g} {lim.theta2[1]:.12g}" if lim else "-6.28 6.28"
     return f"""
 <mujoco model="pter-drive">
+  <compiler angle="radian"/>
   <option timestep="0.001" gravity="0 0 0"/>
   <worldbody>
     <body name="link1">
@@ -120,6 +121,15 @@ def mass_matrix_gap(dev: Device, m: mujoco.MjModel, poses: int = 50) -> float:
         want = np.array([[dev.m11, c], [c, dev.m22]])
         worst = max(worst, float(np.abs(t.T @ full @ t - want).max()))
     return worst
+
+
+def limits_deg(m: mujoco.MjModel) -> str:
+    """The model's joint and tendon limits as read by MuJoCo (degrees), to set beside the device's."""
+    parts = [f"{m.joint(i).name} {np.degrees(m.jnt_range[i][0]):.0f}…{np.degrees(m.jnt_range[i][1]):.0f}"
+             for i in range(m.njnt)]  # fmt: skip
+    parts += [f"{m.tendon(i).name} {np.degrees(m.tendon_range[i][0]):.0f}…{np.degrees(m.tendon_range[i][1]):.0f}"
+              for i in range(m.ntendon) if m.tendon_limited[i]]  # fmt: skip
+    return ", ".join(parts)
 
 
 def start(m: mujoco.MjModel) -> mujoco.MjData:
@@ -176,10 +186,17 @@ def rollout_rate(m: mujoco.MjModel, threads: int, n: int, steps: int) -> float:
     states[:, 1:3] += rng.normal(0.0, 0.05, (n, 2))  # qpos follows the time in the full state
     control = rng.normal(0.0, 0.3, (n, steps, m.nu))
     datas = [mujoco.MjData(m) for _ in range(threads)]
-    mujoco.rollout.rollout(m, datas, states[:64], control[:64, :10])  # the pool's start, the caches
+    # outputs allocated and touched before the clock starts (pter-lab's batch keeps no
+    # trajectory either), the thread pool kept from the warm-up run of the same size
+    out = np.zeros((n, steps, mujoco.mj_stateSize(m, kind)))
+    sensors = np.zeros((n, steps, m.nsensordata))
+    run = dict(state=out, sensordata=sensors, persistent_pool=True)
+    mujoco.rollout.rollout(m, datas, states, control, **run)
     t0 = time.perf_counter()
-    mujoco.rollout.rollout(m, datas, states, control)
-    return n * steps / (time.perf_counter() - t0)
+    mujoco.rollout.rollout(m, datas, states, control, **run)
+    rate = n * steps / (time.perf_counter() - t0)
+    mujoco.rollout.shutdown_persistent_pool()
+    return rate
 
 
 def main() -> None:
@@ -198,7 +215,10 @@ def main() -> None:
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
     gap = mass_matrix_gap(dev, m)
     print(f"MuJoCo {mujoco.__version__}, P-TER's drive as a serial arm (Euler, 1 ms): mass matrix "
-          f"against the bundled device's, largest difference {gap:.1e} kg·m² over 50 poses")  # fmt: skip
+          f"against the bundled device's, largest difference {gap:.1e} kg·m² over 50 poses; limits "
+          f"{limits_deg(m)} (deg; the device's: {dev.source})")  # fmt: skip
+    if not gap <= 1e-12:
+        raise SystemExit(f"bench_mujoco.py: the MuJoCo model is not the device's drive (mass matrix off by {gap:.3g})")
     bare = max(bare_rate(m, args.steps) for _ in range(3))
     closed = max(closed_loop_rate(dev, m, args.steps) for _ in range(3))
     print(f"  mj_step from a Python loop, nothing else: {bare:>12,.0f} steps/s (best of 3 × {args.steps:,})")
@@ -220,8 +240,8 @@ def main() -> None:
         calls = kernel_times(args.members)
         physics = len(calls) * args.members / sum(calls)
         print(f"  its physics kernel alone, one process: {physics:>12,.0f} physics steps/s ({len(calls)} a "
-              f"session step: the device's, the Kalman prediction's), {physics / roll[1]:.2f}× mujoco.rollout "
-              "on 1 thread")  # fmt: skip
+              f"session step: the device's, the Kalman prediction's; one step's calls replayed, each its best "
+              f"of 7), {physics / roll[1]:.2f}× mujoco.rollout on 1 thread")  # fmt: skip
     print("against the aims (batch, 2 processes):")
     print(f"  {two / closed:6.1f}× MuJoCo's closed loop from Python (aim ≥ {AIM_CLOSED:.0f}×)")
     print(f"  {two / roll[2]:6.2f}× mujoco.rollout on 2 threads, open loop (aim ≥ {AIM_ROLLOUT:.0f}×)")

@@ -25,8 +25,9 @@ Numbers and booleans follow YAML 1.2's core schema: ``1e9``, ``1e-3`` and ``-.5`
 ``on`` are strings (YAML 1.1 reads 90, 1000, true, true); booleans are ``true`` and ``false``.
 Every number a file gives is checked against a physical range
 (:data:`BOUNDS`), so nothing non-finite or absurd reaches the physics. A number a float does not
-hold (``1e-400`` reads as 0, ``1e999`` as inf) is a :class:`WrittenFloat`: messages show it as
-written.
+hold (``1e-400`` reads as 0, ``1e999`` as inf) is a :class:`WrittenFloat`: a field's own check
+shows it as written (checks across fields, such as a key's time against the one before, show the
+number read; :func:`check_number` returns it as a plain float).
 """
 
 from __future__ import annotations
@@ -405,7 +406,9 @@ class WrittenFloat(float):
         return WrittenFloat, (float(self), self.text)
 
 
-yaml.SafeDumper.add_representer(WrittenFloat, yaml.SafeDumper.represent_float)  # written as the float it is
+for _dumper in (yaml.SafeDumper, getattr(yaml, "CSafeDumper", None)):  # written as the float it is
+    if _dumper is not None:
+        _dumper.add_representer(WrittenFloat, yaml.SafeDumper.represent_float)
 
 
 class _Checks:

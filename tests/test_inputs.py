@@ -392,6 +392,8 @@ def test_a_number_a_float_does_not_hold_keeps_its_text(loader):
     assert all(type(got[k]) is float for k in "efg") and repr(got["e"]) == "0.0" and repr(got["f"]) == "inf"
     assert repr(pickle.loads(pickle.dumps(got["a"]))) == "1e-400"
     assert yaml.safe_load(yaml.safe_dump(got)) == {**got, "c": -math.inf}  # it is written (as a float)
+    if hasattr(yaml, "CSafeDumper"):  # by libyaml's dumper too
+        assert yaml.safe_load(yaml.dump(got, Dumper=yaml.CSafeDumper)) == {**got, "c": -math.inf}
 
 
 STUDY_TEXT = f"version: 1\npaths: [{REPO / 'paths' / 'straight_line.yaml'}]\nusers: 2\nconditions: [{{law: free}}]\n"

@@ -228,12 +228,16 @@ def test_a_slider_value_outside_its_range_reaches_no_other_page(make_lab):
             assert title == "Input ignored"
         wait_until(lambda: sender.values_sent(uuid) == [v0] * len(bad), 10.0, what="the sender's slider put back")
         assert h.value == v0 and lab.runner.snapshot.session.law.p["brake1"] == v0
-        for v in (hi, lo):  # its ends are in its range
+        step = h._impl.props.step
+        # its ends are in its range; within a step past one (the page's arrow keys round to the
+        # slider's precision) is put at that end
+        for v, at in ((hi, hi), (lo, lo), (hi + 0.4 * step, hi), (lo - 0.4 * step, lo)):
             sender.send(_update(uuid, v))
-            wait_until(lambda v=v: lab.runner.snapshot.session.law.p["brake1"] == v, 10.0, what=f"brake1 = {v}")
-            wait_until(lambda v=v: other.values_sent(uuid)[-1:] == [v], 10.0, what=f"{v} relayed")
+            wait_until(lambda at=at: lab.runner.snapshot.session.law.p["brake1"] == at, 10.0, what=f"brake1 = {at}")
+            wait_until(lambda at=at: other.values_sent(uuid)[-1:] == [at], 10.0, what=f"{at} relayed")
         assert not set(bad) & set(other.values_sent(uuid)), other.values_sent(uuid)
-    assert relayed == [hi, lo]
+        assert hi + 0.4 * step not in other.values_sent(uuid) and lo - 0.4 * step not in other.values_sent(uuid)
+    assert relayed == [hi, lo, hi, lo]
     assert lab.runner.alive and not lab.runner.errors
 
 
@@ -248,7 +252,8 @@ def _short_run(tmp_path: Path, seconds: float) -> Path:
 
 def test_the_replay_time_slider_takes_the_range_of_the_run_loaded(make_lab, tmp_path):
     """Its range is 0 … 1 s until a replay is loaded, then the run's: a time in the run but
-    past 1 s is taken, a time past the run's end is refused before any page sees it."""
+    past 1 s is taken, a time past the run's end (a page sends each value typed in the
+    slider's box) is the end, and no page sees the time sent."""
     from pter_lab.replay import load_replay
 
     lab = make_lab(law="free")
@@ -262,40 +267,41 @@ def test_the_replay_time_slider_takes_the_range_of_the_run_loaded(make_lab, tmp_
         sender.send(_update(uuid, 1.2))
         wait_until(lambda: lab.replay.t == 1.2, 10.0, what="t = 1.2 s")
         sender.send(_update(uuid, end + 0.25))
-        sender.wait_notification(re.escape(f"replay time (s): found {end + 0.25!r}, expected a value from"))
-        wait_until(lambda: sender.values_sent(uuid)[-1:] == [1.2], 10.0, what="the sender's slider put back")
-        assert lab.replay.t == 1.2 and slider.value == 1.2
-        sender.send(_update(uuid, end))
         wait_until(lambda: lab.replay.t == end, 10.0, what="the run's end")
         wait_until(lambda: other.values_sent(uuid)[-1:] == [end], 10.0, what="the end relayed")
-        assert end + 0.25 not in other.values_sent(uuid)
-    assert relayed == [1.2, end]
+        sender.send(_update(uuid, -3.0))
+        wait_until(lambda: lab.replay.t == slider.min, 10.0, what="the run's start")
+        assert end + 0.25 not in other.values_sent(uuid) and -3.0 not in other.values_sent(uuid)
+        assert not [b for _, b in sender.notifications() if "replay time" in b]
+    assert relayed == [1.2, end, slider.min]
 
 
 def test_a_number_box_is_bounded_by_its_min_and_max_either_of_which_may_be_open(make_lab):
     lab = make_lab(law="free")
     gui = lab.server.gui  # (the lab's own boxes have both bounds: these have one, or none)
-    boxed, floor, free = (gui.add_number("boxed", 1.0, min=0.0, max=10.0), gui.add_number("floor", 1.0, min=0.0),
-                          gui.add_number("free", 1.0))  # fmt: skip
+    boxed, floor, free = (gui.add_number("boxed", 1.0, min=0.0, max=10.0, step=0.1),
+                          gui.add_number("floor", 1.0, min=0.0, step=0.1), gui.add_number("free", 1.0))  # fmt: skip
     relayed = [_relays(h) for h in (boxed, floor, free)]
     with _page(lab) as sender, _page(lab) as other:
         sender.send(_update(boxed._impl.uuid, 10.5))
         sender.wait_notification(re.escape("boxed: found 10.5, expected a value from 0 to 10"))
         sender.send(_update(floor._impl.uuid, -1.0))
         sender.wait_notification(re.escape("floor: found -1.0, expected a value of at least 0"))
-        taken = [(boxed, 10.0), (floor, 1e300), (free, -1e300)]
-        for h, v in taken:
+        taken = [(boxed, 10.05, 10.0), (floor, 1e300, 1e300), (free, -1e300, -1e300)]  # (10.05: within a step)
+        for h, v, _ in taken:
             sender.send(_update(h._impl.uuid, v))
-        for h, v in taken:
-            wait_until(lambda h=h, v=v: other.values_sent(h._impl.uuid)[-1:] == [v], 10.0, what=f"{v} relayed")
-        assert 10.5 not in other.values_sent(boxed._impl.uuid) and -1.0 not in other.values_sent(floor._impl.uuid)
-    assert [h.value for h, _ in taken] == [v for _, v in taken] and relayed == [[v] for _, v in taken]
+        for h, _, at in taken:
+            wait_until(lambda h=h, at=at: other.values_sent(h._impl.uuid)[-1:] == [at], 10.0, what=f"{at} relayed")
+        assert not {10.5, 10.05} & set(other.values_sent(boxed._impl.uuid))
+        assert -1.0 not in other.values_sent(floor._impl.uuid)
+    assert [h.value for h, _, _ in taken] == [at for _, _, at in taken] and relayed == [[at] for _, _, at in taken]
 
 
 def test_an_input_that_is_disabled_or_hidden_takes_no_value_and_no_click(make_lab):
     """With no replay open, its time slider, speed and Play are disabled; a crafted page still
-    moved the slider (viser relayed 0.5 to every page) and pressed Play. The recording's Retry
-    button is hidden until a save fails."""
+    moved the slider (viser relayed 0.5 to every page) and pressed Play, and viser 1.1.1's own
+    page lets one type in a disabled slider's box: put back, without a note. The recording's
+    Retry button is hidden until a save fails: a page that sends it a click is told."""
     lab = make_lab(law="free")
     rp = lab.replay
     hidden = lab.server.gui.add_text("hidden box", "kept", visible=False)
@@ -303,15 +309,15 @@ def test_an_input_that_is_disabled_or_hidden_takes_no_value_and_no_click(make_la
     assert not lab.panel.btn_rec_retry.visible
     relayed = [_relays(h) for h in (rp.slider, rp.speed_dd, hidden)]
     with _page(lab) as sender, _page(lab) as other:
-        sends = [(rp.slider, 0.5, r"replay time \(s\): found the value 0\.5 while the input is disabled"),
-                 (rp.speed_dd, "2×", "replay speed: found the value '2×' while the input is disabled"),
-                 (rp.btn_play, True, "Play replay: found a click while the input is disabled"),
+        sends = [(rp.slider, 0.5, None), (rp.speed_dd, "2×", None), (rp.btn_play, True, None),
                  (hidden, "changed", "hidden box: found the value 'changed' while the input is hidden"),
                  (lab.panel.btn_rec_retry, True, "Retry saving recording: found a click while the input is hidden")]
         for h, v, said in sends:
             sender.send(_update(h._impl.uuid, v))
-            sender.wait_notification(said)
+            if said is not None:
+                sender.wait_notification(said)
         wait_until(lambda: sender.values_sent(rp.slider._impl.uuid) == [0.0], 10.0, what="the slider put back")
+        assert not [b for _, b in sender.notifications() if "disabled" in b or "replay" in b.lower()]
         _still_reads(lab, sender, "after the inputs that are off")
         for h, _, _ in sends:
             assert other.values_sent(h._impl.uuid) == [], h.label

@@ -285,10 +285,8 @@ def test_a_non_finite_slider_time_is_refused(make_lab, page_on, tmp_path):
     set_value(lab, lab.replay.slider, 0.2, client)
     wait_until(lambda: abs(lab.replay.t - 0.2) < 1e-12, 5.0, what="t = 0.2")
     set_value(lab, lab.replay.slider, float("nan"), client)
-    set_value(lab, lab.replay.slider, 1e308, client)  # past the run's end: refused, the time kept
-    assert abs(lab.replay.t - 0.2) < 1e-12 and abs(lab.replay.slider.value - 0.2) < 1e-12
-    set_value(lab, lab.replay.slider, lab.replay.replay.duration, client)  # the end itself is taken
-    wait_until(lambda: lab.replay.t == lab.replay.replay.duration, 5.0, what="the run's end")
+    set_value(lab, lab.replay.slider, 1e308, client)  # clamped to the end
+    wait_until(lambda: lab.replay.t == lab.replay.replay.duration, 5.0, what="clamped to the end")
     assert lab.runner.alive and not lab.runner.errors
 
 

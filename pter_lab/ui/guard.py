@@ -55,6 +55,23 @@ MAX_CAMERA_M = 1e6
 within this bound differences and norms of camera points stay finite."""
 MAX_IMAGE_PX = 1 << 16
 """Largest canvas side a page reports (pixels; browsers stop at 65 535)."""
+_CLAMPED: set[str] = set()
+"""uuids of inputs whose out-of-range numbers are put into range, not refused
+(:func:`clamp_to_range`)."""
+
+
+class _Quiet(str):
+    """A refusal the sender's page is not told of (its input is only put back): viser 1.1.1's
+    own page sends it, e.g. a disabled slider's number box, which stays editable."""
+
+
+def clamp_to_range(handle) -> None:
+    """Have the guard put a number of ``handle`` beyond its range at the nearer end, instead of
+    refusing it: for an input where the end is what a user asks for (a replay time past the
+    run is its end), and where viser's page sends every value typed in its number box."""
+    _CLAMPED.add(handle._impl.uuid)
+
+
 UPLOAD_TIMEOUT_S = 30.0
 """An upload not complete this long after its start message is dropped with its parts."""
 MAX_UPLOADS_IN_FLIGHT = 4
@@ -391,7 +408,8 @@ class MessageGuard:
             why = problem(message)
             if why is not None:
                 self.refused += 1
-                _tell(self._on_reject, client_id, why)
+                if not isinstance(why, _Quiet):
+                    _tell(self._on_reject, client_id, why)
                 if on_refused is not None:
                     on_refused(client_id, message)
                 return
@@ -481,19 +499,23 @@ def _gui_problem(message, gui, shared: bool = True) -> str | None:
     if options is not None and value not in options:
         shown = ", ".join(map(str, options[:6])) + (", …" if len(options) > 6 else "")
         return f"browser: {label}: found {_shown(value)}, expected one of the dropdown's options ({shown})"
+    # viser's page renders no control for a hidden input: only a crafted page sends it a value.
+    # A disabled slider's number box stays editable in viser 1.1.1's page: put back, no note.
+    what = "a click" if state.is_button else f"the value {_shown(value)}"
+    if getattr(props, "visible", True) is False:
+        return f"browser: {label}: found {what} while the input is hidden, expected none until it is shown"
+    if shared and getattr(props, "disabled", False) is True:
+        return _Quiet(f"browser: {label}: found {what} while the input is disabled")
     lo, hi = getattr(props, "min", None), getattr(props, "max", None)
     if _outside(value, lo, hi):
+        step = getattr(props, "step", None)
+        slack = step if _is_number(step) and step > 0 else 0.0
+        if state.uuid in _CLAMPED or not _outside(value, _widened(lo, -slack), _widened(hi, slack)):
+            # the page's arrow keys round to the slider's precision past an end that has more
+            # digits, and its number box sends each value typed (0 on the way to 0.2)
+            updates["value"] = _clamped(value, lo, hi)
+            return None
         return f"browser: {label}: found {_shown(value)}, expected {_range_words(lo, hi)}"
-    # viser's page renders no control for a hidden input and lets no one edit a disabled one:
-    # only a crafted page sends a value for either
-    off = None
-    if getattr(props, "visible", True) is False:
-        off, until = "hidden", "shown"
-    elif shared and getattr(props, "disabled", False) is True:
-        off, until = "disabled", "enabled"
-    if off is not None:
-        what = "a click" if state.is_button else f"the value {_shown(value)}"
-        return f"browser: {label}: found {what} while the input is {off}, expected none until it is {until}"
     if options is None and isinstance(value, str):
         updates["value"] = clean_text(value)
     return None
@@ -514,12 +536,38 @@ def _outside(value: object, lo: object, hi: object) -> bool:
     return (_is_number(lo) and value < lo) or (_is_number(hi) and value > hi)  # type: ignore[operator]
 
 
+def _widened(bound: object, by: float) -> object:
+    """``bound`` (a number, a vector's numbers, or None) moved by ``by``."""
+    if isinstance(bound, (list, tuple)):
+        return [_widened(b, by) for b in bound]
+    return bound + by if _is_number(bound) else bound  # type: ignore[operator]
+
+
+def _clamped(value: object, lo: object, hi: object) -> object:
+    """``value`` (a number or a vector of them) put within [``lo``, ``hi``], per component."""
+    if isinstance(value, (list, tuple)):
+        return type(value)(_clamped(v, _bound(lo, i), _bound(hi, i)) for i, v in enumerate(value))
+    if not _is_number(value):
+        return value
+    if _is_number(lo) and value < lo:  # type: ignore[operator]
+        return lo
+    return hi if _is_number(hi) and value > hi else value  # type: ignore[operator]
+
+
+def _number_words(x: object) -> str:
+    """A bound as short as it can be and still be itself (6, 0.3, 0.30088999999999994)."""
+    text = repr(float(x))  # type: ignore[arg-type]
+    return text[:-2] if text.endswith(".0") else text
+
+
 def _range_words(lo: object, hi: object) -> str:
     """The range [``lo``, ``hi``] said as the lab's own checks say it."""
     if _is_number(lo) and _is_number(hi):
-        return f"a value from {lo:g} to {hi:g}"
-    if _is_number(lo) or _is_number(hi):
-        return f"a value of at least {lo:g}" if _is_number(lo) else f"a value of at most {hi:g}"
+        return f"a value from {_number_words(lo)} to {_number_words(hi)}"
+    if _is_number(lo):
+        return f"a value of at least {_number_words(lo)}"
+    if _is_number(hi):
+        return f"a value of at most {_number_words(hi)}"
     return f"values from {_shown(lo)} to {_shown(hi)}"
 
 
@@ -693,4 +741,5 @@ def _install_reader() -> None:
 
 
 __all__ = ["MAX_CAMERA_M", "MAX_IMAGE_PX", "MAX_TARGET_M", "MessageGuard", "UnreadableMessage", "UploadGuard",
-           "camera_problem", "clean_text", "hand_target", "input_label", "is_clean", "md", "read_message"]
+           "camera_problem", "clamp_to_range", "clean_text", "hand_target", "input_label", "is_clean", "md",
+           "read_message"]

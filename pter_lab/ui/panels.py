@@ -442,7 +442,8 @@ class Panel:
 
     def _outside_slider(self) -> str:
         """Words for a parameter value beyond its slider's range ("" when all are inside): the
-        page cannot send one, a broken or hostile client can (manual capacities stop at c_max)."""
+        guard refuses such a value first (:mod:`pter_lab.ui.guard`); kept for values set by the
+        lab's own calls (manual capacities stop at c_max)."""
         for name, h in self.param_handles.items():
             v, lo, hi = h.value, getattr(h, "min", None), getattr(h, "max", None)
             if isinstance(v, (int, float)) and not isinstance(v, bool) and lo is not None and hi is not None:

@@ -8,9 +8,10 @@ of one frame (:data:`FRAME_S`), and *Close replay*. ``pter-lab serve --replay FI
 the lab on a replay; the *Replay* folder also replays the scenario or recording selected in
 the *Scenario* folder.
 
-Every value the browser sends is checked: a slider time that is not a finite number, or one
-outside the run, is refused before viser takes it (:mod:`pter_lab.ui.guard`; the slider goes
-back); :meth:`seek` itself clamps a time to the run, for the lab's own calls.
+Every value the browser sends is checked: a slider time that is not a finite number is
+refused before viser takes it (:mod:`pter_lab.ui.guard`; the slider goes back), one outside
+the run is put at its nearer end (:func:`~pter_lab.ui.guard.clamp_to_range`), as
+:meth:`seek` does for the lab's own calls.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from pter_lab.physics.capability import A
 from pter_lab.physics.dynamics import State
 from pter_lab.replay import Replay, load_replay
 from pter_lab.session import Frame
+from pter_lab.ui.guard import clamp_to_range
 
 if TYPE_CHECKING:
     from pter_lab.ui.app import Lab
@@ -69,6 +71,7 @@ class ReplayPlayer:
             self.btn_load = gui.add_button("Replay selected scenario", icon=viser.Icon.PLAYER_PLAY,
                                            hint="run it headless once, then scrub it")  # fmt: skip
             self.slider = gui.add_slider("replay time (s)", 0.0, 1.0, 0.001, 0.0, disabled=True)
+            clamp_to_range(self.slider)  # a time typed past the run's end is its end
             self.btn_play = gui.add_button("Play replay", icon=viser.Icon.PLAYER_PLAY, disabled=True)
             self.speed_dd = gui.add_dropdown("replay speed", SPEEDS, initial_value="1×", disabled=True)
             self.btn_back = gui.add_button("Step back", icon=viser.Icon.PLAYER_TRACK_PREV, disabled=True)
