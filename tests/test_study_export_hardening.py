@@ -275,6 +275,18 @@ def test_export_reads_the_summary_beside_the_results_once(study, tmp_path, capsy
     assert reads == [results.parent]
 
 
+def test_export_through_a_link_to_the_results_still_keeps_the_study_file(study, tmp_path, capsys):
+    """The summary is read beside the results a link points to: it was read beside the link,
+    found none, and the study file that made the results was overwritten with exit 0."""
+    tmp, results, _ = study
+    (tmp_path / "elsewhere").mkdir()
+    link = tmp_path / "elsewhere" / "results.csv"
+    link.symlink_to(results)
+    code, err = _export(capsys, link, 0, tmp / "study.yaml")
+    assert code == 2 and "the study file" in err and str(results.parent / "summary.json") in err, err
+    assert not (tmp / "study.yaml").exists()
+
+
 # -- the report ------------------------------------------------------------------------------------------
 NAME = "<img src=x onerror=alert(1)> | pipe"
 BASE = "<script>x</script> | a"

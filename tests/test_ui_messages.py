@@ -28,6 +28,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -461,3 +462,32 @@ def test_the_force_laws_speed_is_its_flag_by_a_checkbox_and_a_speed_by_its_slide
         page.send(_update(box._impl.uuid, True))
         wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == -1.0, 10.0, what="the flag taken")
         wait_until(lambda: speed.disabled, 5.0, what="the slider off")
+
+
+def test_a_flood_of_refused_updates_is_said_ten_times_and_an_upload_button_takes_none(make_lab, capfd):
+    """30 out-of-range values: the page is told of 10 (the rest put back without a note); a GUI
+    update to the *Upload path* button (its value is a file, sent only by uploads) was cast by
+    viser and printed a traceback each time; the lab offers no share link, so a page's request
+    for one opens nothing."""
+    from viser import _messages
+
+    from pter_lab.ui.guard import NOTICES_PER_WINDOW
+
+    lab = make_lab(law="manual")
+    h = lab.panel.param_handles["brake1"]
+    ws = lab.server._websock_server
+    assert _messages.ShareUrlRequest not in ws._incoming_handlers
+    assert _messages.ShareUrlDisconnect not in ws._incoming_handlers
+    capfd.readouterr()
+    with _page(lab) as page:
+        for k in range(30):
+            page.send(_update(h._impl.uuid, h.max + 100.0 + k))
+        for v in (None, "x", 5, [1, 2]):
+            page.send(_update(lab.panel.upload._impl.uuid, v))
+        _still_reads(lab, page, "after the flood")
+        wait_until(lambda: len(page.notifications()) >= NOTICES_PER_WINDOW, 10.0, what="the notices")
+        time.sleep(0.5)
+        assert len(page.notifications()) == NOTICES_PER_WINDOW, page.notifications()
+    assert "Traceback" not in capfd.readouterr().err
+    assert lab.runner.snapshot.session.law.p["brake1"] == h.value <= h.max
+    assert lab.runner.alive and not lab.runner.errors

@@ -268,10 +268,11 @@ def export_row(results: str | Path, row: int, out: str | Path) -> Exported:
     for named in sorted(files | ({device} - set(BUILT_IN_DEVICES))):
         what = "device file" if named == device else "path file"
         inputs[named] = f"the {what} {named} (named by {results})"
-    summary = read_summary(Path(results).parent)
+    folder = Path(results).resolve().parent  # (a link to a results.csv: its study's folder, not the link's)
+    summary = read_summary(folder)
     study = summary.get("source_path")
     if isinstance(study, str):  # the study file that wrote these results: a user's, not to be overwritten
-        inputs[study] = f"the study file {study[:300]} (named by {Path(results).parent / 'summary.json'})"
+        inputs[study] = f"the study file {study[:300]} (named by {folder / 'summary.json'})"
     base = out.absolute().parent.resolve()
     data = trial.scenario_dict(path_spec=os.path.relpath(trial.path_file, base))
     data["seed"] = _num(r, "sensor_seed", source, plain_int)  # the row's own (the path index is not in the file)

@@ -72,6 +72,9 @@ def clamp_to_range(handle) -> None:
     _CLAMPED.add(handle._impl.uuid)
 
 
+NOTICES_PER_WINDOW, NOTICE_WINDOW_S = 10, 10.0
+"""A page is told of at most this many refused GUI updates every this many seconds (the rest
+are put back without a note: a flood of them must not bury the page in notifications)."""
 UPLOAD_TIMEOUT_S = 30.0
 """An upload not complete this long after its start message is dropped with its parts."""
 MAX_UPLOADS_IN_FLIGHT = 4
@@ -335,7 +338,7 @@ def _fits(value: object, current: object) -> bool:
     if isinstance(current, tuple):
         return (isinstance(value, (list, tuple)) and len(value) == len(current)
                 and all(_fits(v, c) for v, c in zip(value, current)))  # fmt: skip
-    return True  # other inputs (none in the lab) are viser's to cast
+    return False  # an upload button's file (it takes files through uploads only) and what viser cannot cast
 
 
 def _finite(value: object) -> bool:
@@ -378,6 +381,12 @@ class MessageGuard:
         self._gui = server.gui
         self.refused = 0
         """Messages refused (tests read it)."""
+        self._notices: dict[int, tuple[float, int]] = {}  # client id → (its window's start, notices in it)
+        # the lab offers no share link (no button): a page's request must not open a public tunnel
+        ws = server._websock_server
+        for cls in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+            if cls in ws._incoming_handlers:
+                ws.unregister_handler(cls)
         self._guard_gui(server.gui)
         self._wrap(server.scene._websock_interface, _messages.ScenePointerMessage,
                    server.scene._handle_scene_pointer_updates, self._pointer_problem)  # fmt: skip
@@ -408,7 +417,7 @@ class MessageGuard:
             why = problem(message)
             if why is not None:
                 self.refused += 1
-                if not isinstance(why, _Quiet):
+                if not isinstance(why, _Quiet) and self._may_tell(client_id):
                     _tell(self._on_reject, client_id, why)
                 if on_refused is not None:
                     on_refused(client_id, message)
@@ -417,6 +426,17 @@ class MessageGuard:
 
         ws.unregister_handler(message_cls, original)
         ws.register_handler(message_cls, guarded)
+
+    def _may_tell(self, client_id: int) -> bool:
+        """Whether a page may be told of one more refusal (:data:`NOTICES_PER_WINDOW`)."""
+        now = time.monotonic()
+        start, told = self._notices.get(client_id, (now, 0))
+        if now - start >= NOTICE_WINDOW_S:
+            start, told = now, 0
+        if len(self._notices) > 10_000:  # (clients that left)
+            self._notices.clear()
+        self._notices[client_id] = (start, told + 1)
+        return told < NOTICES_PER_WINDOW
 
     def _put_back(self, client_id: int, message, gui) -> None:
         """Send the sender of a refused update the value the server holds (its own page may
