@@ -88,7 +88,7 @@ def test_compare_results_finds_the_one_changed_cell_and_the_missing_row(ran, tmp
             w.writeheader()
             w.writerows(data)
     assert tool.main([str(a), str(a)]) == 0
-    out = tool.compare(tool._rows(a), tool._rows(b))
+    out = tool.compare(*tool.pair(a, b))
     assert out["damping"]["differ"] == 1 and out["free"]["differ"] == 0
     assert out["damping"]["worst"]["path_error_m.rms"] == pytest.approx(3e-6 / (1 + 3e-6), rel=1e-9)
     assert tool.main([str(a), str(b)]) == 1  # the last row is missing from b
@@ -258,7 +258,7 @@ def test_compare_results_matches_trials_not_their_row_numbers(ran, tmp_path, cap
     run_study(spec_of(d), tmp_path / "b", progress=False)
     a = _write_rows(tmp_path / "a.csv", rows)
     tool = _tool("compare_results")
-    ra, rb = tool._rows(a), tool._rows(tmp_path / "b" / "results.csv")
+    ra, rb = tool.pair(a, tmp_path / "b" / "results.csv")
     moved = [k for k in set(ra) & set(rb) if ra[k]["row"] != rb[k]["row"]]
     assert moved  # the case at hand: shared trials at other positions
     out = tool.compare(ra, rb)
@@ -292,7 +292,7 @@ def test_compare_results_tells_two_path_files_of_one_name_apart(tmp_path, capsys
     moved = [dict(r, path_file=r["path_file"].replace(f"{tmp_path}/x/", "/elsewhere/y/")) for r in rows[::-1]]
     b = _write_rows(tmp_path / "b.csv", moved)
     tool = _tool("compare_results")
-    out = tool.compare(tool._rows(a), tool._rows(b))
+    out = tool.compare(*tool.pair(a, b))
     for c in out.values():  # every trial matched, against itself: only its folder differs
         assert c["rows"] == 4 and c["differ"] == 4 and not any(c["worst"].values()) and c["text"] == {"path_file"}
     assert tool.main([str(a), str(b)]) == 0

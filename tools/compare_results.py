@@ -76,10 +76,12 @@ def keyed(rows: list[dict[str, str]], file: Path, parts: int) -> dict[tuple, dic
     return out
 
 
-def _rows(file: Path, parts: int | None = None) -> dict[tuple, dict[str, str]]:
-    """A results CSV's rows by trial (:func:`keyed`; by default as many parts as it needs)."""
-    rows = read(file)
-    return keyed(rows, file, depth(rows) if parts is None else parts)
+def pair(a: Path, b: Path) -> tuple[dict[tuple, dict[str, str]], dict[tuple, dict[str, str]]]:
+    """Two results CSVs' rows by trial (:func:`keyed`), their path files by the same number of
+    parts: as many as either file needs (a/circle.yaml in each)."""
+    rows_a, rows_b = read(a), read(b)
+    parts = max(depth(rows_a), depth(rows_b))
+    return keyed(rows_a, a, parts), keyed(rows_b, b, parts)
 
 
 FLOOR = 1e-9
@@ -144,9 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("b", type=Path)
     args = ap.parse_args(argv)
     try:
-        rows_a, rows_b = read(args.a), read(args.b)
-        parts = max(depth(rows_a), depth(rows_b))  # the same in both: a/circle.yaml in each
-        a, b = keyed(rows_a, args.a, parts), keyed(rows_b, args.b, parts)
+        a, b = pair(args.a, args.b)
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

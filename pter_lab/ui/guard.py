@@ -381,7 +381,7 @@ class MessageGuard:
         self._gui = server.gui
         self.refused = 0
         """Messages refused (tests read it)."""
-        self._notices: dict[int, tuple[float, int]] = {}  # client id → (its window's start, notices in it)
+        self._notices: dict[int, _Refusals] = {}  # client id → its refused GUI updates
         # the lab offers no share link (no button): a page's request must not open a public tunnel
         ws = server._websock_server
         for cls in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
@@ -429,14 +429,11 @@ class MessageGuard:
 
     def _may_tell(self, client_id: int) -> bool:
         """Whether a page may be told of one more refusal (:data:`NOTICES_PER_WINDOW`)."""
-        now = time.monotonic()
-        start, told = self._notices.get(client_id, (now, 0))
-        if now - start >= NOTICE_WINDOW_S:
-            start, told = now, 0
         if len(self._notices) > 10_000:  # (clients that left)
             self._notices.clear()
-        self._notices[client_id] = (start, told + 1)
-        return told < NOTICES_PER_WINDOW
+        if client_id not in self._notices:
+            self._notices[client_id] = _Refusals(NOTICES_PER_WINDOW, NOTICE_WINDOW_S)
+        return self._notices[client_id].take()
 
     def _put_back(self, client_id: int, message, gui) -> None:
         """Send the sender of a refused update the value the server holds (its own page may
@@ -527,10 +524,11 @@ def _gui_problem(message, gui, shared: bool = True) -> str | None:
     if shared and getattr(props, "disabled", False) is True:
         return _Quiet(f"browser: {label}: found {what} while the input is disabled")
     lo, hi = getattr(props, "min", None), getattr(props, "max", None)
-    if _outside(value, lo, hi):
+    beyond = _overshoot(value, lo, hi)
+    if beyond > 0.0:
         step = getattr(props, "step", None)
         slack = step if _is_number(step) and step > 0 else 0.0
-        if state.uuid in _CLAMPED or not _outside(value, _widened(lo, -slack), _widened(hi, slack)):
+        if state.uuid in _CLAMPED or beyond <= slack:
             # the page's arrow keys round to the slider's precision past an end that has more
             # digits, and its number box sends each value typed (0 on the way to 0.2)
             updates["value"] = _clamped(value, lo, hi)
@@ -546,21 +544,16 @@ def _bound(bound: object, i: int) -> object:
     return bound[i] if isinstance(bound, (list, tuple)) and i < len(bound) else bound
 
 
-def _outside(value: object, lo: object, hi: object) -> bool:
-    """Whether a number of ``value`` (or of its components) lies outside [``lo``, ``hi``]; a
-    bound that is no number (None: a number box's open side) bounds nothing."""
+def _overshoot(value: object, lo: object, hi: object) -> float:
+    """How far a number of ``value`` (the farthest of its components) lies outside [``lo``,
+    ``hi``]: 0 inside; a bound that is no number (None: a number box's open side) bounds nothing."""
     if isinstance(value, (list, tuple)):
-        return any(_outside(v, _bound(lo, i), _bound(hi, i)) for i, v in enumerate(value))
+        return max((_overshoot(v, _bound(lo, i), _bound(hi, i)) for i, v in enumerate(value)), default=0.0)
     if not _is_number(value):
-        return False
-    return (_is_number(lo) and value < lo) or (_is_number(hi) and value > hi)  # type: ignore[operator]
-
-
-def _widened(bound: object, by: float) -> object:
-    """``bound`` (a number, a vector's numbers, or None) moved by ``by``."""
-    if isinstance(bound, (list, tuple)):
-        return [_widened(b, by) for b in bound]
-    return bound + by if _is_number(bound) else bound  # type: ignore[operator]
+        return 0.0
+    below = lo - value if _is_number(lo) else 0.0  # type: ignore[operator]
+    above = value - hi if _is_number(hi) else 0.0  # type: ignore[operator]
+    return max(below, above, 0.0)
 
 
 def _clamped(value: object, lo: object, hi: object) -> object:
@@ -671,22 +664,32 @@ _READER_LISTENERS: weakref.WeakSet[MessageGuard] = weakref.WeakSet()
 
 
 class _Refusals:
-    """One connection's refused frames: the first :data:`REFUSALS_SAID` of each window are
-    said, so a client sending a stream of them cannot flood the console."""
+    """One sender's refusals: the first ``limit`` of every ``window_s`` seconds are said, the
+    rest counted, so a client sending a stream of them cannot flood the console or its page.
+    A connection's refused frames (:meth:`say`: :data:`REFUSALS_SAID` a
+    :data:`REFUSALS_WINDOW_S`), a page's refused GUI updates (:data:`NOTICES_PER_WINDOW`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, limit: int = REFUSALS_SAID, window_s: float = REFUSALS_WINDOW_S) -> None:
+        self.limit, self.window_s = limit, window_s
         self.window_start = -math.inf
         self.said = 0
         self.unsaid = 0
 
-    def say(self, websocket, why: str) -> None:
+    def take(self) -> bool:
+        """Whether one more refusal is said (False: it is counted in ``unsaid``)."""
         now = time.monotonic()
-        if now - self.window_start >= REFUSALS_WINDOW_S:
+        if now - self.window_start >= self.window_s:
             self.window_start, self.said = now, 0
-        if self.said >= REFUSALS_SAID:
+        if self.said >= self.limit:
             self.unsaid += 1
-            return
+            return False
         self.said += 1
+        return True
+
+    def say(self, websocket, why: str) -> None:
+        """A refused frame of ``websocket``: one server line and a note to its page, if said."""
+        if not self.take():
+            return
         more = f" ({self.unsaid} more refused before it, not said)" if self.unsaid else ""
         self.unsaid = 0
         try:
