@@ -290,6 +290,9 @@ def cmd_serve(args) -> int:
 
     check_address(args.host, args.port)  # before viser loads (~2 s): a bad --host/--port fails at once
     from pter_lab.config import check_file
+    from pter_lab.ui.origin import check_allowed
+
+    origins = check_allowed(args.allow_origin)
 
     for flag, value in (("--path", args.path), ("--scenario", args.scenario)):
         if value is not None:  # named by its flag, before viser loads
@@ -304,7 +307,8 @@ def cmd_serve(args) -> int:
     from pter_lab.ui.app import serve
 
     return serve(path=args.path, law=args.law, translator=args.translator, scenario=args.scenario, host=args.host,
-                 port=args.port, paths_dir=args.paths_dir, replay=args.replay, physics=args.physics)  # fmt: skip
+                 port=args.port, paths_dir=args.paths_dir, replay=args.replay, physics=args.physics,
+                 allow_origins=origins)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -327,6 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="open on a replay: a trace (.csv, from run --trace) or a scenario/recording/trial (.yaml)")
     s.add_argument("--physics", choices=("process", "thread"), default="process",
                    help="where the 1 kHz physics runs: its own process (default) or a thread of the web server")
+    s.add_argument("--allow-origin", action="append", default=[], metavar="ORIGIN",
+                   help="a page origin (http(s)://host[:port]) that may connect besides the lab's own page, e.g. a "
+                        "reverse proxy's; repeatable")  # fmt: skip
     s.set_defaults(func=cmd_serve)
 
     r = sub.add_parser("run", help="run a scenario headless")

@@ -9,6 +9,7 @@
 - :mod:`~pter_lab.ui.panels`, :mod:`~pter_lab.ui.plots`: the control panel and the charts;
 - :mod:`~pter_lab.ui.files`: the folders the browser may read and write;
 - :mod:`~pter_lab.ui.guard`: the checks every browser message goes through;
+- :mod:`~pter_lab.ui.origin`: which pages may connect at all (the lab's own, ``--allow-origin``);
 - :mod:`~pter_lab.ui.serve_args`: ``serve``'s host and port, checked before viser starts.
 
 Nothing outside this package imports it (except the command line's ``serve``).

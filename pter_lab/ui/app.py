@@ -30,6 +30,7 @@ import time
 import traceback
 import warnings
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +52,8 @@ from pter_lab.ui.camera import PlanarCamera
 from pter_lab.ui.files import DEFAULT_PATH_NAME, DEFAULT_RECORDING_NAME
 from pter_lab.ui.guard import MessageGuard, UploadGuard, clean_text, is_clean
 from pter_lab.ui.hand import Hand
+from pter_lab.ui.origin import OriginPolicy
+from pter_lab.ui.origin import checked as origin_checked
 from pter_lab.ui.panels import Panel, lab_params, notify_error, path_yaml, same_geometry
 from pter_lab.ui.physics_process import PhysicsError, PhysicsProcess, build_session, live_spec, scenario_spec
 from pter_lab.ui.realtime import MAX_RECORDING_SAMPLES, Recording, raise_thread_priority, recording_limit_s
@@ -129,6 +132,8 @@ class Lab:
         physics: ``"process"`` (default: the physics runs in a process of its own) or
             ``"thread"`` (in a thread of the server process, as before; for comparison).
         realtime_priority: SCHED_FIFO priority of the physics loop where allowed (0: none).
+        allow_origins: origins (``http(s)://host[:port]``) whose pages may connect besides the
+            lab's own (see :mod:`pter_lab.ui.origin`; e.g. a reverse proxy's).
     """
 
     def __init__(
@@ -148,8 +153,12 @@ class Lab:
         replay: str | Path | None = None,
         physics: str = "process",
         realtime_priority: int = REALTIME_PRIORITY,
+        allow_origins: Sequence[str] = (),
     ) -> None:
         from pter_lab.replay import load_replay
+
+        self.origins = OriginPolicy(allow_origins)
+        """Which pages may connect (the lab's own, ``allow_origins``); counts the refused."""
 
         replay_run = load_replay(replay) if replay is not None else None  # bad files fail before the server starts
         self.paths_dir = Path(paths_dir) if paths_dir is not None else DEFAULT_PATHS_DIR
@@ -203,7 +212,8 @@ class Lab:
 
         # a browser that just left may still get a gizmo update: viser warns, it is harmless
         warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        with origin_checked(self.origins):  # the check goes in as viser starts its server
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.host = host
         self.server.gui.configure_theme(control_width="medium", show_share_button=False)
         cam = self.server.initial_camera
@@ -682,6 +692,7 @@ def serve(
     paths_dir: str | None = None,
     replay: str | None = None,
     physics: str = "process",
+    allow_origins: Sequence[str] = (),
 ) -> int:
     """Run the browser lab until Ctrl-C or SIGTERM; returns the exit code (0; 1 if the
     physics thread died).
@@ -698,7 +709,7 @@ def serve(
     addr = check_address(host, port)
     nice = raise_thread_priority(PROCESS_PRIORITY_BOOST)  # before any thread exists: they all inherit it
     lab = Lab(path=path, law=law, translator=translator, scenario=scenario, host=host, port=port, paths_dir=paths_dir,
-              replay=replay, physics=physics)
+              replay=replay, physics=physics, allow_origins=allow_origins)
     previous = {}
     if threading.current_thread() is threading.main_thread():
         previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _interrupt)

@@ -1,0 +1,204 @@
+"""Which pages may open the lab's websocket: its own, and those named with ``--allow-origin``.
+
+A browser lets any page open a websocket to any address, 127.0.0.1 included; it only tells the
+server which page asks (the ``Origin`` header of the handshake). viser 1.1.1 accepts every
+handshake, so any site the user visited while the lab ran could drive the hand, load files and
+read the session. The lab's server therefore accepts a handshake only when
+
+- it carries no ``Origin``: not a page (a browser always sends one), e.g. a script of the
+  user's; a program on this machine can do what it likes with the lab's files anyway;
+- its ``Origin`` is one named with ``--allow-origin`` (a reverse proxy, a forwarded port); or
+- its ``Origin`` is the address the request was sent to (the ``Host`` header: the lab's own
+  page), and that address is an IP address, ``localhost`` or this machine's own name. A
+  domain name is not enough by itself: a stranger's DNS can point theirs at 127.0.0.1 after
+  their page has loaded (DNS rebinding), and their page would then be "the lab's own".
+
+Everything else is answered ``403 Forbidden`` before viser sees the connection, and the
+console names the refused origin (each origin once).
+
+The check wraps ``websockets.asyncio.server.serve`` while a :func:`checked` block starts a
+viser server (viser calls it, with its own ``process_request``, as the server starts); servers
+started elsewhere are not touched.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import http
+import ipaddress
+import socket
+import sys
+import threading
+from collections.abc import Iterable, Iterator, Sequence
+from urllib.parse import urlsplit
+
+from pter_lab.errors import InputError
+
+MAX_ORIGIN = 253 + 40
+"""Longest origin (characters) taken from the command line or read from a handshake."""
+
+MAX_SAID = 20
+"""Distinct refused origins named on the console; later ones are only counted."""
+
+_DEFAULT_PORT = {"http": 80, "https": 443}
+
+
+def _split(origin: str) -> tuple[str, str, int] | None:
+    """``(scheme, host, port)`` of an origin ``scheme://host[:port]`` (lower case, the scheme's
+    default port filled in), or None if it is not one (a path, a user, ``null``, another scheme)."""
+    if not isinstance(origin, str) or len(origin) > MAX_ORIGIN or not origin.isascii():
+        return None
+    try:
+        parts = urlsplit(origin)
+        port = parts.port
+    except ValueError:
+        return None
+    scheme = parts.scheme.lower()
+    if (scheme not in _DEFAULT_PORT or not parts.hostname or parts.username is not None or parts.password is not None
+            or parts.path not in ("", "/") or parts.query or parts.fragment):  # fmt: skip
+        return None
+    return scheme, parts.hostname.lower(), port if port is not None else _DEFAULT_PORT[scheme]
+
+
+def _host_header(host: str, default_port: int) -> tuple[str, int] | None:
+    """``(host, port)`` of a ``Host`` header (``name``, ``name:port``, ``[v6]:port``)."""
+    if not isinstance(host, str) or not host or len(host) > MAX_ORIGIN or not host.isascii():
+        return None
+    try:
+        parts = urlsplit("//" + host)
+        port = parts.port
+    except ValueError:
+        return None
+    if not parts.hostname or parts.path or parts.query or parts.fragment or parts.username is not None:
+        return None
+    return parts.hostname.lower(), port if port is not None else default_port
+
+
+def _own_names() -> frozenset[str]:
+    names = {"localhost"}
+    with contextlib.suppress(OSError):
+        names.add(socket.gethostname().lower())
+    return frozenset(names)
+
+
+def _is_address(host: str) -> bool:
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        return False
+    return True
+
+
+def check_allowed(origins: Iterable[object] | None) -> tuple[str, ...]:
+    """``--allow-origin`` values, each ``http(s)://host[:port]`` as a browser writes it.
+
+    Raises:
+        InputError: one that is not an origin (a path, a query, ``*``, another scheme).
+    """
+    out = []
+    for o in origins or ():
+        if _split(o) is None:  # type: ignore[arg-type]
+            expected = "an origin as a browser sends it: http://host or https://host:port, without a path"
+            raise InputError("command line", "--allow-origin", repr(o)[:80], expected)
+        out.append(str(o))
+    return tuple(out)
+
+
+class OriginPolicy:
+    """Decides a handshake's ``Origin`` (see the module's docstring) and says refusals once.
+
+    Args:
+        allowed: origins admitted whatever the address (checked by :func:`check_allowed`).
+        say: where a refusal is written (a line; default: the console's stderr).
+    """
+
+    def __init__(self, allowed: Sequence[str] = (), say=None) -> None:
+        self.allowed = frozenset(_split(o) for o in check_allowed(allowed))
+        self.names = _own_names()
+        self.refused = 0
+        """Handshakes refused so far."""
+        self._said: set[str] = set()
+        self._lock = threading.Lock()
+        self._say = say or (lambda line: print(line, file=sys.stderr, flush=True))
+
+    def problem(self, origin: str | None, host: str | None) -> str | None:
+        """Why a handshake with these ``Origin`` and ``Host`` headers is refused, or None."""
+        if origin is None:
+            return None
+        page = _split(origin)
+        if page is None:
+            return "its Origin is no web page's address"
+        if page in self.allowed:
+            return None
+        sent_to = _host_header(host, page[2]) if host is not None else None
+        if sent_to is None or sent_to != page[1:]:
+            return "the page is not the lab's own (its origin is not the address it connects to)"
+        if not (_is_address(page[1]) or page[1] in self.names):
+            return ("the page was reached by a name that is not this machine's; add it with "
+                    "--allow-origin if it is yours")  # fmt: skip
+        return None
+
+    def process_request(self, connection, request):
+        """A ``process_request`` for websockets: 403 for a refused websocket handshake, else None."""
+        if request.headers.get("Upgrade", "").lower() != "websocket":
+            return None
+        origin = request.headers.get("Origin")
+        why = self.problem(origin, request.headers.get("Host"))
+        if why is None:
+            return None
+        shown = repr(origin)[:MAX_ORIGIN]
+        with self._lock:
+            self.refused += 1
+            first = shown not in self._said and len(self._said) < MAX_SAID
+            if first:
+                self._said.add(shown)
+        if first:
+            self._say(f"pter-lab serve: refused a connection from a page at {shown}: {why} "
+                      f"(further ones from it are not shown)")  # fmt: skip
+        return connection.respond(http.HTTPStatus.FORBIDDEN,
+                                  "pter-lab: this page may not connect to the lab: " + why + ".\n")  # fmt: skip
+
+
+_lock = threading.Lock()
+_policy: OriginPolicy | None = None
+
+
+def _chained(first, then):
+    def process_request(connection, request):
+        response = first(connection, request)
+        if response is not None or then is None:
+            return response
+        return then(connection, request)
+
+    return process_request
+
+
+@contextlib.contextmanager
+def checked(policy: OriginPolicy) -> Iterator[OriginPolicy]:
+    """Within this block, a websockets server started by viser checks every handshake with
+    ``policy`` before viser's own ``process_request`` (which serves the page's files).
+
+    One block at a time (a lock): viser starts its server, and calls ``serve``, before its
+    constructor returns, so the server made inside the block is the one that gets ``policy``.
+    """
+    import websockets.asyncio.server as ws_server
+
+    global _policy
+    with _lock:
+        original = ws_server.serve
+
+        class serve(original):  # type: ignore[misc, valid-type]
+            def __init__(self, handler, *args, process_request=None, **kwargs):
+                p = _policy
+                if p is not None and getattr(handler, "__module__", "").startswith("viser."):
+                    process_request = _chained(p.process_request, process_request)
+                super().__init__(handler, *args, process_request=process_request, **kwargs)
+
+        ws_server.serve, _policy = serve, policy
+        try:
+            yield policy
+        finally:
+            ws_server.serve, _policy = original, None
+
+
+__all__ = ["MAX_ORIGIN", "OriginPolicy", "check_allowed", "checked"]

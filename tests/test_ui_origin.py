@@ -1,0 +1,201 @@
+"""Which pages may open the lab's websocket (:mod:`pter_lab.ui.origin`).
+
+A browser lets any page open ``ws://127.0.0.1:PORT`` and names the page in the handshake's
+``Origin``. The lab takes the handshakes of its own page (Origin = the address connected to,
+when that is an IP address, ``localhost`` or this machine's name), of origins given with
+``--allow-origin``, and of clients that are no page (no Origin); every other one is answered
+403 before viser makes a client of it. Checked with the pure policy, with raw handshakes to a
+real lab, with the command line, and with a real Chromium page of another origin.
+"""
+
+from __future__ import annotations
+
+import http.server
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from pter_lab.errors import InputError
+from pter_lab.ui.origin import OriginPolicy, check_allowed
+from tests.ui_helpers import PageSocket, client_of, wait_until
+
+REPO = Path(__file__).resolve().parent.parent
+ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+
+
+@pytest.mark.parametrize(("origin", "host"), [
+    (None, "127.0.0.1:8080"),  # no page: a script of the user's
+    ("http://127.0.0.1:8080", "127.0.0.1:8080"),
+    ("HTTP://LOCALHOST:8080", "localhost:8080"),  # case does not matter
+    ("http://[::1]:8080", "[::1]:8080"),
+    ("http://192.168.1.20:8080", "192.168.1.20:8080"),  # an address: no name to rebind
+    ("http://127.0.0.1", "127.0.0.1:80"),  # the scheme's default port, written or not
+    ("https://127.0.0.1", "127.0.0.1"),  # behind a TLS proxy, the default port 443 on both
+    ("http://10.0.0.1:8080/", "10.0.0.1:8080"),
+])  # fmt: skip
+def test_the_labs_own_page_is_taken(origin, host):
+    assert OriginPolicy().problem(origin, host) is None
+
+
+@pytest.mark.parametrize(("origin", "host", "why"), [
+    ("http://evil.example", "127.0.0.1:8080", "not the lab's own"),
+    ("http://127.0.0.1:8081", "127.0.0.1:8080", "not the lab's own"),  # another port is another origin
+    ("https://127.0.0.1:8080", "127.0.0.1:8080", None),  # same host and port: see below
+    ("http://evil.example:8080", "evil.example:8080", "not this machine's"),  # DNS rebinding
+    ("null", "127.0.0.1:8080", "no web page's address"),  # a sandboxed frame, a file:// page
+    ("file://", "127.0.0.1:8080", "no web page's address"),
+    ("http://127.0.0.1:8080/x", "127.0.0.1:8080", "no web page's address"),
+    ("http://user@127.0.0.1:8080", "127.0.0.1:8080", "no web page's address"),
+    ("http://127.0.0.1:99999", "127.0.0.1:8080", "no web page's address"),
+    ("http://127.0.0.1:8080", None, "not the lab's own"),  # no Host to compare with
+    ("http://127.0.0.1:8080", "127.0.0.1:8080/path", "not the lab's own"),
+    ("http://\u00e9vil.example", "127.0.0.1:8080", "no web page's address"),
+    ("http://" + "a" * 400, "127.0.0.1:8080", "no web page's address"),
+])  # fmt: skip
+def test_other_pages_are_refused_with_a_reason(origin, host, why):
+    got = OriginPolicy().problem(origin, host)
+    if why is None:  # https on the lab's own address and port is the lab's page behind a TLS proxy
+        assert got is None
+    else:
+        assert got is not None and why in got
+
+
+def test_allowed_origins_are_taken_from_any_address_and_checked_as_origins():
+    policy = OriginPolicy(["https://lab.example.org", "http://proxy.example:9000"])
+    assert policy.problem("https://lab.example.org", "127.0.0.1:8080") is None
+    assert policy.problem("https://LAB.example.org:443", "127.0.0.1:8080") is None
+    assert policy.problem("http://proxy.example:9000", "proxy.example:9000") is None
+    assert policy.problem("http://lab.example.org", "127.0.0.1:8080") is not None  # http is not https
+    assert policy.problem("http://proxy.example:9001", "proxy.example:9001") is not None
+    for bad in ("*", "lab.example.org", "https://lab.example.org/lab", "ftp://x", "http://x?y", "", "null"):
+        with pytest.raises(InputError) as err:
+            check_allowed([bad])
+        assert err.value.field == "--allow-origin" and "http://host" in str(err.value)
+    assert check_allowed(None) == () and check_allowed(["http://a.b"]) == ("http://a.b",)
+
+
+def test_this_machines_own_name_is_taken():
+    name = socket.gethostname().lower()
+    assert OriginPolicy().problem(f"http://{name}:8080", f"{name}:8080") is None
+
+
+def _handshake(port: int, origin: str | None, host: str | None = None) -> tuple[str, str]:
+    """A websocket handshake as a browser sends it; returns (status line, body)."""
+    req = (f"GET / HTTP/1.1\r\nHost: {host or f'127.0.0.1:{port}'}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+           "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+           "Sec-WebSocket-Protocol: viser-v1.1.1\r\n")  # fmt: skip
+    if origin is not None:
+        req += f"Origin: {origin}\r\n"
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall((req + "\r\n").encode())
+        data = b""
+        while b"\r\n\r\n" not in data:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            data += chunk
+        head, _, body = data.partition(b"\r\n\r\n")
+        if b" 403 " in head.split(b"\r\n")[0]:
+            s.settimeout(2)
+            try:
+                while chunk := s.recv(4096):
+                    body += chunk
+            except TimeoutError:
+                pass
+    return head.split(b"\r\n")[0].decode(), body.decode()
+
+
+def test_a_foreign_page_is_refused_before_viser_makes_a_client_of_it(make_lab, capfd):
+    lab = make_lab()
+    port = lab.port
+    before = set(lab.server.get_clients())
+    for origin, host in [("http://evil.example", None), (f"http://127.0.0.1:{port + 1}", None),
+                         (f"http://rebound.example:{port}", f"rebound.example:{port}"), ("null", None)]:  # fmt: skip
+        status, body = _handshake(port, origin, host)
+        assert status == "HTTP/1.1 403 Forbidden", (origin, status)
+        assert "may not connect to the lab" in body
+    for _ in range(3):  # a page that keeps retrying is named once
+        assert _handshake(port, "http://evil.example")[0].endswith("403 Forbidden")
+    assert lab.origins.refused == 7
+    time.sleep(0.5)
+    assert set(lab.server.get_clients()) == before and set(lab.hand.client_ids) <= before
+    err = capfd.readouterr().err
+    assert err.count("refused a connection from a page at 'http://evil.example'") == 1
+    assert "rebound.example" in err and "--allow-origin" in err
+    # the lab's own page, an allowed-less script, and a real client are still taken
+    assert _handshake(port, f"http://127.0.0.1:{port}")[0] == "HTTP/1.1 101 Switching Protocols"
+    assert _handshake(port, f"http://localhost:{port}", f"localhost:{port}")[0].endswith("101 Switching Protocols")
+    with PageSocket(lab.url) as page:
+        client = client_of(lab, before)
+        wait_until(lambda: client.client_id in lab.hand.client_ids, 10.0, what="the lab to take the page")
+        assert page.open
+    assert lab.origins.refused == 7
+    # a plain page load (no websocket) is served whatever its Origin: it is static files
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://evil.example\r\n\r\n".encode())
+        assert s.recv(64).startswith(b"HTTP/1.1 200")
+
+
+def test_a_websockets_client_with_a_foreign_origin_gets_403(make_lab):
+    import viser
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    lab = make_lab(allow_origins=["http://proxy.example:9000"])
+    url = lab.url.replace("http://", "ws://")
+    with pytest.raises(InvalidStatus) as err:
+        connect(url, origin="http://evil.example", subprotocols=[f"viser-v{viser.__version__}"], open_timeout=20)
+    assert err.value.response.status_code == 403
+    with connect(url, origin="http://proxy.example:9000", subprotocols=[f"viser-v{viser.__version__}"],
+                 open_timeout=20) as ws:  # fmt: skip
+        assert ws.protocol.state.name == "OPEN"
+
+
+def test_serve_refuses_a_bad_allow_origin_at_once():
+    proc = subprocess.run([sys.executable, "-m", "pter_lab.cli", "serve", "--port", "0", "--allow-origin",
+                           "https://lab.example.org/lab"], cwd=REPO, env=ENV, capture_output=True, text=True,
+                          timeout=60)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert "--allow-origin" in proc.stderr and "'https://lab.example.org/lab'" in proc.stderr
+    assert "without a path" in proc.stderr and "Traceback" not in proc.stderr
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args) -> None:
+        pass
+
+
+@pytest.mark.browser
+def test_a_page_of_another_origin_in_chromium_cannot_open_the_labs_websocket(make_lab, browser, page_on, tmp_path):
+    """A real page served from another port (another origin, as any site the user visits) opens
+    ``new WebSocket`` to the lab: it never opens, and the lab gains no client; the lab's own page,
+    opened in the same browser afterwards, connects."""
+    import viser
+
+    lab = make_lab()
+    (tmp_path / "elsewhere.html").write_text(
+        "<!doctype html><script>window.result = new Promise(done => {"
+        f"const ws = new WebSocket('ws://127.0.0.1:{lab.port}/', ['viser-v{viser.__version__}']);"
+        "ws.onopen = () => done('open'); ws.onclose = e => done('closed ' + e.code);"
+        "setTimeout(() => done('no answer'), 15000); });</script>", encoding="utf-8")  # fmt: skip
+    site = http.server.ThreadingHTTPServer(("127.0.0.1", 0),
+                                           lambda *a, **kw: _Quiet(*a, directory=str(tmp_path), **kw))  # fmt: skip
+    threading.Thread(target=site.serve_forever, name="another origin", daemon=True).start()
+    before = set(lab.server.get_clients())
+    other = browser.new_page()
+    try:
+        other.goto(f"http://127.0.0.1:{site.server_address[1]}/elsewhere.html")
+        assert other.evaluate("window.result") == "closed 1006"  # the handshake failed: never open
+        assert lab.origins.refused == 1
+        assert set(lab.server.get_clients()) == before
+        _, client = page_on(lab)
+        assert client.client_id not in before and lab.origins.refused == 1
+    finally:
+        other.close()
+        site.shutdown()
