@@ -406,6 +406,16 @@ class WrittenFloat(float):
         return WrittenFloat, (float(self), self.text)
 
 
+def as_written(value: float, text: str) -> float:
+    """``value`` read from ``text``; a :class:`WrittenFloat` if the float does not hold it (a
+    number with a nonzero digit that underflowed to ±0, or a finite one that overflowed to ±inf)."""
+    if (value == 0.0 and any(c in "123456789" for c in _EXPONENT.split(text)[0])) or (
+        math.isinf(value) and "inf" not in text.lower()
+    ):
+        return WrittenFloat(value, text)
+    return value
+
+
 for _dumper in (yaml.SafeDumper, getattr(yaml, "CSafeDumper", None)):  # written as the float it is
     if _dumper is not None:
         _dumper.add_representer(WrittenFloat, yaml.SafeDumper.represent_float)
@@ -480,13 +490,7 @@ class _Checks:
 
     def construct_yaml_float(self, node: Any) -> float:
         """YAML 1.2 floats; one that underflows to 0 or overflows to inf as a :class:`WrittenFloat`."""
-        value = SafeConstructor.construct_yaml_float(self, node)  # type: ignore[arg-type]
-        text = node.value
-        if (value == 0.0 and any(c in "123456789" for c in _EXPONENT.split(text)[0])) or (
-            math.isinf(value) and "inf" not in text.lower()
-        ):
-            return WrittenFloat(value, text)
-        return value
+        return as_written(SafeConstructor.construct_yaml_float(self, node), node.value)  # type: ignore[arg-type]
 
     def construct_yaml_str(self, node: Any) -> str:
         value = self.construct_scalar(node)  # type: ignore[attr-defined]
@@ -581,14 +585,15 @@ def plain_int(text: str) -> int:
 
 def plain_float(text: str) -> float:
     """A number written as text (a flag's value, a trace's or results.csv's cell): Python's
-    ``float`` without underscores, in ASCII (as :func:`plain_int`).
+    ``float`` without underscores, in ASCII (as :func:`plain_int`); one the float does not
+    hold (``1e-400``) keeps its text for messages (:func:`as_written`).
 
     Raises:
         ValueError: not a number, or one with an underscore or a non-ASCII character.
     """
     if "_" in text or not text.isascii():
         raise ValueError(text)
-    return float(text)
+    return as_written(float(text), text.strip())
 
 
 plain_int.__name__, plain_float.__name__ = "int", "float"  # argparse's message: "invalid int value: '1_0'"

@@ -416,6 +416,17 @@ def test_a_message_shows_a_number_as_its_file_writes_it(tmp_path, capsys, comman
     assert f"{f}: {needle}" in run_err(capsys, *command.split(), str(f), *out)
 
 
+@pytest.mark.parametrize("flag, needle", [
+    ("1e-400", "--duration: found 1e-400, expected a number > 0 (in (0, 3600] s)"),
+    ("1e999", "--duration: found 1e999, expected a finite number"),
+    ("-0.5e-400", "--duration: found -0.5e-400, expected a number > 0"),
+])  # fmt: skip
+def test_a_flag_message_shows_a_number_as_typed(tmp_path, capsys, flag, needle):
+    f = write(tmp_path, STUDY_TEXT + "duration: 1.0\n")
+    assert f"command line: {needle}" in run_err(capsys, "study", str(f), f"--duration={flag}", "--out",
+                                                str(tmp_path / "o"))  # fmt: skip
+
+
 @pytest.mark.parametrize("loader", LOADERS, ids=[c.__name__ for c in LOADERS])
 def test_duplicate_keys_name_both_lines(loader):
     with pytest.raises(InputError, match=r"d\.yaml: line 4, column 1: found the key 'dt' a second time \(first at l"):
