@@ -33,6 +33,7 @@ from pathlib import Path
 
 import pytest
 
+from pter_lab.control import LAWS
 from tests.ui_helpers import PAGE_CAMERA, PageSocket, client_of, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
@@ -462,6 +463,30 @@ def test_the_force_laws_speed_is_its_flag_by_a_checkbox_and_a_speed_by_its_slide
         page.send(_update(box._impl.uuid, True))
         wait_until(lambda: lab.runner.snapshot.session.law.p["speed"] == -1.0, 10.0, what="the flag taken")
         wait_until(lambda: speed.disabled, 5.0, what="the slider off")
+
+
+def test_the_parameters_folder_says_what_the_law_runs_at(make_lab):
+    """viser's page can show a value in a box that it never sent, so the folder's first line
+    reads the running law's values: a value taken, one a box's minimum held (0 typed first on
+    the way to a fraction), and one refused (put back) each show as the law has them."""
+    from pter_lab.control import make_law
+    from pter_lab.ui.panels import running_words
+
+    lab = make_lab(law="force")
+    readout = lab.panel.params_running
+    with _page(lab) as page:
+        tc = lab.panel.param_handles["time_constant"]
+        wait_until(lambda: "time constant 0.003 s" in readout.content, 10.0, what="the default shown")
+        for sent, shown in ((0.25, "0.25"), (0.0, "0.001"), (5.0, "0.001"), (0.9, "0.9")):
+            page.send(_update(tc._impl.uuid, sent))
+            wait_until(lambda s=shown: f"time constant {s} s" in readout.content, 10.0, what=f"{shown} shown")
+            assert lab.runner.snapshot.session.law.p["time_constant"] == float(shown)
+        assert readout.content.startswith("*running:* ") and "speed -1" in readout.content
+    s = lab.runner.snapshot.session
+    for name in LAWS:
+        law = make_law(name, s.device, s.path, None, "cone", s.dt)
+        words = running_words(law)
+        assert all(f" {float(v):.4g}" in words for v in law.p.values()), (name, words)
 
 
 def test_a_flood_of_refused_updates_is_said_ten_times_and_an_upload_button_takes_none(make_lab, capfd):

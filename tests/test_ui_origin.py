@@ -35,8 +35,8 @@ ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTH
     ("HTTP://LOCALHOST:8080", "localhost:8080"),  # case does not matter
     ("http://[::1]:8080", "[::1]:8080"),
     ("http://192.168.1.20:8080", "192.168.1.20:8080"),  # an address: no name to rebind
-    ("http://127.0.0.1", "127.0.0.1:80"),  # the scheme's default port, written or not
-    ("https://127.0.0.1", "127.0.0.1"),  # behind a TLS proxy, the default port 443 on both
+    ("http://127.0.0.1", "127.0.0.1:80"),  # the default port 80, written or not
+    ("http://127.0.0.1:80", "127.0.0.1"),
     ("http://10.0.0.1:8080/", "10.0.0.1:8080"),
 ])  # fmt: skip
 def test_the_labs_own_page_is_taken(origin, host):
@@ -46,7 +46,10 @@ def test_the_labs_own_page_is_taken(origin, host):
 @pytest.mark.parametrize(("origin", "host", "why"), [
     ("http://evil.example", "127.0.0.1:8080", "not the lab's own"),
     ("http://127.0.0.1:8081", "127.0.0.1:8080", "not the lab's own"),  # another port is another origin
-    ("https://127.0.0.1:8080", "127.0.0.1:8080", None),  # same host and port: see below
+    ("https://127.0.0.1:8080", "127.0.0.1:8080", "only through a proxy"),  # the lab serves no https
+    ("https://127.0.0.1", "127.0.0.1", "only through a proxy"),  # an https page on 443 of this host
+    ("http://127.0.0.1:8999", "127.0.0.1", "not the lab's own"),  # Host without a port is port 80
+    ("http://localhost:3000", "localhost", "not the lab's own"),
     ("http://evil.example:8080", "evil.example:8080", "not this machine's"),  # DNS rebinding
     ("null", "127.0.0.1:8080", "no web page's address"),  # a sandboxed frame, a file:// page
     ("file://", "127.0.0.1:8080", "no web page's address"),
@@ -60,10 +63,7 @@ def test_the_labs_own_page_is_taken(origin, host):
 ])  # fmt: skip
 def test_other_pages_are_refused_with_a_reason(origin, host, why):
     got = OriginPolicy().problem(origin, host)
-    if why is None:  # https on the lab's own address and port is the lab's page behind a TLS proxy
-        assert got is None
-    else:
-        assert got is not None and why in got
+    assert got is not None and why in got
 
 
 def test_allowed_origins_are_taken_from_any_address_and_checked_as_origins():
@@ -73,7 +73,9 @@ def test_allowed_origins_are_taken_from_any_address_and_checked_as_origins():
     assert policy.problem("http://proxy.example:9000", "proxy.example:9000") is None
     assert policy.problem("http://lab.example.org", "127.0.0.1:8080") is not None  # http is not https
     assert policy.problem("http://proxy.example:9001", "proxy.example:9001") is not None
-    for bad in ("*", "lab.example.org", "https://lab.example.org/lab", "ftp://x", "http://x?y", "", "null"):
+    for bad in ("*", "lab.example.org", "https://lab.example.org/lab", "ftp://x", "http://x?y", "", "null",
+                "http://*", "http://*.example.org", "http://a b", "http://%65vil.com", "http://x:0", "https://h:",
+                " http://x", "http://x\n", "http://-x.org", "http://\u00e9t\u00e9.fr"):
         with pytest.raises(InputError) as err:
             check_allowed([bad])
         assert err.value.field == "--allow-origin" and "http://host" in str(err.value)
@@ -85,11 +87,59 @@ def test_this_machines_own_name_is_taken():
     assert OriginPolicy().problem(f"http://{name}:8080", f"{name}:8080") is None
 
 
-def _handshake(port: int, origin: str | None, host: str | None = None) -> tuple[str, str]:
+class _Request:
+    def __init__(self, **headers) -> None:
+        from websockets.datastructures import Headers
+
+        self.headers = Headers()
+        for name, values in headers.items():
+            for v in values if isinstance(values, list) else [values]:
+                self.headers[name] = v
+
+
+class _Connection:
+    def respond(self, status, text):
+        return (status, text)
+
+
+def test_the_console_names_each_refused_origin_once_and_a_few_a_minute(monkeypatch):
+    import pter_lab.ui.origin as origin
+
+    lines: list[str] = []
+    policy = OriginPolicy(say=lines.append)
+    for i in range(15):
+        status, _ = policy.process_request(_Connection(), _Request(Upgrade="websocket", Host="127.0.0.1:8080",
+                                                                   Origin=f"http://evil{i}.example"))  # fmt: skip
+        assert status == 403
+    assert len(lines) == origin.SAID_PER_WINDOW and policy.refused == 15
+    policy.process_request(_Connection(), _Request(Upgrade="websocket", Host="h:1", Origin="http://evil0.example"))
+    assert len(lines) == origin.SAID_PER_WINDOW
+    monkeypatch.setattr(origin, "SAID_WINDOW_S", 0.0)  # a minute later: one not named yet is named when it comes
+    for i in (0, 14):
+        policy.process_request(_Connection(), _Request(Upgrade="websocket", Host="h:1", Origin=f"http://evil{i}.example"))
+    assert len(lines) == origin.SAID_PER_WINDOW + 1 and "evil14" in lines[-1]
+    long = "http://" + "a" * 5000 + ".example"  # shortened, then quoted
+    policy.process_request(_Connection(), _Request(Upgrade="websocket", Host="h:1", Origin=long))
+    assert len(lines[-1]) < 600 and "'…" in lines[-1]
+
+
+def test_two_origin_or_host_headers_are_refused_and_a_plain_request_is_not_looked_at():
+    policy = OriginPolicy(say=lambda line: None)
+    own = {"Upgrade": "websocket", "Host": "127.0.0.1:8080", "Origin": "http://127.0.0.1:8080"}
+    assert policy.process_request(_Connection(), _Request(**own)) is None
+    for twice in ({"Origin": ["http://127.0.0.1:8080", "http://evil.example"]}, {"Host": ["127.0.0.1:8080"] * 2}):
+        status, text = policy.process_request(_Connection(), _Request(**{**own, **twice}))
+        assert status == 403 and "more than one Origin or Host" in text
+    assert policy.process_request(_Connection(), _Request(Host="h", Origin="http://evil.example")) is None
+    assert policy.process_request(_Connection(), _Request(Upgrade=["h2c", "WebSocket"], Host="h",
+                                                          Origin="http://evil.example"))[0] == 403  # fmt: skip
+
+
+def _handshake(port: int, origin: str | None, host: str | None = None, extra: str = "") -> tuple[str, str]:
     """A websocket handshake as a browser sends it; returns (status line, body)."""
     req = (f"GET / HTTP/1.1\r\nHost: {host or f'127.0.0.1:{port}'}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
            "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-           "Sec-WebSocket-Protocol: viser-v1.1.1\r\n")  # fmt: skip
+           "Sec-WebSocket-Protocol: viser-v1.1.1\r\n" + extra)  # fmt: skip
     if origin is not None:
         req += f"Origin: {origin}\r\n"
     with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
@@ -136,10 +186,16 @@ def test_a_foreign_page_is_refused_before_viser_makes_a_client_of_it(make_lab, c
         wait_until(lambda: client.client_id in lab.hand.client_ids, 10.0, what="the lab to take the page")
         assert page.open
     assert lab.origins.refused == 7
-    # a plain page load (no websocket) is served whatever its Origin: it is static files
+    # two Origin headers: refused (no traceback, no 500)
+    twice = _handshake(port, "http://evil.example", extra=f"Origin: http://127.0.0.1:{port}\r\n")
+    assert twice[0].endswith("403 Forbidden")
+    assert "Traceback" not in capfd.readouterr().err
+    # a plain page load (no websocket) is served whatever its Origin (static files), never in another's frame
     with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
         s.sendall(f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nOrigin: http://evil.example\r\n\r\n".encode())
-        assert s.recv(64).startswith(b"HTTP/1.1 200")
+        head = s.recv(4096)
+        assert head.startswith(b"HTTP/1.1 200")
+        assert b"X-Frame-Options: DENY" in head and b"frame-ancestors 'none'" in head
 
 
 def test_a_websockets_client_with_a_foreign_origin_gets_403(make_lab):

@@ -214,6 +214,10 @@ class Lab:
         warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
         with origin_checked(self.origins):  # the check goes in as viser starts its server
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        if not self.origins.installed:  # a viser that starts its server otherwise: refuse to run unguarded
+            self.server.stop()
+            raise RuntimeError("pter-lab: viser's server did not take the page-origin check (pter_lab.ui.origin); "
+                               "this viser is not the 1.1.1 the lab was built for")  # fmt: skip
         self.host = host
         self.server.gui.configure_theme(control_width="medium", show_share_button=False)
         cam = self.server.initial_camera
@@ -324,10 +328,8 @@ class Lab:
 
     @property
     def url(self) -> str:
-        host = self.host
-        if host in ("0.0.0.0", "::", ""):
-            host = "127.0.0.1"
-        return f"http://{host}:{self.port}/"
+        host = {"0.0.0.0": "127.0.0.1", "": "127.0.0.1", "::": "::1"}.get(self.host, self.host)  # ("::": IPv6 only)
+        return f"http://{f'[{host}]' if ':' in host else host}:{self.port}/"
 
     def start(self) -> Lab:
         self.runner.start()

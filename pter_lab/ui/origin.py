@@ -8,13 +8,19 @@ read the session. The lab's server therefore accepts a handshake only when
 - it carries no ``Origin``: not a page (a browser always sends one), e.g. a script of the
   user's; a program on this machine can do what it likes with the lab's files anyway;
 - its ``Origin`` is one named with ``--allow-origin`` (a reverse proxy, a forwarded port); or
-- its ``Origin`` is the address the request was sent to (the ``Host`` header: the lab's own
-  page), and that address is an IP address, ``localhost`` or this machine's own name. A
-  domain name is not enough by itself: a stranger's DNS can point theirs at 127.0.0.1 after
-  their page has loaded (DNS rebinding), and their page would then be "the lab's own".
+- its ``Origin`` is ``http://`` and the address the request was sent to (the ``Host``
+  header, port 80 when it names none, as for any ``ws://`` request: the lab's own page), and
+  that address is an IP address, ``localhost`` or this machine's own name. A domain name is
+  not enough by itself: a stranger's DNS can point theirs at 127.0.0.1 after their page has
+  loaded (DNS rebinding), and their page would then be "the lab's own". The lab serves no
+  HTTPS, so an ``https://`` page is a proxy's (or another server's on the same host) and needs
+  ``--allow-origin``.
 
-Everything else is answered ``403 Forbidden`` before viser sees the connection, and the
-console names the refused origin (each origin once).
+Everything else is answered ``403 Forbidden`` before viser sees the connection (so is a
+handshake with two ``Origin`` or two ``Host`` headers, which no browser sends), and the console
+names the refused origin (each once, at most :data:`SAID_PER_WINDOW` a minute). The lab's page
+and files are served with ``X-Frame-Options: DENY``: another site cannot show the lab in a
+frame of its own page (where the frame *is* the lab's page) and trick clicks into it.
 
 The check wraps ``websockets.asyncio.server.serve`` while a :func:`checked` block starts a
 viser server (viser calls it, with its own ``process_request``, as the server starts); servers
@@ -26,9 +32,12 @@ from __future__ import annotations
 import contextlib
 import http
 import ipaddress
+import math
+import re
 import socket
 import sys
 import threading
+import time
 from collections.abc import Iterable, Iterator, Sequence
 from urllib.parse import urlsplit
 
@@ -37,8 +46,14 @@ from pter_lab.errors import InputError
 MAX_ORIGIN = 253 + 40
 """Longest origin (characters) taken from the command line or read from a handshake."""
 
-MAX_SAID = 20
-"""Distinct refused origins named on the console; later ones are only counted."""
+MAX_SHOWN = 200
+"""Characters of a refused origin shown on the console."""
+
+SAID_PER_WINDOW = 10
+SAID_WINDOW_S = 60.0
+"""The console names each refused origin once, at most :data:`SAID_PER_WINDOW` of them every
+:data:`SAID_WINDOW_S` seconds (a page that tries many names cannot fill the console; one not
+named yet is named when it comes again in a later window)."""
 
 _DEFAULT_PORT = {"http": 80, "https": 443}
 
@@ -54,10 +69,21 @@ def _split(origin: str) -> tuple[str, str, int] | None:
     except ValueError:
         return None
     scheme = parts.scheme.lower()
-    if (scheme not in _DEFAULT_PORT or not parts.hostname or parts.username is not None or parts.password is not None
-            or parts.path not in ("", "/") or parts.query or parts.fragment):  # fmt: skip
+    if (scheme not in _DEFAULT_PORT or not _is_host(parts.hostname) or parts.username is not None
+            or parts.password is not None or parts.path not in ("", "/") or parts.query or parts.fragment
+            or origin != origin.strip() or port == 0 or origin.endswith(":")):  # fmt: skip
         return None
     return scheme, parts.hostname.lower(), port if port is not None else _DEFAULT_PORT[scheme]
+
+
+_LABEL = re.compile(r"(?!-)[a-z0-9-]{1,63}(?<!-)")
+
+
+def _is_host(host: str | None) -> bool:
+    """An IP address or a DNS name of letters, digits and hyphens (no ``*``, spaces, escapes)."""
+    if not host:
+        return False
+    return _is_address(host) or all(_LABEL.fullmatch(label) for label in host.lower().split("."))
 
 
 def _host_header(host: str, default_port: int) -> tuple[str, int] | None:
@@ -69,7 +95,7 @@ def _host_header(host: str, default_port: int) -> tuple[str, int] | None:
         port = parts.port
     except ValueError:
         return None
-    if not parts.hostname or parts.path or parts.query or parts.fragment or parts.username is not None:
+    if not _is_host(parts.hostname) or parts.path or parts.query or parts.fragment or parts.username is not None:
         return None
     return parts.hostname.lower(), port if port is not None else default_port
 
@@ -118,6 +144,9 @@ class OriginPolicy:
         self.refused = 0
         """Handshakes refused so far."""
         self._said: set[str] = set()
+        self._window_start, self._said_in_window = -math.inf, 0
+        self.installed = False
+        """Set when a viser server took this policy (:func:`checked`)."""
         self._lock = threading.Lock()
         self._say = say or (lambda line: print(line, file=sys.stderr, flush=True))
 
@@ -130,7 +159,9 @@ class OriginPolicy:
             return "its Origin is no web page's address"
         if page in self.allowed:
             return None
-        sent_to = _host_header(host, page[2]) if host is not None else None
+        if page[0] != "http":  # the lab serves plain HTTP: an https page is a proxy's, or another server's
+            return "an https page reaches the lab only through a proxy: add its origin with --allow-origin"
+        sent_to = _host_header(host, 80) if host is not None else None  # (a ws:// request's default port)
         if sent_to is None or sent_to != page[1:]:
             return "the page is not the lab's own (its origin is not the address it connects to)"
         if not (_is_address(page[1]) or page[1] in self.names):
@@ -139,20 +170,32 @@ class OriginPolicy:
         return None
 
     def process_request(self, connection, request):
-        """A ``process_request`` for websockets: 403 for a refused websocket handshake, else None."""
-        if request.headers.get("Upgrade", "").lower() != "websocket":
+        """A ``process_request`` for websockets: 403 for a refused websocket handshake (one
+        with two ``Origin`` or ``Host`` headers too: a browser sends one of each), else None."""
+        upgrade = request.headers.get_all("Upgrade")
+        if not any(u.strip().lower() == "websocket" for u in upgrade):
             return None
-        origin = request.headers.get("Origin")
-        why = self.problem(origin, request.headers.get("Host"))
+        origins, hosts = request.headers.get_all("Origin"), request.headers.get_all("Host")
+        origin = origins[0] if len(origins) == 1 else None
+        if len(origins) > 1 or len(hosts) > 1:
+            why, origin = "its handshake has more than one Origin or Host header", " | ".join(origins)
+        else:
+            why = self.problem(origin, hosts[0] if hosts else None)
         if why is None:
             return None
-        shown = repr(origin)[:MAX_ORIGIN]
+        shown = repr(origin[:MAX_SHOWN]) + ("…" if len(origin) > MAX_SHOWN else "")
+        now = time.monotonic()
         with self._lock:
             self.refused += 1
-            first = shown not in self._said and len(self._said) < MAX_SAID
-            if first:
+            if now - self._window_start >= SAID_WINDOW_S:
+                self._window_start, self._said_in_window = now, 0
+            say = shown not in self._said and self._said_in_window < SAID_PER_WINDOW
+            if say:
+                self._said_in_window += 1
+                if len(self._said) >= 10_000:
+                    self._said.clear()
                 self._said.add(shown)
-        if first:
+        if say:
             self._say(f"pter-lab serve: refused a connection from a page at {shown}: {why} "
                       f"(further ones from it are not shown)")  # fmt: skip
         return connection.respond(http.HTTPStatus.FORBIDDEN,
@@ -168,7 +211,11 @@ def _chained(first, then):
         response = first(connection, request)
         if response is not None or then is None:
             return response
-        return then(connection, request)
+        response = then(connection, request)
+        if response is not None:  # the lab's page and files: no other site may frame them (clickjacking)
+            response.headers["X-Frame-Options"] = "DENY"
+            response.headers["Content-Security-Policy"] = "frame-ancestors 'none'"
+        return response
 
     return process_request
 
@@ -192,6 +239,7 @@ def checked(policy: OriginPolicy) -> Iterator[OriginPolicy]:
                 p = _policy
                 if p is not None and getattr(handler, "__module__", "").startswith("viser."):
                     process_request = _chained(p.process_request, process_request)
+                    p.installed = True
                 super().__init__(handler, *args, process_request=process_request, **kwargs)
 
         ws_server.serve, _policy = serve, policy
@@ -201,4 +249,4 @@ def checked(policy: OriginPolicy) -> Iterator[OriginPolicy]:
             ws_server.serve, _policy = original, None
 
 
-__all__ = ["MAX_ORIGIN", "OriginPolicy", "check_allowed", "checked"]
+__all__ = ["MAX_ORIGIN", "MAX_SHOWN", "OriginPolicy", "check_allowed", "checked"]

@@ -187,6 +187,9 @@ class Panel:
             """The translator the dropdown last showed by the lab's choice (a refused value goes back to it)."""
             self.law_doc = gui.add_markdown("")
             self.params_folder = gui.add_folder("Parameters")
+            with self.params_folder:  # above the sliders (rebuilt below it as the law changes)
+                self.params_running = gui.add_markdown("")
+                """The running law's parameters, as the physics has them (:func:`running_words`)."""
         # law changes run in order on viser's event loop (async), so the last slider value wins
         self._on_update_in_order(self.law, self._on_law)
         self._on_update_in_order(self.translator, self._on_translator)
@@ -848,6 +851,9 @@ class Panel:
                 text += f" — of the brakes and clutches; **active law**: its motors did {led.motor_work:+.3f} J"
         if text != self.passivity.content:
             self.passivity.content = text
+        running = running_words(snap.session.law)
+        if running != self.params_running.content:
+            self.params_running.content = running
         self.update_hand_views(holder, scripted=drives_hand(snap.session))
 
     def _scene_rate(self) -> str:
@@ -944,6 +950,17 @@ WORDS = {"slip_deadband": "slip deadband", "nominal_follows_push": "nominal foll
 """Parameter names whose words are not just the name with spaces."""
 MANUAL_ACTUATORS = ("brake1", "brake2", "clutch_direct", "clutch_inverting")
 """The ``manual`` law's parameters, in the order of the device's actuators."""
+
+
+def running_words(law) -> str:
+    """The running law's parameters in one line (``*running:* time constant 0.003 s · …``): a
+    box of viser 1.1.1's page can show a value its page never sent (docs/browser.md), so the
+    panel says what the law runs at."""
+    p = law.p
+    parts = [f"{WORDS.get(q.name, q.name.replace('_', ' '))} {float(p[q.name]):.4g}"
+             + ("" if q.unit is None or q.unit in NOT_UNITS else f" {q.unit}")
+             for q in type(law).params if q.name in p]  # fmt: skip
+    return "*running:* " + (" · ".join(parts) if parts else "no parameters")
 
 
 def param_label(law: str, name: str, unit: str | None) -> str:
