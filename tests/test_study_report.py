@@ -89,8 +89,8 @@ def test_compare_results_finds_the_one_changed_cell_and_the_missing_row(ran, tmp
             w.writerows(data)
     assert tool.main([str(a), str(a)]) == 0
     out = tool.compare(*tool.pair(a, b))
-    assert out["damping"]["differ"] == 1 and out["free"]["differ"] == 0
-    assert out["damping"]["worst"]["path_error_m.rms"] == pytest.approx(3e-6 / (1 + 3e-6), rel=1e-9)
+    assert out["main", "damping"]["differ"] == 1 and out["main", "free"]["differ"] == 0
+    assert out["main", "damping"]["worst"]["path_error_m.rms"] == pytest.approx(3e-6 / (1 + 3e-6), rel=1e-9)
     assert tool.main([str(a), str(b)]) == 1  # the last row is missing from b
     assert "1 only in the first" in capsys.readouterr().out
     assert tool.main([str(a), str(tmp_path / "none.csv")]) == 2
@@ -262,12 +262,12 @@ def test_compare_results_matches_trials_not_their_row_numbers(ran, tmp_path, cap
     moved = [k for k in set(ra) & set(rb) if ra[k]["row"] != rb[k]["row"]]
     assert moved  # the case at hand: shared trials at other positions
     out = tool.compare(ra, rb)
-    assert set(out) == {"free", "active"}
+    assert set(out) == {("main", "free"), ("main", "active")}
     for c in out.values():
         assert c["rows"] == 6 and c["differ"] == 0 and not any(c["worst"].values()) and not c["text"]
     assert tool.main([str(a), str(tmp_path / "b" / "results.csv")]) == 1  # damping's rows: only in the first
     text = capsys.readouterr().out
-    assert re.search(r"^free +6 +0 .* - +0\.00e\+00$", text, re.M), text
+    assert re.search(r"^main +free +6 +0 .* - +0\.00e\+00$", text, re.M), text
     assert " row " not in text
 
 
@@ -304,8 +304,109 @@ def test_compare_results_tells_two_path_files_of_one_name_apart(tmp_path, capsys
     twice = _write_rows(tmp_path / "twice.csv", rows + rows[:1])
     assert tool.main([str(a), str(twice)]) == 2
     err = capsys.readouterr().err
-    assert f"{twice}: data row 9: found the trial of data row 1 again (phase 'main', condition 'free', user '0', " \
+    assert f"{twice}: line 10: found the trial of line 2 again (phase 'main', condition 'free', user '0', " \
            "path file 'a/circle.yaml'), expected one row per phase, condition, user and path file" in err, err
+
+
+def test_compare_results_names_a_duplicate_trial_by_its_line_in_the_file(ran, tmp_path, capsys):
+    """Two rows of one trial are named by the lines a user opening the file sees (the header line
+    1, a blank line counted, a cell holding a line break two lines), not by their data rows (the
+    message said "data row 7" of what was line 9)."""
+    _, rows, _ = ran
+    tool = _tool("compare_results")
+    data = [dict(r) for r in rows] + [dict(rows[0])]
+    data[2]["device"] = "two\nlines"
+    twice = _write_rows(tmp_path / "twice.csv", data)
+    lines = twice.read_text().split("\n")
+    twice.write_text("\n".join(lines[:1] + [""] + lines[1:]))  # a blank line 2: the first row on line 3
+    assert tool.main([str(_write_rows(tmp_path / "a.csv", rows)), str(twice)]) == 2
+    n = len(rows) + 1 + 1 + 1 + 1  # header, blank line, the rows, the one line more of "two\nlines", the copy
+    err = capsys.readouterr().err
+    assert f"error: {twice}: line {n}: found the trial of line 3 again (phase 'main', condition " \
+           f"{rows[0]['condition']!r}, user {rows[0]['user']!r}, path file " in err, err
+    assert "Traceback" not in err
+
+
+def test_compare_results_names_the_columns_only_one_file_has(ran, tmp_path, capsys):
+    """A column in one file only was dropped without a word (a rerun without `progress_m` agreed,
+    exit 0, its headline cell 0.00e+00). Each file's own columns are named, the headline shows
+    `-`, and the exit code is 1, as for a row in one file only."""
+    _, rows, _ = ran
+    tool = _tool("compare_results")
+    a = _write_rows(tmp_path / "a.csv", rows)
+    b = _write_rows(tmp_path / "b.csv", [dict({k: v for k, v in r.items() if k != "progress_m"}, extra="1")
+                                         for r in rows])  # fmt: skip
+    assert tool.main([str(a), str(a)]) == 0
+    assert "only in" not in capsys.readouterr().out.split("\n", 1)[1]
+    assert tool.main([str(a), str(b)]) == 1
+    text = capsys.readouterr().out
+    assert f"1 column only in {a} (not compared): progress_m\n" in text, text
+    assert f"1 column only in {b} (not compared): extra\n" in text, text
+    assert f"{len(rows)} in both, 0 only in the first, 0 only in the second" in text
+    line = next(s for s in text.splitlines() if s.startswith("main ") and " free " in s)
+    assert line.split()[2:7] == ["6", "0", "0.00e+00", "0.00e+00", "0.00e+00"] and line.split()[7] == "-", line
+    # a file of a header alone: its columns are its header's
+    header = tmp_path / "header.csv"
+    header.write_text(a.read_text().split("\n", 1)[0] + "\n")
+    assert tool.main([str(header), str(b)]) == 1
+    text = capsys.readouterr().out
+    assert f"only in {header} (not compared): progress_m\n" in text and f"only in {b} (not compared): extra\n" in text
+
+
+def test_compare_results_shows_nan_against_a_number_as_nan(ran, tmp_path, capsys):
+    """NaN against a number counted as a differing row, yet its worst difference read 0.00e+00.
+    It is `nan`, the worst of all, with the two values; NaN against NaN (any spelling) is equal,
+    as is an infinity against itself."""
+    _, rows, _ = ran
+    tool = _tool("compare_results")
+    fa, fb = [dict(r) for r in rows], [dict(r) for r in rows]
+    d = next(i for i, r in enumerate(rows) if r["condition"] == "damping")
+    x = fa[d]["path_error_m.rms"]
+    fb[d]["path_error_m.rms"] = "nan"
+    f = next(i for i, r in enumerate(rows) if r["condition"] == "free")
+    fa[f]["path_error_m.rms"], fb[f]["path_error_m.rms"] = "nan", "NaN"
+    fa[f]["progress_m"], fb[f]["progress_m"] = "inf", "inf"
+    g = next(i for i, r in enumerate(rows) if r["condition"] == "active")
+    fb[g]["energy_J.human_work"] = "-inf"
+    a, b = _write_rows(tmp_path / "a.csv", fa), _write_rows(tmp_path / "b.csv", fb)
+    out = tool.compare(*tool.pair(a, b))
+    damping, free, active = (out["main", c] for c in ("damping", "free", "active"))
+    assert damping["differ"] == 1 and np.isnan(damping["worst"]["path_error_m.rms"])
+    assert damping["nan"] == {"path_error_m.rms": (x, "nan")}
+    assert free["differ"] == 0 and not any(free["worst"].values()) and not free["nan"]
+    assert active["differ"] == 1 and np.isnan(active["worst"]["energy_J.human_work"])
+    assert tool.main([str(a), str(b)]) == 0
+    text = capsys.readouterr().out
+    line = next(s for s in text.splitlines() if s.startswith("main ") and " damping " in s)
+    assert line.split()[2:9] == ["6", "1", "nan", "0.00e+00", "0.00e+00", "0.00e+00", "path_error_m.rms"], line
+    assert line.split()[9] == "nan" and line.endswith(f"not measured (NaN or infinity): path_error_m.rms {x} vs nan")
+    line = next(s for s in text.splitlines() if s.startswith("main ") and " active " in s)
+    assert "energy_J.human_work nan" in " ".join(line.split()) and line.endswith(" vs -inf"), line
+    line = next(s for s in text.splitlines() if s.startswith("main ") and " free " in s)
+    assert line.split()[2:] == ["6", "0", "0.00e+00", "0.00e+00", "0.00e+00", "0.00e+00", "-", "0.00e+00"], line
+
+
+def test_compare_results_keeps_the_phases_apart(ran, tmp_path, capsys):
+    """A sweep's training rows (phase `train`) and its reported ones (`main`) of one condition
+    were pooled in one line of the table: training rows that differ looked like reported ones
+    that do. Each phase has its own lines."""
+    _, rows, _ = ran
+    tool = _tool("compare_results")
+    train = [dict(r, phase="train") for r in rows]
+    moved = [dict(r, progress_m=repr(float(r["progress_m"]) * (1 + 1e-3))) for r in train]
+    a, b = _write_rows(tmp_path / "a.csv", rows + train), _write_rows(tmp_path / "b.csv", rows + moved)
+    out = tool.compare(*tool.pair(a, b))
+    assert set(out) == {(p, c) for p in ("main", "train") for c in ("free", "damping", "active")}
+    for c in ("free", "damping", "active"):
+        main = out["main", c]
+        assert main["rows"] == 6 and main["differ"] == 0 and not any(main["worst"].values())
+        assert out["train", c]["rows"] == 6 and out["train", c]["differ"] == 6
+        assert out["train", c]["worst"]["progress_m"] == pytest.approx(1e-3 / (1 + 1e-3), rel=1e-6)
+    assert tool.main([str(a), str(b)]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"^phase +condition +rows +differ ", text, re.M), text
+    assert re.search(r"^main +damping +6 +0 .* - +0\.00e\+00$", text, re.M), text
+    assert re.search(r"^train +damping +6 +6 .* progress_m +9\.99e-04$", text, re.M), text
 
 
 def test_a_report_over_one_user_calls_no_interval_rough(tmp_path):
