@@ -438,6 +438,15 @@ def test_html_and_lone_surrogates_in_uploads_are_shown_escaped_or_refused(make_l
     for sel in ("#pwn", "#pwn2", "#pwn3"):
         assert page.locator(sel).count() == 0, sel
     assert page.title() != "1"
+    # an e-mail address and web addresses in a name are shown as text, never made links
+    addresses = "mail me@example.com, see https://example.com/x or www.example.org"
+    page.locator("input[type=file]").first.set_input_files(files=[{
+        "name": "addresses.yaml", "mimeType": "application/x-yaml",
+        "buffer": re.sub(r"(?m)^name:.*$", f"name: '{addresses}'", text).encode()}])  # fmt: skip
+    wait_until(lambda: addresses in page.evaluate("document.body.innerText").replace("\u2060", ""), 10.0,
+               what="the addresses shown as text")  # fmt: skip
+    hrefs = page.evaluate("Array.from(document.querySelectorAll('a')).map(a => a.href)")
+    assert not [h for h in hrefs if "example" in h], hrefs
     page.screenshot(path=str(tmp_path / "escaped.png"))
     # a path named with a lone surrogate (a YAML escape) is refused, never saved, and breaks no websocket
     before = sorted(p.name for p in paths_dir.iterdir())

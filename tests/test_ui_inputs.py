@@ -107,6 +107,19 @@ def test_markdown_escaping_leaves_no_element_and_reads_back_literally():
     assert html.unescape(shown) == HOSTILE_NAME
 
 
+def test_markdown_escaping_breaks_every_autolink_and_reads_back_without_the_joiners():
+    """GitHub markdown (viser's page) links an e-mail address, ``www.`` and ``http(s)://`` in
+    plain text whatever their escapes; a word joiner after ``@``, ``www`` and ``http(s)`` stops
+    it, and the text reads back as given once the joiners are dropped (Chromium: test_ui_browser)."""
+    import html
+
+    name = "me@example.com, WWW.example.org or HTTPS://example.com/x (http://a.b) mailto:x@y.z"
+    escaped = guard.md(name)
+    assert re.search(r"@(?!\u2060)|www(?!\u2060)|https?:", escaped, re.I) is None
+    assert html.unescape(re.sub(r"\\(.)", r"\1", escaped)).replace("\u2060", "") == name
+    assert guard.md("base_arc v2") == "base\\_arc v2"  # names without addresses get no joiner
+
+
 def test_file_names_that_are_not_utf8_are_not_listed(tmp_path):
     from pter_lab.ui import files
 

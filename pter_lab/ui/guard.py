@@ -88,6 +88,9 @@ _HIDDEN_FORMAT = r"\u061c\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u2069\uf
 _SURROGATE_OR_CONTROL = re.compile(f"[{_SURROGATES_AND_CONTROLS}]")
 _NOT_SHOWN = re.compile(f"[{_SURROGATES_AND_CONTROLS}{_HIDDEN_FORMAT}]")
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
+_AUTOLINK = re.compile(r"@|(?i:www)(?=\\\.)|(?i:https?)(?=:)")
+"""Where GitHub markdown makes a link of plain text (an e-mail address, ``www.``, ``http://``;
+escapes do not stop it, it reads the text they stand for): a word joiner after each breaks it."""
 
 
 def hand_target(position: object, source: str = "browser", field: str = "hand gizmo") -> tuple[float, float]:
@@ -125,11 +128,12 @@ def is_clean(text: str) -> bool:
 
 def md(text: object, limit: int = MAX_TEXT) -> str:
     """A user-provided string for viser markdown: cleaned (:func:`clean_text`), HTML escaped
-    (``<b>`` shows as ``<b>``, no element is made) and markdown punctuation backslash-escaped,
-    so it reads literally."""
+    (``<b>`` shows as ``<b>``, no element is made), markdown punctuation backslash-escaped and
+    a word joiner put in every e-mail address and web address (:data:`_AUTOLINK`), so it reads
+    literally and makes no link."""
     s = clean_text(text, limit).replace("\n", " ")
     s = html.escape(s, quote=True)
-    return _MD_SPECIAL.sub(r"\\\1", s)
+    return _AUTOLINK.sub("\\g<0>\u2060", _MD_SPECIAL.sub(r"\\\1", s))
 
 
 @dataclass
