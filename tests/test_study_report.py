@@ -386,6 +386,22 @@ def test_compare_results_shows_nan_against_a_number_as_nan(ran, tmp_path, capsys
     assert line.split()[2:] == ["6", "0", "0.00e+00", "0.00e+00", "0.00e+00", "0.00e+00", "-", "0.00e+00"], line
 
 
+def test_compare_results_takes_one_number_written_two_ways_as_the_same(ran, tmp_path):
+    """`1.0` against `1` (another writer's spelling) counted as a differing row whose worst
+    difference was 0 and that named no column: the same number is the same cell."""
+    _, rows, _ = ran
+    tool = _tool("compare_results")
+    fa, fb = [dict(r) for r in rows], [dict(r) for r in rows]
+    d = next(i for i, r in enumerate(rows) if r["condition"] == "damping")
+    fa[d]["path_error_m.rms"], fb[d]["path_error_m.rms"] = "0.0125", "1.25e-2"
+    fa[d]["progress_m"], fb[d]["progress_m"] = "1.0", "1"
+    out = tool.compare(*tool.pair(_write_rows(tmp_path / "a.csv", fa), _write_rows(tmp_path / "b.csv", fb)))
+    assert out["main", "damping"]["differ"] == 0 and not any(out["main", "damping"]["worst"].values())
+    fb[d]["progress_m"] = "1.5"  # a real difference still counts, and names its column
+    out = tool.compare(*tool.pair(_write_rows(tmp_path / "a.csv", fa), _write_rows(tmp_path / "c.csv", fb)))
+    assert out["main", "damping"]["differ"] == 1 and out["main", "damping"]["worst"]["progress_m"] > 0.3
+
+
 def test_compare_results_keeps_the_phases_apart(ran, tmp_path, capsys):
     """A sweep's training rows (phase `train`) and its reported ones (`main`) of one condition
     were pooled in one line of the table: training rows that differ looked like reported ones

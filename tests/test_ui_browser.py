@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import shlex
 import signal
 import subprocess
 import sys
@@ -348,7 +349,11 @@ def test_record_a_live_drag_and_replay_it(make_lab, page_on, paths_dir, tmp_path
     page.screenshot(path=str(tmp_path / "recorded.png"))
     from pter_lab.cli import main
 
-    assert main(["run", str(file)]) == 0  # `pter-lab run` replays it
+    # the panel shows the replay command as code: copied from the page, it runs as it is
+    shown = page.locator("code", has_text="pter-lab run").first.inner_text(timeout=5_000)
+    args = shlex.split(shown)
+    assert args[:2] == ["pter-lab", "run"] and Path(args[2]) == file and len(args) == 3, shown
+    assert main(args[1:]) == 0  # `pter-lab run` replays it
     from pter_lab.scenario import Scenario
 
     sc = Scenario.from_yaml(file)

@@ -120,6 +120,20 @@ def test_markdown_escaping_breaks_every_autolink_and_reads_back_without_the_join
     assert guard.md("base_arc v2") == "base\\_arc v2"  # names without addresses get no joiner
 
 
+def test_a_code_span_shows_a_path_or_command_literally_and_copies_as_it_is():
+    import markdown_it  # markdown-it-py: installed with viser (through rich)
+
+    render = markdown_it.MarkdownIt("commonmark").render
+    for text in ("pter-lab run /srv/www.lab/me@x/http:/a b.yaml", "a`b``c", "`edge`", "<b id=pwn>x</b> *y*"):
+        out = render(guard.md_code(text))
+        assert out.count("<code>") == 1 and "<b" not in out and "<em>" not in out, out
+        inner = out[out.index("<code>") + 6:out.index("</code>")]
+        import html
+
+        assert html.unescape(inner).strip() == text.strip(), (text, inner)
+    assert "\u2060" not in guard.md_code("www.example.org me@example.org")
+
+
 def test_file_names_that_are_not_utf8_are_not_listed(tmp_path):
     from pter_lab.ui import files
 

@@ -470,23 +470,27 @@ def test_the_parameters_folder_says_what_the_law_runs_at(make_lab):
     reads the running law's values: a value taken, one a box's minimum held (0 typed first on
     the way to a fraction), and one refused (put back) each show as the law has them."""
     from pter_lab.control import make_law
-    from pter_lab.ui.panels import running_words
+    from pter_lab.ui.panels import param_label, running_words
 
     lab = make_lab(law="force")
     readout = lab.panel.params_running
     with _page(lab) as page:
         tc = lab.panel.param_handles["time_constant"]
-        wait_until(lambda: "time constant 0.003 s" in readout.content, 10.0, what="the default shown")
-        for sent, shown in ((0.25, "0.25"), (0.0, "0.001"), (5.0, "0.001"), (0.9, "0.9")):
+        wait_until(lambda: "time constant (s) = 0.003 ·" in readout.content, 10.0, what="the default shown")
+        for sent, shown in ((0.25, "0.25"), (0.0, "0.001"), (5.0, "0.001"), (0.12345, "0.12345")):
             page.send(_update(tc._impl.uuid, sent))
-            wait_until(lambda s=shown: f"time constant {s} s" in readout.content, 10.0, what=f"{shown} shown")
+            wait_until(lambda s=shown: f"time constant (s) = {s} ·" in readout.content, 10.0, what=f"{shown} shown")
             assert lab.runner.snapshot.session.law.p["time_constant"] == float(shown)
-        assert readout.content.startswith("*running:* ") and "speed -1" in readout.content
+        assert readout.content.startswith("*running:* ") and "speed (m/\u2060s) = -1" in readout.content
     s = lab.runner.snapshot.session
-    for name in LAWS:
+    for name in LAWS:  # every parameter, named as its slider is, with its value, in the law's order
         law = make_law(name, s.device, s.path, None, "cone", s.dt)
-        words = running_words(law)
-        assert all(f" {float(v):.4g}" in words for v in law.p.values()), (name, words)
+        cls = type(law)
+        items = running_words(law).removeprefix("*running:* ").split(" · ")
+        if not cls.params:
+            assert items == ["no parameters"]
+            continue
+        assert items == [f"{param_label(name, q.name, q.unit)} = {float(law.p[q.name]):.6g}" for q in cls.params]
 
 
 def test_a_flood_of_refused_updates_is_said_ten_times_and_an_upload_button_takes_none(make_lab, capfd):

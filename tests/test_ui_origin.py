@@ -82,9 +82,30 @@ def test_allowed_origins_are_taken_from_any_address_and_checked_as_origins():
     assert check_allowed(None) == () and check_allowed(["http://a.b"]) == ("http://a.b",)
 
 
-def test_this_machines_own_name_is_taken():
+def test_this_machines_own_name_and_the_name_it_listens_on_are_taken():
     name = socket.gethostname().lower()
     assert OriginPolicy().problem(f"http://{name}:8080", f"{name}:8080") is None
+    # serve --host NAME prints http://NAME:PORT/: a name of /etc/hosts, say, that the user chose
+    assert OriginPolicy().problem("http://labhost:8080", "labhost:8080") is not None
+    assert OriginPolicy(host="LabHost").problem("http://labhost:8080", "labhost:8080") is None
+    for host in ("0.0.0.0", "::", "127.0.0.1"):  # an address adds no name
+        assert OriginPolicy(host=host).names == OriginPolicy().names
+    assert "not this machine's" in OriginPolicy().problem("http://localhost.:8080", "localhost.:8080")
+
+
+def test_allowed_origins_take_underscores_and_one_origin_given_as_text():
+    assert check_allowed("http://pter_lab:8080") == ("http://pter_lab:8080",)  # a container's service name
+    assert OriginPolicy("http://pter_lab:8080").problem("http://pter_lab:8080", "127.0.0.1:8080") is None
+
+
+def test_a_viser_that_does_not_take_the_check_stops_the_lab_from_starting(monkeypatch, paths_dir):
+    import contextlib
+
+    import pter_lab.ui.app as app
+
+    monkeypatch.setattr(app, "origin_checked", lambda policy: contextlib.nullcontext(policy))
+    with pytest.raises(RuntimeError, match="did not take the page-origin check"):
+        app.Lab(port=0, law="free", paths_dir=paths_dir)
 
 
 class _Request:

@@ -174,11 +174,9 @@ def _rank(d: float) -> tuple[bool, float]:
 
 
 def _same(x: str, y: str) -> bool:
-    """Two cells alike: the same text, or two NaNs."""
-    if x == y:
-        return True
-    a, b = _num(x), _num(y)
-    return a is not None and b is not None and math.isnan(a) and math.isnan(b)
+    """Two cells alike: the same text, or the same number however written (``1.0`` and ``1``;
+    two NaNs) — as :func:`_rel` measures them, so a row that differs names a column."""
+    return _rel(x, y) == 0.0
 
 
 def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> dict[tuple[str, str], dict]:

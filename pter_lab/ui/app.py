@@ -157,7 +157,7 @@ class Lab:
     ) -> None:
         from pter_lab.replay import load_replay
 
-        self.origins = OriginPolicy(allow_origins)
+        self.origins = OriginPolicy(allow_origins, host=host)
         """Which pages may connect (the lab's own, ``allow_origins``); counts the refused."""
 
         replay_run = load_replay(replay) if replay is not None else None  # bad files fail before the server starts
@@ -216,6 +216,7 @@ class Lab:
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         if not self.origins.installed:  # a viser that starts its server otherwise: refuse to run unguarded
             self.server.stop()
+            self.runner.stop()
             raise RuntimeError("pter-lab: viser's server did not take the page-origin check (pter_lab.ui.origin); "
                                "this viser is not the 1.1.1 the lab was built for")  # fmt: skip
         self.host = host

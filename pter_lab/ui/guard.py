@@ -136,6 +136,16 @@ def md(text: object, limit: int = MAX_TEXT) -> str:
     return _AUTOLINK.sub("\\g<0>\u2060", _MD_SPECIAL.sub(r"\\\1", s))
 
 
+def md_code(text: object, limit: int = MAX_TEXT) -> str:
+    """A user-provided string (a file path, a command) for viser markdown as a code span: shown
+    literally and copied as it is — no element, no link, no joiner (:func:`md`) — cleaned
+    (:func:`clean_text`); a fence longer than any run of backticks in it."""
+    s = clean_text(text, limit).replace("\n", " ")
+    fence = "`" * (max(map(len, re.findall(r"`+", s)), default=0) + 1)
+    pad = " " if s[:1] in ("`", " ") or s[-1:] in ("`", " ") else ""
+    return f"{fence}{pad}{s}{pad}{fence}"
+
+
 @dataclass
 class _Transfer:
     client_id: int
@@ -768,5 +778,5 @@ def _install_reader() -> None:
 
 
 __all__ = ["MAX_CAMERA_M", "MAX_IMAGE_PX", "MAX_TARGET_M", "MessageGuard", "UnreadableMessage", "UploadGuard",
-           "camera_problem", "clamp_to_range", "clean_text", "hand_target", "input_label", "is_clean", "md",
+           "camera_problem", "clamp_to_range", "clean_text", "hand_target", "input_label", "is_clean", "md", "md_code",
            "read_message"]

@@ -76,14 +76,15 @@ def _split(origin: str) -> tuple[str, str, int] | None:
     return scheme, parts.hostname.lower(), port if port is not None else _DEFAULT_PORT[scheme]
 
 
-_LABEL = re.compile(r"(?!-)[a-z0-9-]{1,63}(?<!-)")
+_LABEL = re.compile(r"(?!-)[a-z0-9_-]{1,63}(?<!-)")  # (``_``: a container's service name, e.g. pter_lab)
 
 
 def _is_host(host: str | None) -> bool:
-    """An IP address or a DNS name of letters, digits and hyphens (no ``*``, spaces, escapes)."""
+    """An IP address or a name of letters, digits, hyphens and underscores (no ``*``, spaces, escapes)."""
     if not host:
         return False
-    return _is_address(host) or all(_LABEL.fullmatch(label) for label in host.lower().split("."))
+    name = host.lower().removesuffix(".")  # (``localhost.``: a name in its absolute form)
+    return _is_address(host) or all(_LABEL.fullmatch(label) for label in name.split("."))
 
 
 def _host_header(host: str, default_port: int) -> tuple[str, int] | None:
@@ -100,10 +101,14 @@ def _host_header(host: str, default_port: int) -> tuple[str, int] | None:
     return parts.hostname.lower(), port if port is not None else default_port
 
 
-def _own_names() -> frozenset[str]:
+def _own_names(bound: str | None = None) -> frozenset[str]:
+    """``localhost``, this machine's name, and the name the lab was told to listen on (``--host``
+    NAME: the user chose it, and ``serve`` checked that it is this machine's)."""
     names = {"localhost"}
     with contextlib.suppress(OSError):
         names.add(socket.gethostname().lower())
+    if bound and not _is_address(bound.strip("[]")) and _is_host(bound):
+        names.add(bound.lower())
     return frozenset(names)
 
 
@@ -121,6 +126,8 @@ def check_allowed(origins: Iterable[object] | None) -> tuple[str, ...]:
     Raises:
         InputError: one that is not an origin (a path, a query, ``*``, another scheme).
     """
+    if isinstance(origins, str):  # (one origin, not a sequence of them: its letters are no origins)
+        origins = [origins]
     out = []
     for o in origins or ():
         if _split(o) is None:  # type: ignore[arg-type]
@@ -136,11 +143,12 @@ class OriginPolicy:
     Args:
         allowed: origins admitted whatever the address (checked by :func:`check_allowed`).
         say: where a refusal is written (a line; default: the console's stderr).
+        host: the ``--host`` the lab listens on; a name there is one of this machine's.
     """
 
-    def __init__(self, allowed: Sequence[str] = (), say=None) -> None:
+    def __init__(self, allowed: Sequence[str] = (), say=None, host: str | None = None) -> None:
         self.allowed = frozenset(_split(o) for o in check_allowed(allowed))
-        self.names = _own_names()
+        self.names = _own_names(host)
         self.refused = 0
         """Handshakes refused so far."""
         self._said: set[str] = set()
@@ -172,8 +180,8 @@ class OriginPolicy:
     def process_request(self, connection, request):
         """A ``process_request`` for websockets: 403 for a refused websocket handshake (one
         with two ``Origin`` or ``Host`` headers too: a browser sends one of each), else None."""
-        upgrade = request.headers.get_all("Upgrade")
-        if not any(u.strip().lower() == "websocket" for u in upgrade):
+        upgrade = ",".join(request.headers.get_all("Upgrade")).lower()
+        if "websocket" not in upgrade:  # (any spelling websockets might take as a handshake is checked)
             return None
         origins, hosts = request.headers.get_all("Origin"), request.headers.get_all("Host")
         origin = origins[0] if len(origins) == 1 else None

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import re
+import shlex
 import threading
 import time
 from pathlib import Path
@@ -39,7 +40,7 @@ from pter_lab.errors import InputError
 from pter_lab.paths import path_from_dict, spline_through, workspace_problems
 from pter_lab.ui import files
 from pter_lab.ui.files import DEFAULT_PATH_NAME, DEFAULT_RECORDING_NAME
-from pter_lab.ui.guard import clean_text, hand_target, is_clean, md
+from pter_lab.ui.guard import clean_text, hand_target, is_clean, md, md_code
 from pter_lab.ui.keys import Transport
 from pter_lab.ui.plots import ACT_LABELS, Plots
 from pter_lab.ui.realtime import recording_limit_s
@@ -825,7 +826,8 @@ class Panel:
         self.pending_recording = None
         self.btn_rec_retry.visible = False
         rel = file.name if file.parent.name == "" else f"{file.parent.name}/{file.name}"
-        self.rec_info.content = f"saved **{md(rel)}** ({rec.end_t:.1f} s) — replay: pter-lab run {md(file, 400)}"
+        command = md_code(f"pter-lab run {shlex.quote(str(file))}", 400)  # (a code span: copied as it is)
+        self.rec_info.content = f"saved **{md(rel)}** ({rec.end_t:.1f} s) — replay: {command}"
         self.refresh_lists()
         notify_ok(client, "Recording saved", f"{rel}: replay it with pter-lab run")
 
@@ -953,13 +955,12 @@ MANUAL_ACTUATORS = ("brake1", "brake2", "clutch_direct", "clutch_inverting")
 
 
 def running_words(law) -> str:
-    """The running law's parameters in one line (``*running:* time constant 0.003 s · …``): a
-    box of viser 1.1.1's page can show a value its page never sent (docs/browser.md), so the
-    panel says what the law runs at."""
-    p = law.p
-    parts = [f"{WORDS.get(q.name, q.name.replace('_', ' '))} {float(p[q.name]):.4g}"
-             + ("" if q.unit is None or q.unit in NOT_UNITS else f" {q.unit}")
-             for q in type(law).params if q.name in p]  # fmt: skip
+    """The running law's parameters in one line, each named as its slider is
+    (:func:`param_label`): ``*running:* time constant (s) = 0.003 · …``. A box of viser 1.1.1's
+    page can show a value its page never sent (docs/browser.md), so the panel says what the
+    law runs at (the server's copy of it, which the physics builds the same law from)."""
+    cls, p = type(law), law.p
+    parts = [f"{param_label(cls.name, q.name, q.unit)} = {float(p[q.name]):.6g}" for q in cls.params if q.name in p]
     return "*running:* " + (" · ".join(parts) if parts else "no parameters")
 
 

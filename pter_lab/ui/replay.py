@@ -133,9 +133,9 @@ class ReplayPlayer:
             self._quiet = False
         for h in (self.slider, self.btn_play, self.speed_dd, self.btn_back, self.btn_fwd, self.btn_live):
             h.disabled = False
-        from pter_lab.ui.guard import md
+        from pter_lab.ui.guard import md_code
 
-        self.info.content = (f"**replaying** {md(replay.source, 200)} ({replay.kind}, {replay.n} rows, "
+        self.info.content = (f"**replaying** {md_code(replay.source, 200)} ({replay.kind}, {replay.n} rows, "
                              f"{replay.duration:.2f} s)")  # fmt: skip
         self.lab.scene.set_path(replay.path)
 
