@@ -90,7 +90,10 @@ def test_this_machines_own_name_and_the_name_it_listens_on_are_taken():
     assert OriginPolicy(host="LabHost").problem("http://labhost:8080", "labhost:8080") is None
     for host in ("0.0.0.0", "::", "127.0.0.1"):  # an address adds no name
         assert OriginPolicy(host=host).names == OriginPolicy().names
-    assert "not this machine's" in OriginPolicy().problem("http://localhost.:8080", "localhost.:8080")
+    for name in ("localhost.", "lab.localhost", "LAB.localhost."):  # browsers resolve these themselves
+        assert OriginPolicy().problem(f"http://{name}:8080", f"{name}:8080") is None, name
+    assert "not this machine's" in OriginPolicy().problem("http://localhost.evil.example:8080",
+                                                          "localhost.evil.example:8080")  # fmt: skip
 
 
 def test_allowed_origins_take_underscores_and_one_origin_given_as_text():
@@ -275,4 +278,58 @@ def test_a_page_of_another_origin_in_chromium_cannot_open_the_labs_websocket(mak
         assert client.client_id not in before and lab.origins.refused == 1
     finally:
         other.close()
+        site.shutdown()
+
+
+def test_a_page_address_with_a_query_is_sent_to_the_bare_page(make_lab):
+    """viser's page takes ?websocket= and ?playbackPath= from its address (another server, a
+    stranger's file); the lab's page takes no query: 303 to "/" (never to the path given)."""
+    lab = make_lab()
+    for path in ("/?playbackPath=data:x", "/index.html?websocket=ws://e.example:1", "//evil.example?x=1"):
+        with socket.create_connection(("127.0.0.1", lab.port), timeout=10) as s:
+            s.sendall(f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{lab.port}\r\n\r\n".encode())
+            head = s.recv(4096).split(b"\r\n\r\n")[0].decode()
+        assert head.startswith("HTTP/1.1 303") and "\r\nLocation: /\r\n" in head, (path, head)
+        assert "connect-src 'self' blob: data:" in head and "X-Frame-Options: DENY" in head
+    with socket.create_connection(("127.0.0.1", lab.port), timeout=10) as s:  # too long a name: 404, not 500
+        s.sendall(f"GET /{'a' * 300} HTTP/1.1\r\nHost: 127.0.0.1:{lab.port}\r\n\r\n".encode())
+        assert s.recv(64).startswith(b"HTTP/1.1 404")
+
+
+@pytest.mark.browser
+def test_a_link_that_points_the_labs_page_at_a_strangers_file_runs_nothing(make_lab, browser, tmp_path):
+    """A foreign page sends the tab to the lab's page with ?playbackPath=data:… holding a
+    stranger's script (viser's page would play it in the lab's origin, where its websocket is
+    the lab's own): the lab sends the tab to "/", and the script never runs."""
+    import base64
+
+    import viser
+    from viser import _messages
+
+    lab = make_lab()
+    js = (f"window.__pwn = 'ran'; const ws = new WebSocket('ws://127.0.0.1:{lab.port}/', "
+          f"['viser-v{viser.__version__}']); ws.onopen = () => {{ window.__pwn = 'open'; }};")  # fmt: skip
+    maker = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        rec = maker.get_scene_serializer()
+        maker._websock_server.queue_message(_messages.RunJavascriptMessage(source=js))
+        rec.insert_sleep(0.5)
+        data = base64.b64encode(rec.serialize()).decode()
+    finally:
+        maker.stop()
+    (tmp_path / "link.html").write_text(
+        f"<script>location.href = 'http://127.0.0.1:{lab.port}/?playbackPath=' + "
+        f"encodeURIComponent('data:application/octet-stream;base64,{data}');</script>", encoding="utf-8")  # fmt: skip
+    site = http.server.ThreadingHTTPServer(("127.0.0.1", 0),
+                                           lambda *a, **kw: _Quiet(*a, directory=str(tmp_path), **kw))  # fmt: skip
+    threading.Thread(target=site.serve_forever, name="a stranger's site", daemon=True).start()
+    page = browser.new_page()
+    try:
+        page.goto(f"http://127.0.0.1:{site.server_address[1]}/link.html")
+        page.wait_for_url(lab.url, timeout=20_000)  # sent to the bare page
+        page.get_by_text("Connected").first.wait_for(timeout=20_000)  # the lab's own page, connected
+        time.sleep(2.0)
+        assert page.evaluate("window.__pwn || null") is None
+    finally:
+        page.close()
         site.shutdown()

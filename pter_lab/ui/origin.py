@@ -10,7 +10,7 @@ read the session. The lab's server therefore accepts a handshake only when
 - its ``Origin`` is one named with ``--allow-origin`` (a reverse proxy, a forwarded port); or
 - its ``Origin`` is ``http://`` and the address the request was sent to (the ``Host``
   header, port 80 when it names none, as for any ``ws://`` request: the lab's own page), and
-  that address is an IP address, ``localhost`` or this machine's own name. A domain name is
+  that address is an IP address, ``localhost`` (or a name under it) or this machine's own name. A domain name is
   not enough by itself: a stranger's DNS can point theirs at 127.0.0.1 after their page has
   loaded (DNS rebinding), and their page would then be "the lab's own". The lab serves no
   HTTPS, so an ``https://`` page is a proxy's (or another server's on the same host) and needs
@@ -19,8 +19,11 @@ read the session. The lab's server therefore accepts a handshake only when
 Everything else is answered ``403 Forbidden`` before viser sees the connection (so is a
 handshake with two ``Origin`` or two ``Host`` headers, which no browser sends), and the console
 names the refused origin (each once, at most :data:`SAID_PER_WINDOW` a minute). The lab's page
-and files are served with ``X-Frame-Options: DENY``: another site cannot show the lab in a
-frame of its own page (where the frame *is* the lab's page) and trick clicks into it.
+and files are served with ``X-Frame-Options: DENY`` and :data:`CSP`: another site cannot show
+the lab in a frame of its own page (where the frame *is* the lab's page) and trick clicks into
+it. A page address with a query (``/?websocket=…``, ``/?playbackPath=…``: viser's page would
+connect to another server or play a file of a stranger's, whose script then runs as the lab's
+page) is sent to ``/``.
 
 The check wraps ``websockets.asyncio.server.serve`` while a :func:`checked` block starts a
 viser server (viser calls it, with its own ``process_request``, as the server starts); servers
@@ -56,6 +59,11 @@ SAID_WINDOW_S = 60.0
 named yet is named when it comes again in a later window)."""
 
 _DEFAULT_PORT = {"http": 80, "https": 443}
+
+CSP = "frame-ancestors 'none'; connect-src 'self' blob: data:"
+"""The page's Content-Security-Policy: no frame of another site's page holds it, and it opens
+connections to the lab only (viser's page loads its own wasm and images from ``data:`` and
+``blob:`` URLs)."""
 
 
 def _split(origin: str) -> tuple[str, str, int] | None:
@@ -110,6 +118,13 @@ def _own_names(bound: str | None = None) -> frozenset[str]:
     if bound and not _is_address(bound.strip("[]")) and _is_host(bound):
         names.add(bound.lower())
     return frozenset(names)
+
+
+def _is_localhost(host: str) -> bool:
+    """``localhost``, ``localhost.`` or a name under it (``lab.localhost``): browsers resolve
+    these to this machine themselves, never asking DNS, so no one can rebind them."""
+    name = host.lower().removesuffix(".")
+    return name == "localhost" or name.endswith(".localhost")
 
 
 def _is_address(host: str) -> bool:
@@ -172,7 +187,7 @@ class OriginPolicy:
         sent_to = _host_header(host, 80) if host is not None else None  # (a ws:// request's default port)
         if sent_to is None or sent_to != page[1:]:
             return "the page is not the lab's own (its origin is not the address it connects to)"
-        if not (_is_address(page[1]) or page[1] in self.names):
+        if not (_is_address(page[1]) or page[1] in self.names or _is_localhost(page[1])):
             return ("the page was reached by a name that is not this machine's; add it with "
                     "--allow-origin if it is yours")  # fmt: skip
         return None
@@ -180,8 +195,7 @@ class OriginPolicy:
     def process_request(self, connection, request):
         """A ``process_request`` for websockets: 403 for a refused websocket handshake (one
         with two ``Origin`` or ``Host`` headers too: a browser sends one of each), else None."""
-        upgrade = ",".join(request.headers.get_all("Upgrade")).lower()
-        if "websocket" not in upgrade:  # (any spelling websockets might take as a handshake is checked)
+        if not _is_upgrade(request):
             return None
         origins, hosts = request.headers.get_all("Origin"), request.headers.get_all("Host")
         origin = origins[0] if len(origins) == 1 else None
@@ -191,7 +205,7 @@ class OriginPolicy:
             why = self.problem(origin, hosts[0] if hosts else None)
         if why is None:
             return None
-        shown = repr(origin[:MAX_SHOWN]) + ("…" if len(origin) > MAX_SHOWN else "")
+        shown = repr(origin[:MAX_SHOWN]) + ("…" if len(origin) > MAX_SHOWN else "") if origin else "(no Origin)"
         now = time.monotonic()
         with self._lock:
             self.refused += 1
@@ -210,6 +224,11 @@ class OriginPolicy:
                                   "pter-lab: this page may not connect to the lab: " + why + ".\n")  # fmt: skip
 
 
+def _is_upgrade(request) -> bool:
+    """A websocket handshake, in any spelling websockets might take for one (all are checked)."""
+    return "websocket" in ",".join(request.headers.get_all("Upgrade")).lower()
+
+
 _lock = threading.Lock()
 _policy: OriginPolicy | None = None
 
@@ -219,10 +238,22 @@ def _chained(first, then):
         response = first(connection, request)
         if response is not None or then is None:
             return response
-        response = then(connection, request)
-        if response is not None:  # the lab's page and files: no other site may frame them (clickjacking)
+        if "?" in request.path and not _is_upgrade(request):
+            # viser's page reads ?websocket= (another server) and ?playbackPath= (a .viser file,
+            # a data: URL too) from its own address: a link could make it run a stranger's
+            # messages, and their script, in the lab's origin, whose websocket is then "the lab's
+            # own". The lab's page takes no query: it is sent to "/" (never to the path given:
+            # "//evil.example" would leave the lab)
+            response = connection.respond(http.HTTPStatus.SEE_OTHER, "")
+            response.headers["Location"] = "/"
+        else:
+            try:
+                response = then(connection, request)
+            except OSError:  # (viser's file lookup: a name too long for the file system)
+                response = connection.respond(http.HTTPStatus.NOT_FOUND, "NOT FOUND")
+        if response is not None:  # no other site may frame the lab (clickjacking) or point its page elsewhere
             response.headers["X-Frame-Options"] = "DENY"
-            response.headers["Content-Security-Policy"] = "frame-ancestors 'none'"
+            response.headers["Content-Security-Policy"] = CSP
         return response
 
     return process_request
@@ -257,4 +288,4 @@ def checked(policy: OriginPolicy) -> Iterator[OriginPolicy]:
             ws_server.serve, _policy = original, None
 
 
-__all__ = ["MAX_ORIGIN", "MAX_SHOWN", "OriginPolicy", "check_allowed", "checked"]
+__all__ = ["CSP", "MAX_ORIGIN", "MAX_SHOWN", "OriginPolicy", "check_allowed", "checked"]
