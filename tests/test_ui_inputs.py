@@ -120,6 +120,13 @@ def test_markdown_escaping_breaks_every_autolink_and_reads_back_without_the_join
     assert guard.md("base_arc v2") == "base\\_arc v2"  # names without addresses get no joiner
 
 
+def test_a_carriage_return_is_a_line_break_in_shown_text_and_no_part_of_a_name():
+    assert guard.clean_text("a\r\nb\rc\nd") == "a\nb\nc\nd"
+    for esc in (guard.md, guard.md_code):
+        assert "\r" not in esc("r\r\r<b>x</b>") and "\n" not in esc("r\r\r<b>x</b>")
+    assert not guard.is_clean("a\rb.yaml") and guard.is_clean("a\tb.yaml")
+
+
 def test_a_code_span_shows_a_path_or_command_literally_and_copies_as_it_is():
     import markdown_it  # markdown-it-py: installed with viser (through rich)
 

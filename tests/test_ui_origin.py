@@ -333,3 +333,47 @@ def test_a_link_that_points_the_labs_page_at_a_strangers_file_runs_nothing(make_
     finally:
         page.close()
         site.shutdown()
+
+
+_FRAME = ("<iframe srcdoc=\"<img src=x onerror=&quot;top.document.title='PWNED'&quot;>\"></iframe>")
+"""Raw HTML whose frame's script would run in the lab's origin (React runs no handler written
+into the markdown itself; a srcdoc frame is a document of its own, of the lab's origin)."""
+
+
+@pytest.mark.browser
+def test_a_file_name_holding_carriage_returns_stays_in_its_code_span(make_lab, browser, tmp_path):
+    """``\r\r`` ended the code span a replayed file is named in (markdown ends a line at
+    ``\r``), and the rest of the name was raw HTML: a frame whose script ran in the lab's origin."""
+    import shutil
+
+    f = tmp_path / ("r\r\r" + _FRAME.replace("/", "") + ".yaml")
+    shutil.copy(REPO / "scenarios" / "free_drag.yaml", f)
+    text = f.read_text().replace("path: ../paths/", f"path: {REPO / 'paths'}/")
+    f.write_text(text)
+    lab = make_lab(replay=f)
+    page = browser.new_page()
+    try:
+        page.goto(lab.url)
+        page.get_by_text("replaying").first.wait_for(timeout=30_000)
+        time.sleep(2.0)
+        assert page.title() != "PWNED" and page.locator("iframe").count() == 0
+        assert "\r" not in lab.replay.info.content
+    finally:
+        page.close()
+
+
+@pytest.mark.browser
+def test_html_that_slips_into_the_page_runs_no_script(make_lab, page_on):
+    """Defence in depth: the page's CSP runs viser's own script only, so raw HTML put into the
+    panel (here by the server itself, as an escaping slip would) runs nothing; the page's own
+    script (its frame-rate readout, sent with viser's RunJavascript) still runs."""
+    from pter_lab.ui.origin import page_csp
+
+    assert "script-src 'sha256-" in page_csp() and "'strict-dynamic'" in page_csp()
+    lab = make_lab()
+    page, _ = page_on(lab)
+    lab.panel.law_doc.content = "SLIP " + _FRAME
+    page.get_by_text("SLIP").first.wait_for(timeout=10_000)
+    time.sleep(2.0)
+    assert page.title() != "PWNED"
+    wait_until(lambda: lab.panel.slowest_page_fps() is not None, 20.0, what="the page's own script to report its fps")

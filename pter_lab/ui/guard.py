@@ -85,7 +85,8 @@ _SURROGATES_AND_CONTROLS = r"\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f"
 # overrides and isolates, zero-width characters): shown text loses them too, so that a name
 # cannot pose as another
 _HIDDEN_FORMAT = r"\u061c\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u2069\ufeff"
-_SURROGATE_OR_CONTROL = re.compile(f"[{_SURROGATES_AND_CONTROLS}]")
+_SURROGATE_OR_CONTROL = re.compile(f"[{_SURROGATES_AND_CONTROLS}\r]")  # (shown text breaks lines at \n only)
+_LINE_BREAK = re.compile(r"\r\n?")
 _NOT_SHOWN = re.compile(f"[{_SURROGATES_AND_CONTROLS}{_HIDDEN_FORMAT}]")
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
 _AUTOLINK = re.compile(r"@|(?i:www)(?=\\\.)|(?i:https?)(?=:)")
@@ -111,18 +112,20 @@ def hand_target(position: object, source: str = "browser", field: str = "hand gi
 
 
 def clean_text(text: object, limit: int = MAX_TEXT) -> str:
-    """``text`` made safe to send to a browser: lone surrogates, control characters (other
-    than tab and newline) and bidirectional or zero-width format characters become U+FFFD, and
-    it is cut to ``limit`` characters (``…`` marks a cut)."""
+    """``text`` made safe to send to a browser: a line break is ``\n`` (``\r\n`` and a lone
+    ``\r`` too: markdown ends a line at each, so ``\r\r`` would end a code span), lone
+    surrogates, other control characters (tab aside) and bidirectional or zero-width format
+    characters become U+FFFD, and it is cut to ``limit`` characters (``…`` marks a cut)."""
     s = text if isinstance(text, str) else str(text)
     if len(s) > 4 * limit:  # bound the work before the regex
         s = s[: 4 * limit]
-    s = _NOT_SHOWN.sub("\ufffd", s)
+    s = _NOT_SHOWN.sub("\ufffd", _LINE_BREAK.sub("\n", s))  # (markdown ends a line at \r too)
     return s if len(s) <= limit else s[: limit - 1] + "…"
 
 
 def is_clean(text: str) -> bool:
-    """Whether ``text`` encodes as UTF-8 (no lone surrogates) and holds no control characters."""
+    """Whether ``text`` encodes as UTF-8 (no lone surrogates) and holds no control characters
+    other than tab and ``\n`` (a ``\r`` neither: what :func:`clean_text` gives is clean)."""
     return _SURROGATE_OR_CONTROL.search(text) is None
 
 

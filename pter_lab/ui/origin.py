@@ -19,7 +19,7 @@ read the session. The lab's server therefore accepts a handshake only when
 Everything else is answered ``403 Forbidden`` before viser sees the connection (so is a
 handshake with two ``Origin`` or two ``Host`` headers, which no browser sends), and the console
 names the refused origin (each once, at most :data:`SAID_PER_WINDOW` a minute). The lab's page
-and files are served with ``X-Frame-Options: DENY`` and :data:`CSP`: another site cannot show
+and files are served with ``X-Frame-Options: DENY`` and :func:`page_csp`: another site cannot show
 the lab in a frame of its own page (where the frame *is* the lab's page) and trick clicks into
 it. A page address with a query (``/?websocket=…``, ``/?playbackPath=…``: viser's page would
 connect to another server or play a file of a stranger's, whose script then runs as the lab's
@@ -32,7 +32,9 @@ started elsewhere are not touched.
 
 from __future__ import annotations
 
+import base64
 import contextlib
+import hashlib
 import http
 import ipaddress
 import math
@@ -42,6 +44,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
 from urllib.parse import urlsplit
 
 from pter_lab.errors import InputError
@@ -60,10 +63,32 @@ named yet is named when it comes again in a later window)."""
 
 _DEFAULT_PORT = {"http": 80, "https": 443}
 
-CSP = "frame-ancestors 'none'; connect-src 'self' blob: data:"
-"""The page's Content-Security-Policy: no frame of another site's page holds it, and it opens
-connections to the lab only (viser's page loads its own wasm and images from ``data:`` and
-``blob:`` URLs)."""
+_CSP = "frame-ancestors 'none'; connect-src 'self' blob: data:; object-src 'none'; base-uri 'none'"
+
+
+def page_csp(index: Path | None = None) -> str:
+    """The page's Content-Security-Policy: no frame of another site's page holds it; it opens
+    connections to the lab only (viser's page loads its own wasm and images from ``data:`` and
+    ``blob:`` URLs); and it runs viser's one inline script (by its SHA-256; ``'strict-dynamic'``
+    lets that script load the rest) and no other, so that text slipping into the page as HTML
+    runs nothing. ``'unsafe-eval'``: viser runs the lab's page script with ``new Function``.
+
+    ``index``: the page viser serves (default: viser's ``client/build/index.html``); without one
+    inline script there, no ``script-src`` is set.
+    """
+    if index is None:
+        import viser
+
+        index = Path(viser.__file__).parent / "client" / "build" / "index.html"
+    try:
+        bodies = re.findall(r"<script[^>]*>(.*?)</script>", index.read_text(encoding="utf-8"), re.S)
+    except (OSError, UnicodeDecodeError):
+        bodies = []
+    if len(bodies) != 1:
+        return _CSP
+    digest = base64.b64encode(hashlib.sha256(bodies[0].encode("utf-8")).digest()).decode("ascii")
+    return (f"{_CSP}; script-src 'sha256-{digest}' 'strict-dynamic' 'unsafe-eval' 'wasm-unsafe-eval'; "
+            "worker-src 'self' blob:")
 
 
 def _split(origin: str) -> tuple[str, str, int] | None:
@@ -234,6 +259,8 @@ _policy: OriginPolicy | None = None
 
 
 def _chained(first, then):
+    csp = page_csp()
+
     def process_request(connection, request):
         response = first(connection, request)
         if response is not None or then is None:
@@ -253,7 +280,7 @@ def _chained(first, then):
                 response = connection.respond(http.HTTPStatus.NOT_FOUND, "NOT FOUND")
         if response is not None:  # no other site may frame the lab (clickjacking) or point its page elsewhere
             response.headers["X-Frame-Options"] = "DENY"
-            response.headers["Content-Security-Policy"] = CSP
+            response.headers["Content-Security-Policy"] = csp
         return response
 
     return process_request
@@ -288,4 +315,4 @@ def checked(policy: OriginPolicy) -> Iterator[OriginPolicy]:
             ws_server.serve, _policy = original, None
 
 
-__all__ = ["CSP", "MAX_ORIGIN", "MAX_SHOWN", "OriginPolicy", "check_allowed", "checked"]
+__all__ = ["MAX_ORIGIN", "MAX_SHOWN", "OriginPolicy", "check_allowed", "checked"]
