@@ -148,6 +148,8 @@ def test_file_names_that_are_not_utf8_are_not_listed(tmp_path):
     bad = os.path.join(os.fsencode(tmp_path), b"\xff\xfe.yaml")
     with open(bad, "w") as fh:
         fh.write("x: 1\n")
+    for disguised in ("square\u202elmay.txt.yaml", "ci\u200brcle.yaml", "a\rb.yaml"):  # shows as another name
+        (tmp_path / disguised).write_text("x: 1\n")
     names = files.list_yaml(tmp_path)
     assert names == ["good.yaml"]
     msgpack.packb(names)

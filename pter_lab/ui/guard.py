@@ -85,8 +85,10 @@ _SURROGATES_AND_CONTROLS = r"\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f"
 # overrides and isolates, zero-width characters): shown text loses them too, so that a name
 # cannot pose as another
 _HIDDEN_FORMAT = r"\u061c\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u2069\ufeff"
-_SURROGATE_OR_CONTROL = re.compile(f"[{_SURROGATES_AND_CONTROLS}\r]")  # (shown text breaks lines at \n only)
+_SURROGATE_OR_CONTROL = re.compile(f"[{_SURROGATES_AND_CONTROLS}\r{_HIDDEN_FORMAT}]")  # (is_clean)
 _LINE_BREAK = re.compile(r"\r\n?")
+PLAIN = "valid UTF-8, no control character but tab, no invisible format character such as U+202E"
+"""What :func:`is_clean` asks of a name, in words."""
 _NOT_SHOWN = re.compile(f"[{_SURROGATES_AND_CONTROLS}{_HIDDEN_FORMAT}]")
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
 _AUTOLINK = re.compile(r"@|(?i:www)(?=\\\.)|(?i:https?)(?=:)")
@@ -125,7 +127,9 @@ def clean_text(text: object, limit: int = MAX_TEXT) -> str:
 
 def is_clean(text: str) -> bool:
     """Whether ``text`` encodes as UTF-8 (no lone surrogates) and holds no control characters
-    other than tab and ``\n`` (a ``\r`` neither: what :func:`clean_text` gives is clean)."""
+    other than tab and ``\n`` (a ``\r`` neither) and no invisible format character (a file
+    named ``square\u202elmay.txt.yaml`` shows as another name): what :func:`clean_text`
+    gives is clean."""
     return _SURROGATE_OR_CONTROL.search(text) is None
 
 
@@ -252,7 +256,7 @@ class UploadGuard:
         elif parts > max(1, size):
             problem = f"upload {name}: found {parts} parts for {size} bytes, expected at most one part per byte"
         elif not is_clean(raw):
-            problem = f"upload {name}: found a file name that is not valid UTF-8 text, expected a plain file name"
+            problem = f"upload {name}: found a file name that is not plain text, expected a plain file name ({PLAIN})"
         with self._lock:
             if problem is None and len(self._transfers) >= self.max_in_flight:
                 problem = (f"upload {name}: found {len(self._transfers)} uploads in progress, expected at most "

@@ -40,7 +40,7 @@ from pter_lab.errors import InputError
 from pter_lab.paths import path_from_dict, spline_through, workspace_problems
 from pter_lab.ui import files
 from pter_lab.ui.files import DEFAULT_PATH_NAME, DEFAULT_RECORDING_NAME
-from pter_lab.ui.guard import clean_text, hand_target, is_clean, md, md_code
+from pter_lab.ui.guard import PLAIN, clean_text, hand_target, is_clean, md, md_code
 from pter_lab.ui.keys import Transport
 from pter_lab.ui.plots import ACT_LABELS, Plots
 from pter_lab.ui.realtime import recording_limit_s
@@ -577,8 +577,8 @@ class Panel:
         name = clean_text(up.name or "upload.yaml", MAX_NAME_CHARS)
         try:
             if not is_clean(up.name or ""):
-                raise InputError(f"upload {name}", "", "a file name that is not valid UTF-8 text",
-                                 "a plain file name")  # fmt: skip
+                raise InputError(f"upload {name}", "", "a file name that is not plain text",
+                                 f"a plain file name ({PLAIN})")  # fmt: skip
             if len(up.content) > files.MAX_UPLOAD_BYTES:
                 raise InputError(f"upload {name}", "", f"{len(up.content)} bytes",
                                  f"a path file of at most {files.MAX_UPLOAD_BYTES // 1024} KB")  # fmt: skip
