@@ -391,7 +391,8 @@ def test_hostile_browser_messages_never_reach_the_physics(make_lab, page_on, tmp
     dispatch(lab, _messages.FileTransferStartUpload(up, "sur", "\ud800.yaml", "application/x-yaml", 1, len(good)),
              client)  # fmt: skip
     dispatch(lab, _messages.FileTransferPart(up, "sur", 0, good), client)
-    page.get_by_text(re.compile("not valid UTF-8")).first.wait_for(timeout=10_000)
+    refused = re.compile(r"a file name that is not plain text, expected a plain file name \(valid UTF-8")
+    page.get_by_text(refused).first.wait_for(timeout=10_000)
 
     # gizmo positions: a good one becomes the target, the bad ones are refused
     def gizmo(pos):
