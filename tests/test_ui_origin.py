@@ -126,7 +126,7 @@ class _Connection:
         return (status, text)
 
 
-def test_the_console_names_each_refused_origin_once_and_a_few_a_minute(monkeypatch):
+def test_the_console_names_each_refused_origin_once_and_a_few_a_minute():
     import pter_lab.ui.origin as origin
 
     lines: list[str] = []
@@ -138,7 +138,7 @@ def test_the_console_names_each_refused_origin_once_and_a_few_a_minute(monkeypat
     assert len(lines) == origin.SAID_PER_WINDOW and policy.refused == 15
     policy.process_request(_Connection(), _Request(Upgrade="websocket", Host="h:1", Origin="http://evil0.example"))
     assert len(lines) == origin.SAID_PER_WINDOW
-    monkeypatch.setattr(origin, "SAID_WINDOW_S", 0.0)  # a minute later: one not named yet is named when it comes
+    policy._naming.window_start -= origin.SAID_WINDOW_S  # a minute later: one not named yet is named when it comes
     for i in (0, 14):
         policy.process_request(_Connection(), _Request(Upgrade="websocket", Host="h:1", Origin=f"http://evil{i}.example"))
     assert len(lines) == origin.SAID_PER_WINDOW + 1 and "evil14" in lines[-1]

@@ -173,12 +173,6 @@ def _rank(d: float) -> tuple[bool, float]:
     return (True, 0.0) if math.isnan(d) else (False, d)
 
 
-def _same(x: str, y: str) -> bool:
-    """Two cells alike: the same text, or the same number however written (``1.0`` and ``1``;
-    two NaNs) — as :func:`_rel` measures them, so a row that differs names a column."""
-    return _rel(x, y) == 0.0
-
-
 def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> dict[tuple[str, str], dict]:
     """Per (phase, condition): rows in both, rows differing, the worst relative difference of
     each column in both files (NaN, the worst, where a NaN or infinity met another value; the
@@ -190,11 +184,10 @@ def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> d
         ra, rb = a[key], b[key]
         c = out[key[:2]]
         c["rows"] += 1
-        cols = [k for k in ra if k in rb and k != POSITION]
-        if not all(_same(ra[k], rb[k]) for k in cols):
-            c["differ"] += 1
-        for k in cols:
+        differs = False  # a cell that is not the same text, nor the same number however written (1.0, 1)
+        for k in (k for k in ra if k in rb and k != POSITION):
             d = _rel(ra[k], rb[k], scale.get(k, 0.0))
+            differs = differs or d != 0.0  # (None: two texts; nan: a NaN or infinity against another value)
             if d is None:
                 c["text"].add(k)
                 continue
@@ -202,6 +195,7 @@ def compare(a: dict[tuple, dict[str, str]], b: dict[tuple, dict[str, str]]) -> d
                 c["nan"].setdefault(k, (ra[k], rb[k]))
             if k not in c["worst"] or _rank(d) > _rank(c["worst"][k]):
                 c["worst"][k] = d
+        c["differ"] += differs
     return out
 
 

@@ -85,7 +85,7 @@ _SURROGATES_AND_CONTROLS = r"\ud800-\udfff\x00-\x08\x0b\x0c\x0e-\x1f\x7f"
 # overrides and isolates, zero-width characters): shown text loses them too, so that a name
 # cannot pose as another
 _HIDDEN_FORMAT = r"\u061c\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u2069\ufeff"
-_SURROGATE_OR_CONTROL = re.compile(f"[{_SURROGATES_AND_CONTROLS}\r{_HIDDEN_FORMAT}]")  # (is_clean)
+_NOT_PLAIN = re.compile(f"[{_SURROGATES_AND_CONTROLS}\r{_HIDDEN_FORMAT}]")  # (is_clean)
 _LINE_BREAK = re.compile(r"\r\n?")
 PLAIN = "valid UTF-8, no control character but tab, no invisible format character such as U+202E"
 """What :func:`is_clean` asks of a name, in words."""
@@ -130,7 +130,7 @@ def is_clean(text: str) -> bool:
     other than tab and ``\n`` (a ``\r`` neither) and no invisible format character (a file
     named ``square\u202elmay.txt.yaml`` shows as another name): what :func:`clean_text`
     gives is clean."""
-    return _SURROGATE_OR_CONTROL.search(text) is None
+    return _NOT_PLAIN.search(text) is None
 
 
 def md(text: object, limit: int = MAX_TEXT) -> str:
@@ -402,7 +402,7 @@ class MessageGuard:
         self._gui = server.gui
         self.refused = 0
         """Messages refused (tests read it)."""
-        self._notices: dict[int, _Refusals] = {}  # client id → its refused GUI updates
+        self._notices: dict[int, Refusals] = {}  # client id → its refused GUI updates
         # the lab offers no share link (no button): a page's request must not open a public tunnel
         ws = server._websock_server
         for cls in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
@@ -453,7 +453,7 @@ class MessageGuard:
         if len(self._notices) > 10_000:  # (clients that left)
             self._notices.clear()
         if client_id not in self._notices:
-            self._notices[client_id] = _Refusals(NOTICES_PER_WINDOW, NOTICE_WINDOW_S)
+            self._notices[client_id] = Refusals(NOTICES_PER_WINDOW, NOTICE_WINDOW_S)
         return self._notices[client_id].take()
 
     def _put_back(self, client_id: int, message, gui) -> None:
@@ -684,11 +684,12 @@ _READER_LISTENERS: weakref.WeakSet[MessageGuard] = weakref.WeakSet()
 """The guards told of a refused frame (each finds its own server's connection)."""
 
 
-class _Refusals:
+class Refusals:
     """One sender's refusals: the first ``limit`` of every ``window_s`` seconds are said, the
     rest counted, so a client sending a stream of them cannot flood the console or its page.
     A connection's refused frames (:meth:`say`: :data:`REFUSALS_SAID` a
-    :data:`REFUSALS_WINDOW_S`), a page's refused GUI updates (:data:`NOTICES_PER_WINDOW`)."""
+    :data:`REFUSALS_WINDOW_S`), a page's refused GUI updates (:data:`NOTICES_PER_WINDOW`), the
+    refused origins the console names (:mod:`pter_lab.ui.origin`)."""
 
     def __init__(self, limit: int = REFUSALS_SAID, window_s: float = REFUSALS_WINDOW_S) -> None:
         self.limit, self.window_s = limit, window_s
@@ -761,7 +762,7 @@ async def _guarded_consumer(websocket, handle_message, message_class) -> None:
     line and the connection reads on."""
     from viser._messages import ViewerCameraMessage
 
-    refusals = _Refusals()
+    refusals = Refusals()
     while True:
         raw = await websocket.recv()
         try:
@@ -784,6 +785,7 @@ def _install_reader() -> None:
     _infra._message_consumer = _guarded_consumer
 
 
-__all__ = ["MAX_CAMERA_M", "MAX_IMAGE_PX", "MAX_TARGET_M", "MessageGuard", "UnreadableMessage", "UploadGuard",
+__all__ = ["MAX_CAMERA_M", "MAX_IMAGE_PX", "MAX_TARGET_M", "MessageGuard", "Refusals", "UnreadableMessage",
+           "UploadGuard",
            "camera_problem", "clamp_to_range", "clean_text", "hand_target", "input_label", "is_clean", "md", "md_code",
            "read_message"]

@@ -37,17 +37,16 @@ import contextlib
 import hashlib
 import http
 import ipaddress
-import math
 import re
 import socket
 import sys
 import threading
-import time
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from urllib.parse import urlsplit
 
 from pter_lab.errors import InputError
+from pter_lab.ui.guard import Refusals
 
 MAX_ORIGIN = 253 + 40
 """Longest origin (characters) taken from the command line or read from a handshake."""
@@ -135,9 +134,10 @@ def _host_header(host: str, default_port: int) -> tuple[str, int] | None:
 
 
 def _own_names(bound: str | None = None) -> frozenset[str]:
-    """``localhost``, this machine's name, and the name the lab was told to listen on (``--host``
-    NAME: the user chose it, and ``serve`` checked that it is this machine's)."""
-    names = {"localhost"}
+    """This machine's name and the name the lab was told to listen on (``--host`` NAME: the
+    user chose it, and ``serve`` checked that it is this machine's); ``localhost`` and the
+    names under it are :func:`_is_localhost`'s."""
+    names = set()
     with contextlib.suppress(OSError):
         names.add(socket.gethostname().lower())
     if bound and not _is_address(bound.strip("[]")) and _is_host(bound):
@@ -192,7 +192,7 @@ class OriginPolicy:
         self.refused = 0
         """Handshakes refused so far."""
         self._said: set[str] = set()
-        self._window_start, self._said_in_window = -math.inf, 0
+        self._naming = Refusals(SAID_PER_WINDOW, SAID_WINDOW_S)
         self.installed = False
         """Set when a viser server took this policy (:func:`checked`)."""
         self._lock = threading.Lock()
@@ -231,14 +231,10 @@ class OriginPolicy:
         if why is None:
             return None
         shown = repr(origin[:MAX_SHOWN]) + ("…" if len(origin) > MAX_SHOWN else "") if origin else "(no Origin)"
-        now = time.monotonic()
         with self._lock:
             self.refused += 1
-            if now - self._window_start >= SAID_WINDOW_S:
-                self._window_start, self._said_in_window = now, 0
-            say = shown not in self._said and self._said_in_window < SAID_PER_WINDOW
+            say = shown not in self._said and self._naming.take()
             if say:
-                self._said_in_window += 1
                 if len(self._said) >= 10_000:
                     self._said.clear()
                 self._said.add(shown)
