@@ -79,15 +79,27 @@ def kernel(fn, **names):
     numba, ``fn`` itself (plain Python, for the tests' sake: the engine then runs numpy).
     ``names`` replace globals of ``fn``'s module in the compiled copy only (e.g. ``hypot`` by
     :func:`pter_lab.batch.pymath.hypot`, CPython's algorithm, where numba would call libm's)."""
+    return _compiled(fn, "never", names)
+
+
+def inlined(fn, **names):
+    """:func:`kernel` for a small helper of the hot loops: numba inlines it into each compiled
+    caller (in its own IR, before LLVM), so the call, the tuple it returns and its table
+    lookups fold into the caller's code. The arithmetic and its order are the same, so are the
+    bits; the kernel takes 16–23 % less time (docs/benchmarks.md)."""
+    return _compiled(fn, "always", names)
+
+
+def _compiled(fn, inline: str, names: dict):
     if numba is None:
         return fn
     if names:
         fn = types.FunctionType(fn.__code__, {**fn.__globals__, **names}, fn.__name__, fn.__defaults__, fn.__closure__)
     # error_model="numpy": a division by zero gives inf/NaN as in numpy (then flagged), not an exception
-    return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+    return numba.njit(cache=True, error_model="numpy", nogil=True, inline=inline)(fn)
 
 
-@kernel
+@inlined
 def _sector(k, i11, i12, i22, vs1, vs2, w):
     s0, s1, s2, s3 = _SS[k, 0], _SS[k, 1], _SS[k, 2], _SS[k, 3]
     g1 = w[0] * s0 + w[2] * s2 + w[3] * s3
@@ -98,7 +110,7 @@ def _sector(k, i11, i12, i22, vs1, vs2, w):
     return sv1, sv2, ok
 
 
-@kernel
+@inlined
 def _ray(k, m11, m12, m22, mv1, mv2, w):
     d1, d2 = _RD[k, 0], _RD[k, 1]
     lin = w[0] * _RAY_LIN[0, k] + w[1] * _RAY_LIN[1, k] + w[2] * _RAY_LIN[2, k] + w[3] * _RAY_LIN[3, k]
@@ -111,7 +123,7 @@ def _ray(k, m11, m12, m22, mv1, mv2, w):
     return rv1, rv2, ok
 
 
-@kernel
+@inlined
 def _face(k, m11, m12, m22, i11, i12, i22, vs1, vs2, mv1, mv2, w):
     """Sector k, then the ray at its start: (v1, v2, ok) of the first whose conditions hold."""
     v1, v2, ok = _sector(k, i11, i12, i22, vs1, vs2, w)
@@ -120,7 +132,7 @@ def _face(k, m11, m12, m22, i11, i12, i22, vs1, vs2, mv1, mv2, w):
     return _ray(k, m11, m12, m22, mv1, mv2, w)
 
 
-@kernel
+@inlined
 def velocity(m11, m12, m22, vs1, vs2, w):
     """v⁺ of one member without stops (the batch ``friction.velocity``): (v1, v2, ok); ok is
     False where no face's conditions hold (a near tie, left to the scalar enumeration).
@@ -279,12 +291,12 @@ def impulses(m11, m12, m22, vs1, vs2, w, v1, v2, lam, stuck, scratch):
     return True
 
 
-@kernel
+@inlined
 def _sinc(x):
     return 1.0 - x * x / 6.0 if abs(x) < 1e-4 else math.sin(x) / x
 
 
-@kernel
+@inlined
 def _violates(rows, th1, th2, h, v1, v2):
     """The velocity breaks a joint stop n·v ≥ b beyond the scalar solver's allowance (rows (6, 3))."""
     e1, e2 = th1 + h * v1, th2 + h * v2
@@ -306,7 +318,7 @@ def _violates(rows, th1, th2, h, v1, v2):
     return False
 
 
-@kernel
+@inlined
 def _finite(x):
     return not (math.isinf(x) or math.isnan(x))
 
@@ -442,7 +454,7 @@ def step_members(
         o_passes[i] = passes
 
 
-@kernel
+@inlined
 def _quantities(th1, th2, v1, v2, p1, p2, m11, m22, m12, l1, l2, fx, fy, tm1, tm2, h,
                 coupled, hand, i11_d, i22_d, vt1_d, vt2_d):  # fmt: skip
     """The pass quantities at the velocity guess v (the scalar pass's arithmetic)."""

@@ -91,10 +91,10 @@ def _scaled_norm(ax, ay, scale):
     return h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
 
 
-_scaled_norm_compiled = compiled_step.kernel(_scaled_norm, _dekker_square=compiled_step.kernel(_dekker_square))
+_scaled_norm_compiled = compiled_step.inlined(_scaled_norm, _dekker_square=compiled_step.inlined(_dekker_square))
 
 
-@compiled_step.kernel
+@compiled_step.inlined
 def _norm(ax, ay, mx):
     """CPython's ``vector_norm`` of two finite magnitudes ≥ 0 whose larger is mx > 0."""
     fac = 1.0
@@ -107,7 +107,7 @@ def _norm(ax, ay, mx):
     return fac * (h / scale)
 
 
-@compiled_step.kernel
+@compiled_step.inlined
 def hypot(x, y):
     """Python's ``math.hypot(x, y)``, bit for bit (zeros, subnormals, huge, inf and NaN too)."""
     ax, ay = abs(x), abs(y)

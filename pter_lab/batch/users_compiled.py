@@ -16,24 +16,24 @@ of the users' stage.
 
 from __future__ import annotations
 
-from pter_lab.batch.compiled_step import kernel
+from pter_lab.batch.compiled_step import inlined, kernel
 from pter_lab.batch.pymath import hypot
 from pter_lab.physics import hand
 
 
-@kernel
+@inlined
 def _npmin(a, b):
     """``numpy.minimum`` of two floats (NaN propagates; of equal values, b)."""
     return a if (a < b or a != a) else b
 
 
-@kernel
+@inlined
 def _npmax(a, b):
     """``numpy.maximum`` of two floats (NaN propagates; of equal values, b)."""
     return a if (a > b or a != a) else b
 
 
-_saturate = kernel(hand.saturate, hypot=hypot)  # the scalar hand's own saturation, compiled
+_saturate = inlined(hand.saturate, hypot=hypot)  # the scalar hand's own saturation, compiled
 
 
 @kernel

@@ -25,7 +25,7 @@ import itertools
 
 import numpy as np
 
-from pter_lab.batch.compiled_step import kernel
+from pter_lab.batch.compiled_step import inlined, kernel
 from pter_lab.batch.control.translators.base import BatchTranslation, batch_inputs
 from pter_lab.control.translators.cone import _PATTERNS, HUGE, TIE, TINY, TOL
 
@@ -94,20 +94,20 @@ _COMB_N, _COMB_I, _COMB_M = _T["comb_n"], _T["comb_i"], _T["comb_m"]
 _COMB_FN, _COMB_FJ, _COMB_FR = _T["comb_fn"], _T["comb_fj"], _T["comb_fr"]
 
 
-@kernel
+@inlined
 def _fill(a, v):
     """a[:] = v as a plain loop (the slice assignment costs ~40 ns a call in numba)."""
     for j in range(a.shape[0]):
         a[j] = v
 
 
-@kernel
+@inlined
 def _clip0(t, c):
     """The scalar ``0.0 if t <= 0.0 else (c if t > c else t)``."""
     return 0.0 if t <= 0.0 else (c if t > c else t)
 
 
-@kernel
+@inlined
 def _achieved(p, caps):
     """Σ caps_i·r_i over the offering actuators of pattern p (the scalar ``_achieved``): (x, y) N·m."""
     x = 0.0
@@ -154,7 +154,7 @@ def _project(T1, T2, c, p, use, caps):
         caps[j] = c[j]
 
 
-@kernel
+@inlined
 def _pair_times(R1, R2, m, ca, cb, tol):
     """The two times (N·m) of a pair of rays that build R = (R1, R2) through its inverse m (4,)
     (row-major 2×2), clipped to [0, ca] and [0, cb]; ok False when either is off its range by
@@ -208,7 +208,7 @@ def _enumerate(T1, T2, c, p, caps):
     return True
 
 
-@kernel
+@inlined
 def _inputs(d, cm, c):
     """The scalar's reading of one member's directions d (4,) and limits cm (4,) (N·m): fills the
     capacities c (4,) (0 off the rays, at most ``HUGE``) and returns the sign pattern's row."""
@@ -229,7 +229,7 @@ def _inputs(d, cm, c):
     return p
 
 
-@kernel
+@inlined
 def _one_ray(T1, T2, c, p, tol, caps):
     """Stage 1: the first single ray that builds τ (always the cheapest); False when none does."""
     for a in range(_ACT_N[p]):
@@ -244,7 +244,7 @@ def _one_ray(T1, T2, c, p, tol, caps):
     return False
 
 
-@kernel
+@inlined
 def _pair(T1, T2, c, p, tol, scale, caps):
     """Stage 2: the cheapest feasible pair (the first of those within ``TIE``); False when none is."""
     best = -1
@@ -266,7 +266,7 @@ def _pair(T1, T2, c, p, tol, scale, caps):
     return True
 
 
-@kernel
+@inlined
 def _violated(T1, T2, c, p, tol, use):
     """Marks in use (8,) the edges of pattern p whose half-plane τ violates; True if any."""
     out = False
@@ -282,7 +282,7 @@ def _violated(T1, T2, c, p, tol, use):
     return out
 
 
-@kernel
+@inlined
 def _member(T1, T2, c, p, caps, use):
     """The scalar ``ConeTranslator.translate`` of one finite member, capacities c (4,) read by
     :func:`_inputs` and pattern row p: fills caps (4,) (N·m); returns reachable."""
