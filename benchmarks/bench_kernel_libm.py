@@ -42,10 +42,10 @@ def no_libm_copy(folder: Path):
     """The kernel module with every math.sin / math.cos replaced by a polynomial (wrong numbers)."""
     src = (ROOT / "pter_lab" / "batch" / "compiled_step.py").read_text(encoding="utf-8")
     fake = src.replace("math.sin(", "_poly_sin(").replace("math.cos(", "_poly_cos(")
-    anchor = "@kernel\ndef _finite(x):"
+    anchor = "@inlined\ndef _finite(x):"
     assert anchor in fake, "the kernel's layout changed: update this script"
-    fake = fake.replace(anchor, "@kernel\ndef _poly_sin(x):\n    return x - x * x * x / 6.0\n\n\n"
-                                "@kernel\ndef _poly_cos(x):\n    return 1.0 - 0.5 * x * x\n\n\n" + anchor, 1)
+    fake = fake.replace(anchor, "@inlined\ndef _poly_sin(x):\n    return x - x * x * x / 6.0\n\n\n"
+                                "@inlined\ndef _poly_cos(x):\n    return 1.0 - 0.5 * x * x\n\n\n" + anchor, 1)
     path = folder / "kernel_without_libm.py"
     path.write_text(fake, encoding="utf-8")
     spec = importlib.util.spec_from_file_location("kernel_without_libm", path)
