@@ -11,7 +11,8 @@
 - a **scenario file** (``*.yaml``: a recording saved by the browser lab, a trial written by
   ``pter-lab study export``, any scenario): it is run headless once, every row kept, exactly
   as ``pter-lab run --trace`` would, so the replay is the run's own trace with its device,
-  path and complete energy books.
+  path and complete energy books. The last such run is kept: loading the same run again
+  (the same file, scenario, path and device) returns it without running.
 
 The result, :class:`Replay`, is columns of numbers over time with :meth:`Replay.index_at`
 (the row shown at a given time: the last row at or before it).
@@ -20,7 +21,9 @@ The result, :class:`Replay`, is columns of numbers over time with :meth:`Replay.
 from __future__ import annotations
 
 import csv
+import json
 import math
+import threading
 from array import array
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,12 +202,39 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
     return Replay(source, "trace", cols, device, None, dt)
 
 
+_last_run: tuple[str, Replay] | None = None
+"""The last scenario run for a replay, with its key (:func:`run_key`): *Replay selected
+scenario* pressed again on the same run shows it at once instead of running it again (a
+six-minute recording is a ~25 s run). One is kept: a 100,000-row replay holds ~50 MB."""
+_last_lock = threading.Lock()
+
+
+def run_key(sc: Any) -> str:
+    """What a scenario's run depends on, as text: the scenario's fields, the path's own points
+    and the device's parameters (a path or device file changed on disk changes the key)."""
+    path = None if sc.path is None else sc.path.to_dict()
+    return json.dumps([sc.to_dict(), path, repr(sc.device), sc.source], sort_keys=True, default=repr)
+
+
 def _run_scenario(p: Path) -> Replay:
     from pter_lab.scenario import Scenario
-    from pter_lab.session import Session
 
+    global _last_run
     sc = Scenario.from_yaml(p)
     sc.check_recordable("--replay")
+    key = run_key(sc)
+    with _last_lock:
+        if _last_run is not None and _last_run[0] == key:
+            return _last_run[1]
+    rep = _replay_of_run(p, sc)
+    with _last_lock:
+        _last_run = (key, rep)
+    return rep
+
+
+def _replay_of_run(p: Path, sc: Any) -> Replay:
+    from pter_lab.session import Session
+
     session = Session.from_scenario(sc, record=True)
     try:
         session.run(sc.steps)
@@ -214,6 +244,7 @@ def _run_scenario(p: Path) -> Replay:
     if not session.rows:
         raise InputError(str(p), "duration", "a run of 0 steps", "a scenario of at least one step")
     data = np.asarray(session.rows, dtype=float).T
+    data.flags.writeable = False  # kept for the next load of the same run: nobody may change it
     names = (*TRACE_COLUMNS, *RECORD_EXTRA, *HAND_COLUMNS)
     cols = {name: data[i] for i, name in enumerate(names)}
     return Replay(str(p), "scenario", cols, sc.device, sc.path, sc.dt)

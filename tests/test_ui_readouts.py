@@ -186,6 +186,38 @@ def test_replay_of_a_scenario_is_its_trace(tmp_path):
     assert np.isfinite(b.columns["stopping"]).all()
 
 
+def test_a_scenario_loaded_again_for_replay_is_not_run_again_unless_what_it_runs_changed(tmp_path):
+    """Replay selected scenario ran the file headless on every press (a six-minute recording:
+    ~25 s each time). The last run is kept, keyed by what the run depends on: the same file
+    gives the same replay at once; a changed scenario, a changed path file (the scenario
+    unchanged) or another file runs again, and gives that run's rows."""
+    path = tmp_path / "arc.yaml"
+    path.write_text((REPO / "paths" / "base_arc.yaml").read_text())
+    text = (REPO / "scenarios" / "guided_base_arc.yaml").read_text().replace("duration: 8.0", "duration: 0.3")
+    sc = tmp_path / "short.yaml"
+    sc.write_text(text.replace("path: ../paths/base_arc.yaml", f"path: {path}"))
+    a = load_replay(sc)
+    assert load_replay(sc) is a and a.n == 300
+    with pytest.raises(ValueError, match="read-only"):  # shared with the next load: nobody may change it
+        a.columns["x"][0] = 1.0
+    sc.write_text(sc.read_text().replace("duration: 0.3", "duration: 0.2"))
+    b = load_replay(sc)
+    assert b is not a and b.n == 200
+    arc = load_path(path)
+    moved = {**arc.to_dict(), "center": [arc.to_dict()["center"][0] + 0.01, arc.to_dict()["center"][1]]}
+    import yaml
+
+    path.write_text(yaml.safe_dump(moved))
+    c = load_replay(sc)
+    assert c is not b and c.n == 200
+    assert not np.array_equal(c.columns["path_error"], b.columns["path_error"])  # the moved path's run
+    other = tmp_path / "copy.yaml"
+    other.write_text(sc.read_text())
+    d = load_replay(other)
+    assert d is not c and d.source == str(other)
+    np.testing.assert_array_equal(d.columns["x"], c.columns["x"])
+
+
 @pytest.mark.parametrize(
     ("text", "field", "found"),
     [

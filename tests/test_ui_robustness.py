@@ -21,6 +21,7 @@ from types import SimpleNamespace
 
 import pytest
 
+from pter_lab.errors import InputError
 from pter_lab.scenario import Scenario
 from tests.test_ui_recording_limits import _recording
 from tests.ui_helpers import dispatch, wait_until
@@ -232,6 +233,34 @@ def test_replay_loads_are_one_at_a_time_and_close_gives_back_the_live_session_as
     assert len(opened) == 2
     replay.stop()
     wait_until(lambda: not lab.runner.snapshot.paused, 10.0, what="the live session playing again")
+
+
+def test_the_replay_folder_says_a_scenario_is_being_run_while_it_loads_and_what_it_said_if_that_fails(
+        make_lab, monkeypatch):  # fmt: skip
+    """Replay selected scenario ran the file headless for seconds with nothing on the page to
+    say so. The folder says it while the run goes on; a load that fails gives back what the
+    folder said before (and the error is notified)."""
+    import pter_lab.ui.replay as ui_replay
+
+    lab = make_lab(law="impedance")
+    replay = lab.replay
+    seen = []
+    real = ui_replay.load_replay
+    monkeypatch.setattr(ui_replay, "load_replay", lambda f: (seen.append(replay.info.content), real(f))[1])
+    lab.panel.scenario.value = "scenarios/guided_base_arc.yaml"
+    replay._on_load(SimpleNamespace(client=None))
+    assert "*loading*" in seen[0] and "guided_base_arc.yaml" in seen[0] and "run headless" in seen[0]
+    assert replay.active and replay.info.content.startswith("**replaying**")
+    replay.stop()
+
+    def refused(f):
+        seen.append(replay.info.content)
+        raise InputError(str(f), "duration", "-1", "a positive duration")
+
+    monkeypatch.setattr(ui_replay, "load_replay", refused)
+    shown = replay.info.content
+    replay._on_load(SimpleNamespace(client=None))
+    assert "*loading*" in seen[-1] and replay.info.content == shown and not replay.active
 
 
 def test_shutdown_keeps_a_draft_whose_typed_name_the_rules_refuse(make_lab, paths_dir):

@@ -30,7 +30,7 @@ from pter_lab.physics.capability import A
 from pter_lab.physics.dynamics import State
 from pter_lab.replay import Replay, load_replay
 from pter_lab.session import Frame
-from pter_lab.ui.guard import clamp_to_range
+from pter_lab.ui.guard import clamp_to_range, md_code
 
 if TYPE_CHECKING:
     from pter_lab.ui.app import Lab
@@ -93,11 +93,14 @@ class ReplayPlayer:
         if not self._loading.acquire(blocking=False):  # (viser runs each click in its thread pool)
             notify_error(event.client, "Replay not loaded", "a replay is being loaded: wait for it")
             return
+        shown, opened = self.info.content, False
         try:
             closed = self._closed
             panel = self.lab.panel
             try:
                 file = panel._scenario_file(panel.scenario.value)
+                # a scenario is run headless first (a minute of recording: seconds): say so meanwhile
+                self.info.content = f"*loading* {md_code(str(file), 200)}: a scenario is run headless first…"
                 rep = load_replay(file)
             except InputError as err:
                 notify_error(event.client, "Replay not loaded", str(err))
@@ -106,7 +109,10 @@ class ReplayPlayer:
                 notify_error(event.client, "Replay not opened", "Close replay was pressed while it loaded")
                 return
             self.start(rep)
+            opened = True
         finally:
+            if not opened:  # what the folder said before
+                self.info.content = shown
             self._loading.release()
 
     def start(self, replay: Replay) -> None:
@@ -133,8 +139,6 @@ class ReplayPlayer:
             self._quiet = False
         for h in (self.slider, self.btn_play, self.speed_dd, self.btn_back, self.btn_fwd, self.btn_live):
             h.disabled = False
-        from pter_lab.ui.guard import md_code
-
         self.info.content = (f"**replaying** {md_code(replay.source, 200)} ({replay.kind}, {replay.n} rows, "
                              f"{replay.duration:.2f} s)")  # fmt: skip
         self.lab.scene.set_path(replay.path)
