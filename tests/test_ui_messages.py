@@ -343,6 +343,22 @@ def test_a_page_still_reports_its_frame_rate_through_its_own_disabled_box(make_l
 
 
 # -- the camera ----------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("fov", "taken"), [(1e-300, False), (math.radians(0.9), False), (math.radians(1.0), True),
+                                           (1.3, True), (math.radians(179.0), True), (math.radians(179.5), False)])
+def test_a_field_of_view_is_taken_from_1_to_179_degrees(fov, taken):
+    """A page's fov of 1e-300 rad was taken, and the view fitted to it put the camera ~1e300 m
+    above the plane (viser's page keeps the 75° it starts with)."""
+    from types import SimpleNamespace
+
+    from pter_lab.ui.guard import camera_problem
+
+    msg = SimpleNamespace(**{**PAGE_CAMERA, "fov": fov})
+    problem = camera_problem(msg)
+    assert (problem is None) == taken, problem
+    if not taken:
+        assert problem.startswith("ViewerCameraMessage.fov: found") and "from 1° to 179°" in problem
+
+
 def test_a_camera_that_is_no_camera_is_refused_and_the_client_keeps_its_last(make_lab, capfd):
     """viser stored a page's camera as it came: `fov: NaN` became the client's field of view."""
     lab = make_lab(law="free")

@@ -182,7 +182,9 @@ def _handshake(port: int, origin: str | None, host: str | None = None, extra: st
                     body += chunk
             except TimeoutError:
                 pass
-    return head.split(b"\r\n")[0].decode(), body.decode()
+            return head.split(b"\r\n")[0].decode(), body.decode()
+    # past a 101 the server may already have sent websocket frames (binary) in the same read
+    return head.split(b"\r\n")[0].decode(), ""
 
 
 def test_a_foreign_page_is_refused_before_viser_makes_a_client_of_it(make_lab, capfd):

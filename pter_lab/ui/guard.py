@@ -53,6 +53,9 @@ MAX_TEXT = 200
 MAX_CAMERA_M = 1e6
 """Largest coordinate of a camera a page reports (m): the workspace is a metre across, and
 within this bound differences and norms of camera points stay finite."""
+FOV_RANGE = (math.radians(1.0), math.radians(179.0))
+"""A page's vertical field of view (rad): viser's page keeps the one it starts with (~75°). One
+of 1e-300 rad was taken, and the view fitted to it put the camera ~10³⁰⁰ m above the plane."""
 MAX_IMAGE_PX = 1 << 16
 """Largest canvas side a page reports (pixels; browsers stop at 65 535)."""
 _CLAMPED: set[str] = set()
@@ -728,7 +731,8 @@ def camera_problem(message) -> str | None:
 
     viser stores a page's camera as it comes, for the lab's callbacks (the planar camera, the
     ray of a handle drag) to compute with: NaN, a rotation that is no unit quaternion, a field
-    of view outside (0, π) (the fit's tan(fov/2) goes negative: a view from under the plane), a
+    of view outside 1°–179° (beyond π the fit's tan(fov/2) goes negative: a view from under the
+    plane; near 0 the fitted camera goes out of all bounds), a
     near or far plane that is not positive. A canvas of 0 × 0 is taken (the planar camera waits
     for a size): a page whose canvas has none yet may report it, and viser takes a connection
     for a client only at its first camera message."""
@@ -742,8 +746,9 @@ def camera_problem(message) -> str | None:
     if not math.hypot(*message.up_direction) > 0.0:
         return f"{kind}.up_direction: found {_shown(message.up_direction)}, expected a direction"
     fov, near, far = message.fov, message.near, message.far
-    if not (_is_number(fov) and 0.0 < fov < math.pi):
-        return f"{kind}.fov: found {_shown(fov)}, expected an angle between 0 and π (rad)"
+    lo, hi = FOV_RANGE
+    if not (_is_number(fov) and lo <= fov <= hi):
+        return f"{kind}.fov: found {_shown(fov)}, expected an angle from 1° to 179° ({lo:.4f} to {hi:.4f} rad)"
     if not (_is_number(near) and 0.0 < near < math.inf):
         return f"{kind}.near: found {_shown(near)}, expected a finite distance above 0"
     if not (_is_number(far) and near < far < math.inf):
