@@ -7,7 +7,7 @@ file (the kept run: the file read and checked, no run), the bytes a row the repl
 the peak memory of a load (``tracemalloc`` on a run of ``--memory-seconds``: it slows Python
 several times, so it is kept apart from the timing).
 
-    .venv/bin/python benchmarks/bench_replay.py [--seconds 100] [--memory-seconds 10]
+    .venv/bin/python benchmarks/bench_replay.py [--seconds 100] [--memory-seconds 30]
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def scenario_file(folder: Path, seconds: float) -> Path:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=100.0, help="length of the timed run (s)")
-    ap.add_argument("--memory-seconds", type=float, default=10.0, help="length of the run under tracemalloc (s)")
+    ap.add_argument("--memory-seconds", type=float, default=30.0, help="length of the run under tracemalloc (s)")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
