@@ -150,7 +150,7 @@ def bound(kind: str) -> Bound:
 MAX_STEPS = 10_000_000
 """Most steps in one run (round(duration / dt))."""
 MAX_RECORDED_STEPS = 1_000_000
-"""Most steps in a run that keeps every row (``--trace``, ``--plot``: about 1 KB per row)."""
+"""Most steps in a run that keeps every row (``--trace``, ``--plot``: about 300 B a row)."""
 MAX_POINTS = 10_000
 """Most points of a polyline or spline path."""
 MAX_PATH_LENGTH = 50.0

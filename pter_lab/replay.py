@@ -232,30 +232,19 @@ def _run_scenario(p: Path) -> Replay:
     return rep
 
 
-_BLOCK_ROWS = 10_000
-"""Rows moved from the session's list of tuples into the replay's array at a time: a row as a
-tuple of floats is ~1.1 KB, in the array 280 B, so the run's peak stays near the array's."""
-
-
 def _replay_of_run(p: Path, sc: Any) -> Replay:
     from pter_lab.session import Session
 
-    if sc.steps < 1:
-        raise InputError(str(p), "duration", "a run of 0 steps", "a scenario of at least one step")
-    names = (*TRACE_COLUMNS, *RECORD_EXTRA, *HAND_COLUMNS)
-    data = np.empty((sc.steps, len(names)))  # one row a step
     session = Session.from_scenario(sc, record=True)
     try:
-        while session.k < sc.steps:
-            k = session.k
-            session.run(min(_BLOCK_ROWS, sc.steps - k))
-            data[k:session.k] = session.rows
-            session.rows.clear()
+        session.run(sc.steps)
     except StepError as exc:  # the run cannot be computed: nothing to replay (`run` exits 1 on it)
         raise InputError(str(p), "", f"a run that fails at t = {session.k * sc.dt:.6g} s (step {session.k + 1} of "
                          f"{sc.steps}: {exc})", "a scenario that runs (see pter-lab run)") from None  # fmt: skip
-    data = data.T
-    data.flags.writeable = False  # kept for the next load of the same run: nobody may change it
+    if not session.rows:
+        raise InputError(str(p), "duration", "a run of 0 steps", "a scenario of at least one step")
+    data = session.rows.table().T  # the rows' own memory (read-only: kept for the next load of the same run)
+    names = (*TRACE_COLUMNS, *RECORD_EXTRA, *HAND_COLUMNS)
     cols = {name: data[i] for i, name in enumerate(names)}
     return Replay(str(p), "scenario", cols, sc.device, sc.path, sc.dt)
 

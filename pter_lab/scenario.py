@@ -117,7 +117,7 @@ class Scenario:
 
     def check_recordable(self, what: str = "--trace/--plot") -> None:
         """Raise an :class:`InputError` when a run that keeps every row would hold more than
-        :data:`~pter_lab.config.MAX_RECORDED_STEPS` rows (about 1 KB each)."""
+        :data:`~pter_lab.config.MAX_RECORDED_STEPS` rows (about 300 B each)."""
         if self.steps > MAX_RECORDED_STEPS:
             raise InputError(self.source, "duration", f"{self.steps} steps with {what}",
                              f"at most {MAX_RECORDED_STEPS} steps in a run that keeps every row")  # fmt: skip

@@ -25,6 +25,7 @@ from pter_lab.physics.hand import HandParams, HandScript, TargetSmoother
 from pter_lab.physics.ledger import EnergyLedger
 from pter_lab.physics.noise import DEFAULT_NOISE
 from pter_lab.physics.sensors import Reading, Sensors
+from pter_lab.recorded_rows import Rows
 from pter_lab.scenario import Scenario, Start, check_session_inputs, checked_inputs
 from pter_lab.users.follower import Follower
 
@@ -151,8 +152,9 @@ class Session:
         noise: the sensor-noise generator (:data:`pter_lab.physics.noise.NOISE_GENERATORS`).
         start: initial pose.
         stops: joint stops active.
-        record: keep one row per step (for ``--trace`` and ``--plot``) in :attr:`rows`:
-            :data:`TRACE_COLUMNS`, :data:`RECORD_EXTRA`, :data:`HAND_COLUMNS`.
+        record: keep one row per step (for ``--trace`` and ``--plot``) in :attr:`rows`
+            (:class:`~pter_lab.recorded_rows.Rows`, 8 bytes a number): :data:`TRACE_COLUMNS`,
+            :data:`RECORD_EXTRA`, :data:`HAND_COLUMNS`.
         user: a simulated user (``pter_lab.users``) whose force replaces the script's.
     """
 
@@ -218,7 +220,7 @@ class Session:
         self.sensors.reset(self.start.theta, self.start.omega)
         self.ledger = EnergyLedger.starting_at(self.device.kinetic_energy(*self.start.theta, *self.start.omega))
         self.tracker = Tracker()
-        self.rows: list[tuple[float, ...]] = []
+        self.rows = Rows(len(TRACE_COLUMNS) + len(RECORD_EXTRA) + len(HAND_COLUMNS))
         self.law.reset()
         x, y = self.device.handle(*self.state.theta)
         err = self.path.nearest(x, y).distance if self.path is not None else math.nan

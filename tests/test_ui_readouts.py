@@ -186,20 +186,6 @@ def test_replay_of_a_scenario_is_its_trace(tmp_path):
     assert np.isfinite(b.columns["stopping"]).all()
 
 
-def test_a_scenario_replay_moved_into_its_array_in_blocks_is_still_its_trace(tmp_path, monkeypatch):
-    """The run's rows go into the replay's array a block at a time (a row as a tuple held ~1.1
-    KB, in the array 280 B): blocks of 64 rows, the last one partial, give the trace's numbers."""
-    import pter_lab.replay as replay_module
-
-    monkeypatch.setattr(replay_module, "_BLOCK_ROWS", 64)
-    monkeypatch.setattr(replay_module, "_last_run", None)
-    short, out = _trace(tmp_path)
-    a, b = load_replay(out), load_replay(short)
-    assert b.n == a.n == 500 and b.columns["t"][-1] == 0.5
-    for c in TRACE_COLUMNS:
-        np.testing.assert_array_equal(np.nan_to_num(a.columns[c], nan=-7.0), np.nan_to_num(b.columns[c], nan=-7.0))
-
-
 def test_a_scenario_loaded_again_for_replay_is_not_run_again_unless_what_it_runs_changed(tmp_path):
     """Replay selected scenario ran the file headless on every press (a six-minute recording:
     ~25 s each time). The last run is kept, keyed by what the run depends on: the same file
