@@ -25,9 +25,10 @@ class Rows:
 
     def append(self, row: Sequence[float]) -> None:
         """Add one row (``width`` numbers)."""
-        if len(row) != self.width:
-            raise ValueError(f"a row of {len(row)} numbers, expected {self.width}")
-        self._data.extend(row)
+        packed = array("d", row)  # whole or not at all: a bad number must not leave part of a row behind
+        if len(packed) != self.width:
+            raise ValueError(f"a row of {len(packed)} numbers, expected {self.width}")
+        self._data.extend(packed)
 
     def __len__(self) -> int:
         return len(self._data) // self.width

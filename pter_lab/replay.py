@@ -213,7 +213,7 @@ def run_key(sc: Any) -> str:
     """What a scenario's run depends on, as text: the scenario's fields, the path's own points
     and the device's parameters (a path or device file changed on disk changes the key)."""
     path = None if sc.path is None else sc.path.to_dict()
-    return json.dumps([sc.to_dict(), path, repr(sc.device), sc.source], sort_keys=True, default=repr)
+    return json.dumps([sc.to_dict(), path, repr(sc.device), repr(sc.start), sc.source], sort_keys=True, default=repr)
 
 
 def _run_scenario(p: Path) -> Replay:

@@ -53,6 +53,10 @@ def test_rows_refuse_a_row_of_another_width_and_stay_fixed_while_their_table_liv
     del t
     r.append((4.0, 5.0, 6.0))
     assert r[1] == (4.0, 5.0, 6.0) and r[-2] == (1.0, 2.0, 3.0)
+    with pytest.raises(TypeError):  # a row with a bad number is not added at all (no part of it shifts the rest)
+        r.append((7.0, None, 9.0))
+    r.append((10.0, 11.0, 12.0))
+    assert len(r) == 3 and r[-2] == (4.0, 5.0, 6.0) and r[-1] == (10.0, 11.0, 12.0)
     a, b = Rows(3), Rows(3)
     for x in (a, b):
         x.append((math.nan, -0.0, 1.0))

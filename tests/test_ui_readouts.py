@@ -186,6 +186,20 @@ def test_replay_of_a_scenario_is_its_trace(tmp_path):
     assert np.isfinite(b.columns["stopping"]).all()
 
 
+def test_the_kept_replay_run_is_keyed_by_the_start_pose_to_the_last_bit():
+    """The scenario's fields write the start in degrees, where two angles one ulp apart can be
+    one number: the key holds the pose itself."""
+    from dataclasses import replace
+
+    from pter_lab.replay import run_key
+    from pter_lab.scenario import Scenario, Start
+
+    sc = Scenario.from_yaml(REPO / "scenarios" / "guided_base_arc.yaml")
+    th1, th2 = sc.start.theta
+    moved = replace(sc, start=Start((math.nextafter(th1, 1.0), th2), sc.start.omega))
+    assert run_key(moved) != run_key(sc) and run_key(replace(sc)) == run_key(sc)
+
+
 def test_a_scenario_loaded_again_for_replay_is_not_run_again_unless_what_it_runs_changed(tmp_path):
     """Replay selected scenario ran the file headless on every press (a six-minute recording:
     ~25 s each time). The last run is kept, keyed by what the run depends on: the same file

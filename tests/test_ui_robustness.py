@@ -261,6 +261,14 @@ def test_the_replay_folder_says_a_scenario_is_being_run_while_it_loads_and_what_
     shown = replay.info.content
     replay._on_load(SimpleNamespace(client=None))
     assert "*loading*" in seen[-1] and replay.info.content == shown and not replay.active
+    # a load over an open replay, closed while it runs: the folder keeps what Close said (it put
+    # back "replaying …" of the replay just closed)
+    monkeypatch.setattr(ui_replay, "load_replay", real)
+    replay._on_load(SimpleNamespace(client=None))
+    assert replay.active
+    monkeypatch.setattr(ui_replay, "load_replay", lambda f: (replay.stop(), real(f))[1])
+    replay._on_load(SimpleNamespace(client=None))
+    assert not replay.active and "**replaying**" not in replay.info.content, replay.info.content
 
 
 def test_shutdown_keeps_a_draft_whose_typed_name_the_rules_refuse(make_lab, paths_dir):

@@ -93,14 +93,15 @@ class ReplayPlayer:
         if not self._loading.acquire(blocking=False):  # (viser runs each click in its thread pool)
             notify_error(event.client, "Replay not loaded", "a replay is being loaded: wait for it")
             return
-        shown, opened = self.info.content, False
+        shown, opened, loading = self.info.content, False, None
         try:
             closed = self._closed
             panel = self.lab.panel
             try:
                 file = panel._scenario_file(panel.scenario.value)
                 # a scenario is run headless first (a minute of recording: seconds): say so meanwhile
-                self.info.content = f"*loading* {md_code(str(file), 200)}: a scenario is run headless first…"
+                loading = f"*loading* {md_code(str(file), 200)}: a scenario is run headless first…"
+                self.info.content = loading
                 rep = load_replay(file)
             except InputError as err:
                 notify_error(event.client, "Replay not loaded", str(err))
@@ -111,7 +112,8 @@ class ReplayPlayer:
             self.start(rep)
             opened = True
         finally:
-            if not opened:  # what the folder said before
+            # what the folder said before, unless something said more since (Close replay: "replay closed")
+            if not opened and loading is not None and self.info.content == loading:
                 self.info.content = shown
             self._loading.release()
 
