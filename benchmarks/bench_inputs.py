@@ -80,6 +80,19 @@ def recorded_row_bytes() -> float:
     return (after - before) / 5000
 
 
+def traced_load(file):
+    """``load_replay(file)`` under ``tracemalloc``: (the replay, bytes held after, peak bytes)."""
+    from pter_lab.replay import load_replay
+
+    tracemalloc.start()
+    try:
+        rep = load_replay(file)
+        held, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return rep, held, peak
+
+
 def replay_trace_memory(rows: int) -> str:
     """Load time and memory (held, peak; tracemalloc) of a replay trace of ``rows`` rows."""
     import tempfile
@@ -95,10 +108,7 @@ def replay_trace_memory(rows: int) -> str:
             fh.writelines(f"{k * 0.001:.6f},{cells}\n" for k in range(rows))
         size = os.path.getsize(f)
         secs = timed(lambda: load_replay(f), repeat=1)
-        tracemalloc.start()
-        rep = load_replay(f)
-        held, peak = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
+        rep, held, peak = traced_load(f)
     return (f"replay trace: {rep.n} rows, {size / 1e6:.1f} MB file: read in {secs:.2f} s, "
             f"holds {held / 1e6:.1f} MB, peak {peak / 1e6:.1f} MB while read")  # fmt: skip
 

@@ -16,8 +16,9 @@ import argparse
 import os
 import tempfile
 import time
-import tracemalloc
 from pathlib import Path
+
+from bench_inputs import traced_load
 
 from pter_lab import replay as replay_module
 from pter_lab.replay import load_replay
@@ -54,10 +55,7 @@ def main() -> None:
         replay_module._last_run = None  # drop the kept run before measuring another
         del rep, again
         g = scenario_file(Path(tmp), args.memory_seconds)
-        tracemalloc.start()
-        rep = load_replay(g)
-        now, peak = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
+        rep, now, peak = traced_load(g)
         print(f"{rep.n:,} rows under tracemalloc: peak {peak / rep.n:.0f} B a row while loading "
               f"({peak / 1e6:.1f} MB), {now / rep.n:.0f} B a row after")  # fmt: skip
 
