@@ -25,10 +25,14 @@ class Rows:
 
     def append(self, row: Sequence[float]) -> None:
         """Add one row (``width`` numbers)."""
-        packed = array("d", row)  # whole or not at all: a bad number must not leave part of a row behind
-        if len(packed) != self.width:
-            raise ValueError(f"a row of {len(packed)} numbers, expected {self.width}")
-        self._data.extend(packed)
+        if len(row) != self.width:
+            raise ValueError(f"a row of {len(row)} numbers, expected {self.width}")
+        end = len(self._data)
+        try:
+            self._data.extend(row)
+        except BaseException:  # whole or not at all: a bad number must not leave part of a row behind
+            del self._data[end:]
+            raise
 
     def __len__(self) -> int:
         return len(self._data) // self.width
@@ -63,9 +67,8 @@ class Rows:
     def table(self) -> np.ndarray:
         """The rows as an (n, width) array sharing their memory, read-only. While it lives no row
         can be added (the buffer is exported: ``append`` raises BufferError), so it never changes."""
-        if not self._data:
-            return np.zeros((0, self.width))
-        out = np.frombuffer(self._data, dtype=float).reshape(-1, self.width)
+        out = np.frombuffer(self._data, dtype=float) if self._data else np.zeros(0)
+        out = out.reshape(-1, self.width)
         out.flags.writeable = False
         return out
 

@@ -205,13 +205,16 @@ def _load_trace(p: Path, source: str, device: Device) -> Replay:
 _last_run: tuple[str, Replay] | None = None
 """The last scenario run for a replay, with its key (:func:`run_key`): *Replay selected
 scenario* pressed again on the same run shows it at once instead of running it again (a
-six-minute recording is a ~25 s run). One is kept: a 100,000-row replay holds ~50 MB."""
+100,000-row run takes ~27 s here, ``benchmarks/bench_replay.py``). One is kept: a 100,000-row
+replay holds 28 MB."""
 _last_lock = threading.Lock()
 
 
 def run_key(sc: Any) -> str:
-    """What a scenario's run depends on, as text: the scenario's fields, the path's own points
-    and the device's parameters (a path or device file changed on disk changes the key)."""
+    """What a scenario's run depends on, as text: the scenario's fields, the path's own points,
+    the device's parameters (a path or device file changed on disk changes the key), the start
+    pose itself (the fields hold it in degrees, where angles an ulp apart can be one number) and
+    the file."""
     path = None if sc.path is None else sc.path.to_dict()
     return json.dumps([sc.to_dict(), path, repr(sc.device), repr(sc.start), sc.source], sort_keys=True, default=repr)
 

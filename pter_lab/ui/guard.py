@@ -748,7 +748,8 @@ def camera_problem(message) -> str | None:
     fov, near, far = message.fov, message.near, message.far
     lo, hi = FOV_RANGE
     if not (_is_number(fov) and lo <= fov <= hi):
-        return f"{kind}.fov: found {_shown(fov)}, expected an angle from 1° to 179° ({lo:.4f} to {hi:.4f} rad)"
+        return (f"{kind}.fov: found {_shown(fov)}, expected an angle from {math.degrees(lo):g}° to "
+                f"{math.degrees(hi):g}° ({lo:.4f} to {hi:.4f} rad)")  # fmt: skip
     if not (_is_number(near) and 0.0 < near < math.inf):
         return f"{kind}.near: found {_shown(near)}, expected a finite distance above 0"
     if not (_is_number(far) and near < far < math.inf):

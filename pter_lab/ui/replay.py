@@ -93,7 +93,7 @@ class ReplayPlayer:
         if not self._loading.acquire(blocking=False):  # (viser runs each click in its thread pool)
             notify_error(event.client, "Replay not loaded", "a replay is being loaded: wait for it")
             return
-        shown, opened, loading = self.info.content, False, None
+        shown, loading = self.info.content, None
         try:
             closed = self._closed
             panel = self.lab.panel
@@ -110,10 +110,10 @@ class ReplayPlayer:
                 notify_error(event.client, "Replay not opened", "Close replay was pressed while it loaded")
                 return
             self.start(rep)
-            opened = True
         finally:
-            # what the folder said before, unless something said more since (Close replay: "replay closed")
-            if not opened and loading is not None and self.info.content == loading:
+            # what the folder said before, unless something said more since (the replay opened,
+            # or Close replay's "replay closed")
+            if loading is not None and self.info.content == loading:
                 self.info.content = shown
             self._loading.release()
 
