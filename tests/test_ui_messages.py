@@ -368,6 +368,8 @@ def test_a_camera_that_is_no_camera_is_refused_and_the_client_keeps_its_last(mak
            ("near", -0.01), ("far", inf), ("image_width", -1280)]  # fmt: skip
     with _page(lab) as page:
         cam = lab.server.get_clients()[page.client_id].camera
+        # the lab fits its view to the page's first camera (it moves the camera): after that
+        wait_until(lambda: lab.camera.fits >= 1, 10.0, what="the camera to fit the workspace")
         good = (cam.fov, cam.near, cam.far, cam.image_width, tuple(cam.position), tuple(cam.wxyz),
                 tuple(cam.look_at), tuple(cam.up_direction))  # fmt: skip
         capfd.readouterr()
